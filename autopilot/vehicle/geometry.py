@@ -1,0 +1,39 @@
+"""Bevel-variant drive geometry (MATH.md §4): the thrust axis of a unit as a function of its bevel angle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot.vehicle.description import DrivesDescription
+
+
+def rot_z(angle_rad: float) -> np.ndarray:
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def bevel_axis_local(gamma_rad: float, beta_rad: float) -> np.ndarray:
+    """Unit axis a(beta) in the bevel frame with z up (MATH.md §4, Rodrigues about n_b = [sin g, 0, cos g]).
+
+    a(0) = e_z (rotor), the angle to the vertical grows to 2 gamma at beta = pi.
+    """
+    cg, sg = np.cos(gamma_rad), np.sin(gamma_rad)
+    cb, sb = np.cos(beta_rad), np.sin(beta_rad)
+    return np.array([(1.0 - cb) * cg * sg, -sb * sg, cb + (1.0 - cb) * cg * cg])
+
+
+def bevel_axis_frd(gamma_rad: float, bevel_azimuth_rad: float, beta_rad: float) -> np.ndarray:
+    """Thrust direction (unit vector, body FRD) of a unit: a(beta) turned by the bevel azimuth, z up -> down.
+
+    Positive thrust at beta = 0 points up (-z in FRD); at beta = pi and gamma = 45 deg the axis is
+    horizontal, along R_z(bevel_azimuth) e_x.
+    """
+    a = rot_z(bevel_azimuth_rad) @ bevel_axis_local(gamma_rad, beta_rad)
+    return np.array([a[0], a[1], -a[2]])
+
+
+def unit_axes_frd(drives: DrivesDescription, beta_rad: np.ndarray) -> np.ndarray:
+    """(6, 3) thrust directions of all units for bevel angles `beta_rad` (rad)."""
+    return np.array(
+        [bevel_axis_frd(drives.bevel_inclination_rad, u.bevel_azimuth_rad, b) for u, b in zip(drives.units, beta_rad)]
+    )

@@ -1,0 +1,66 @@
+"""Pinocchio model of the vehicle (floating base, FRD body) plus the 6R arm, built from a description.
+
+World frame NED (gravity +z). The free-flyer velocity is [v_body, w_body] in the body (LOCAL) frame,
+as MATH.md §1 notes; configuration q = [p_ned, quat(x, y, z, w), q1..q6]. Joint i turns about z_{i-1}
+of the standard D-H convention (MATH.md §12.1, written for NED).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.vehicle.description import VehicleDescription
+
+BASE_JOINT = "base"
+EE_FRAME = "ee"
+JOINT_NAMES = tuple(f"q{i + 1}" for i in range(6))
+
+
+def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    return pin.rpy.rpyToMatrix(np.asarray(rpy, dtype=float))
+
+
+def link_transform(a: float, d: float, alpha: float) -> pin.SE3:
+    """Tz(d) Tx(a) Rx(alpha): from the rotated joint frame (after Rz(q)) to D-H frame i."""
+    return pin.SE3(np.eye(3), np.array([0.0, 0.0, d])) * pin.SE3(pin.utils.rotate("x", alpha), np.array([a, 0, 0]))
+
+
+def build_model(desc: VehicleDescription, *, with_arm_inertia: bool = True) -> pin.Model:
+    """Build the floating-base + 6R pinocchio model (constants only; create Data per user)."""
+    model = pin.Model()
+    model.name = desc.name
+    model.gravity = pin.Motion(np.array([0.0, 0.0, desc.environment.gravity_m_s2, 0.0, 0.0, 0.0]))
+    base = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), BASE_JOINT)
+    body = desc.body
+    model.appendBodyToJoint(base, pin.Inertia(body.mass_kg, np.zeros(3), np.diag(body.inertia_kg_m2)),
+                            pin.SE3.Identity())
+    parent = base
+    place = pin.SE3(rpy_matrix(desc.arm.mount_rpy_rad), np.asarray(desc.arm.mount_xyz_m, dtype=float))
+    armature = []
+    for name, link in zip(JOINT_NAMES, desc.arm.links):
+        j = model.addJoint(
+            parent, pin.JointModelRZ(), place, name,
+            max_effort=np.array([link.torque_limit_n_m]), max_velocity=np.array([link.velocity_limit_rad_s]),
+            min_config=np.array([link.q_min_rad]), max_config=np.array([link.q_max_rad]),
+        )
+        t_link = link_transform(link.a_m, link.d_m, link.alpha_rad)
+        if with_arm_inertia:
+            inertia = pin.Inertia(link.mass_kg, np.asarray(link.com_m, dtype=float), np.diag(link.inertia_kg_m2))
+            model.appendBodyToJoint(j, t_link.act(inertia), pin.SE3.Identity())
+        armature.append(link.armature_kg_m2)
+        parent, place = j, t_link
+    model.addFrame(pin.Frame(EE_FRAME, parent, 0, place, pin.FrameType.OP_FRAME))
+    model.armature = np.r_[np.zeros(6), armature]
+    # bounded base position so that pin.randomConfiguration stays finite
+    model.lowerPositionLimit[:3] = -1.0
+    model.upperPositionLimit[:3] = 1.0
+    return model
+
+
+def neutral_configuration(model: pin.Model, p_ned: np.ndarray, q_arm: np.ndarray) -> np.ndarray:
+    """q = [p_ned, identity quaternion, q_arm]."""
+    q = pin.neutral(model)
+    q[:3] = p_ned
+    q[7:] = q_arm
+    return q

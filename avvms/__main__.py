@@ -1,0 +1,5 @@
+import sys
+
+from avvms.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""MAVLink layer shared by the autopilot and the plant, and the MAVLink->Zenoh bridge."""
