@@ -43,7 +43,7 @@ def _generate(target: Path) -> None:
 
     defs = Path(pymavlink.__file__).parent / "dialects" / "v20"
     with tempfile.TemporaryDirectory() as tmp:
-        for name in ("common.xml", "standard.xml", "minimal.xml"):
+        for name in ("common.xml", "standard.xml", "minimal.xml", "development.xml"):
             shutil.copy(defs / name, tmp)
         xml = Path(tmp) / "avvms.xml"
         xml.write_text(dialect_xml())

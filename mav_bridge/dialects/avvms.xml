@@ -11,6 +11,8 @@
 -->
 <mavlink>
   <include>common.xml</include>
+  <!-- development.xml: the standard-modes messages AVAILABLE_MODES/CURRENT_MODE/AVAILABLE_MODES_MONITOR (435-437) -->
+  <include>development.xml</include>
   <version>3</version>
   <dialect>0</dialect>
   <enums>
