@@ -1,0 +1,166 @@
+"""The plant's constants (`PlantModel`: true, seeded-perturbed parameters) and per-step state (`PlantData`).
+
+The true parameters differ from the description the autopilot uses (MATH.md §10): rigid masses and
+inertias by a factor 1 + δ, δ ~ U[-0.2, 0.2] (one δ per body mass, one per body inertia), added mass and
+damping by δ ~ U[-0.3, 0.3] (one per hull coefficient, one per link for its added mass and one for its
+drag), centre of buoyancy of the hull shifted by U[-5, 5] mm per axis. The volumes stay nominal, so the
+true vehicle is not exactly neutrally buoyant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.hydrodynamics import N_BODIES, HydroBodies, build_hydro_bodies
+from autopilot.vehicle.rigid_body import build_model
+
+RIGID_SPREAD = 0.2
+HYDRO_SPREAD = 0.3
+BUOYANCY_CENTRE_SPREAD_M = 0.005
+
+ROLE_TRANSITION, ROLE_ROTOR, ROLE_WHEEL, ROLE_THRUSTER = 0, 1, 2, 3  # = dialect enum AVVMS_DRIVE_ROLE
+
+
+@dataclass(frozen=True)
+class PhysicsSwitches:
+    """Which effects the plant simulates (all on in normal runs; tests switch some off)."""
+
+    gravity: bool = True
+    buoyancy: bool = True
+    damping: bool = True  # fluid damping and drag, joint viscous friction
+    added_mass: bool = True
+    contact: bool = True
+    joint_limits: bool = True  # spring-damper end stops at the joint limits
+
+
+@dataclass(frozen=True)
+class ContactParameters:
+    """Ground contact at each unit's contact point (MATH.md §4.3, §11.4); [assume] values."""
+
+    stiffness_n_m: float = 2000.0  # normal spring per contact (static deflection ~4 mm at m g / 6)
+    damping_n_s_m: float = 60.0  # normal damper per contact (~0.7 of critical per unit share)
+    slip_velocity_m_s: float = 0.05  # longitudinal tanh slip scale of a wheel
+    lateral_velocity_m_s: float = 0.03  # lateral tanh scale (MATH.md's 0.01 is too stiff at 500 Hz)
+    foot_velocity_m_s: float = 0.03  # isotropic smooth Coulomb scale of a non-wheel contact
+    limit_stiffness_n_m_rad: float = 20.0  # joint end stop
+    limit_damping_n_m_s_rad: float = 0.5
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """True vehicle parameters (frozen), the pinocchio model built from them and the switches."""
+
+    description: VehicleDescription  # true (perturbed) parameters
+    nominal: VehicleDescription  # what the autopilot believes
+    pin_model: pin.Model
+    hydro: HydroBodies
+    switches: PhysicsSwitches
+    contact: ContactParameters
+    perturbation: dict[str, np.ndarray] = field(default_factory=dict)  # the drawn factors, for logs/tests
+
+    @classmethod
+    def from_description(cls, desc: VehicleDescription, rng: np.random.Generator | None = None, perturb: bool = True,
+                         switches: PhysicsSwitches | None = None,
+                         contact: ContactParameters | None = None) -> PlantModel:
+        """Draw the true parameters from `rng` (MATH.md §10) unless `perturb` is False."""
+        switches = switches or PhysicsSwitches()
+        if perturb:
+            if rng is None:
+                raise ValueError("a perturbed plant needs an explicit numpy Generator")
+            true_desc, hydro_factors, factors = _perturb(desc, rng)
+        else:
+            true_desc, factors = desc, {}
+            hydro_factors = (np.ones(N_BODIES), np.ones(N_BODIES), np.ones(N_BODIES))
+        hydro = build_hydro_bodies(true_desc).scaled(*hydro_factors)
+        pin_model = build_model(true_desc)
+        if not switches.gravity:
+            pin_model.gravity = pin.Motion.Zero()
+        return cls(true_desc, desc, pin_model, hydro, switches, contact or ContactParameters(), factors)
+
+
+def _perturb(desc: VehicleDescription, rng: np.random.Generator):
+    """Perturbed description + per-body hydro factors; the draw order is fixed (reproducible per seed)."""
+    body, arm = desc.body, desc.arm
+    n = len(arm.links)
+    f = {
+        "body_mass": 1 + rng.uniform(-RIGID_SPREAD, RIGID_SPREAD),
+        "body_inertia": 1 + rng.uniform(-RIGID_SPREAD, RIGID_SPREAD),
+        "link_mass": 1 + rng.uniform(-RIGID_SPREAD, RIGID_SPREAD, n),
+        "link_inertia": 1 + rng.uniform(-RIGID_SPREAD, RIGID_SPREAD, n),
+        "hull_added_mass": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, 6),
+        "hull_linear_damping": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, 6),
+        "hull_quadratic_damping": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, 6),
+        "hull_air_drag": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, 6),
+        "link_added_mass": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, n),
+        "link_damping": 1 + rng.uniform(-HYDRO_SPREAD, HYDRO_SPREAD, n),
+        "buoyancy_centre_offset_m": rng.uniform(-BUOYANCY_CENTRE_SPREAD_M, BUOYANCY_CENTRE_SPREAD_M, 3),
+    }
+
+    def scale(values, factors):
+        return tuple(float(v * k) for v, k in zip(values, np.broadcast_to(factors, (len(values),))))
+
+    new_body = dataclasses.replace(
+        body,
+        mass_kg=body.mass_kg * f["body_mass"],
+        inertia_kg_m2=scale(body.inertia_kg_m2, f["body_inertia"]),
+        added_mass=scale(body.added_mass, f["hull_added_mass"]),
+        linear_damping=scale(body.linear_damping, f["hull_linear_damping"]),
+        quadratic_damping=scale(body.quadratic_damping, f["hull_quadratic_damping"]),
+        air_drag=scale(body.air_drag, f["hull_air_drag"]),
+        centre_of_buoyancy_m=tuple(float(c) for c in np.add(body.centre_of_buoyancy_m, f["buoyancy_centre_offset_m"])),
+    )
+    links = tuple(
+        dataclasses.replace(lk, mass_kg=lk.mass_kg * f["link_mass"][i],
+                            inertia_kg_m2=scale(lk.inertia_kg_m2, f["link_inertia"][i]))
+        for i, lk in enumerate(arm.links)
+    )
+    true_desc = dataclasses.replace(desc, body=new_body, arm=dataclasses.replace(arm, links=links))
+    ones = np.ones(1)
+    hydro = (np.r_[ones, f["link_added_mass"]], np.r_[ones, f["link_damping"]], np.r_[ones, f["link_damping"]])
+    return true_desc, hydro, {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
+
+
+@dataclass
+class ActuatorCommand:
+    """One control period's command (validated and clamped by the caller; the plant clamps again).
+
+    motor: (6,) normalized in [-1, 1]; by unit role: rotor w = clip(u, 0, 1) * rotor_max_speed, thruster
+    w = u * water_max_speed, wheel: forward rolling speed setpoint u * wheel_max_speed (speed-controlled,
+    torque limited by wheel_max_torque; positive = rolling towards body +x); transition: motor stopped.
+    bevel_rad: (6,) commanded bevel angles (rad, any real value, wrapped). joint_torque: (6,) N m.
+    """
+
+    motor: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    bevel_rad: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    joint_torque: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+
+@dataclass
+class PlantData:
+    """Per-step state and outputs of the plant (world NED, body FRD, SI)."""
+
+    t_s: float = 0.0
+    q: np.ndarray = field(default_factory=lambda: np.zeros(13))  # [p_ned, quat x y z w, q_arm]
+    v: np.ndarray = field(default_factory=lambda: np.zeros(12))  # [v_body, w_body, qdot]
+    v_dot: np.ndarray = field(default_factory=lambda: np.zeros(12))  # last generalized acceleration
+    beta: np.ndarray = field(default_factory=lambda: np.zeros(6))  # bevel angles (rad, wrapped to [-pi, pi))
+    beta_cmd: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    motor_cmd: np.ndarray = field(default_factory=lambda: np.zeros(6))  # normalized command in force
+    motor_speed: np.ndarray = field(default_factory=lambda: np.zeros(6))  # rad/s (wheel role: wheel speed)
+    thrust: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N along the unit axis
+    role: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=np.int64))
+    unit_submerged_fraction: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    normal_force: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N
+    wheel_torque: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N m, wheel role
+    contact_mask: int = 0  # bit i: unit i touches the ground
+    submerged_fraction: float = 0.0  # hull, 0..1
+    body_submerged_fraction: np.ndarray = field(default_factory=lambda: np.zeros(N_BODIES))
+    joint_effort: np.ndarray = field(default_factory=lambda: np.zeros(6))  # applied motor torques (N m)
+    accel_body: np.ndarray = field(default_factory=lambda: np.zeros(3))  # base-origin acceleration, FRD (m/s²)
+    motor_power_w: float = 0.0
+    step_count: int = 0
