@@ -1,0 +1,1 @@
+"""The autopilot's nominal dynamic model (MATH.md §3, §6 C5)."""
