@@ -1,0 +1,1 @@
+"""Control allocation: drive geometry -> effectiveness matrix (effectiveness.py), matrix -> thrusts (allocator)."""

@@ -1,0 +1,82 @@
+"""Drive-unit effectiveness: bevel angles + drive geometry -> 6x6 wrench matrix and thrust limits (MATH.md §4).
+
+Pure functions, never inverts anything (the allocator does, STYLE.md §1 trait 3). Wrench convention:
+tau = [F; M] in body FRD, moment about the CG; column i is the wrench of 1 N of thrust of unit i.
+Roles: "rotor" (air, unidirectional, T = k_f w^2) and "thruster" (water, bidirectional, T = k_w w|w|).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from autopilot.vehicle.description import DrivesDescription
+from autopilot.vehicle.geometry import unit_axes_frd
+
+Role = Literal["rotor", "thruster"]
+
+
+@dataclass(frozen=True)
+class ThrustLimits:
+    """Per-unit thrust bounds (N) along each unit's axis."""
+
+    min_n: np.ndarray  # (6,)
+    max_n: np.ndarray  # (6,)
+
+
+def compute_effectiveness(drives: DrivesDescription, beta_rad: np.ndarray, medium_moment_constant: float) -> np.ndarray:
+    """(6, 6) effectiveness B: column i = [a_i ; r_i x a_i + s_i kappa a_i] (MATH.md §4, Allocation).
+
+    `beta_rad` (6,) are the (measured) bevel angles, `medium_moment_constant` is kappa = Q/T (m) of the
+    role in use (rotor_moment_constant_m in air, water_moment_constant_m in water).
+    """
+    axes = unit_axes_frd(drives, np.asarray(beta_rad, dtype=float))  # (6, 3) FRD unit thrust directions
+    positions = drives.unit_positions_m()  # (6, 3) FRD about the CG
+    spins = np.array([u.spin for u in drives.units], dtype=float)
+    moments = np.cross(positions, axes) + (spins * medium_moment_constant)[:, None] * axes
+    return np.vstack([axes.T, moments.T])
+
+
+def role_moment_constant(drives: DrivesDescription, role: Role) -> float:
+    """kappa = Q/T (m) of the role."""
+    return drives.rotor_moment_constant_m if role == "rotor" else drives.water_moment_constant_m
+
+
+def thrust_limits(drives: DrivesDescription, role: Role, failed: np.ndarray | None = None) -> ThrustLimits:
+    """Thrust bounds per unit: rotor 0..k_f w_max^2, thruster +-k_w w_max^2; a failed unit gets 0..0."""
+    if role == "rotor":
+        t_max = drives.rotor_thrust_coefficient * drives.rotor_max_speed_rad_s**2
+        lo, hi = np.zeros(6), np.full(6, t_max)
+    else:
+        t_max = drives.water_thrust_coefficient * drives.water_max_speed_rad_s**2
+        lo, hi = np.full(6, -t_max), np.full(6, t_max)
+    if failed is not None:
+        mask = np.asarray(failed, dtype=bool)
+        lo[mask] = 0.0
+        hi[mask] = 0.0
+    return ThrustLimits(lo, hi)
+
+
+def motor_command_from_thrust(drives: DrivesDescription, role: Role, thrust_n: np.ndarray) -> np.ndarray:
+    """Inverse thrust curve: thrust per unit (N) -> normalised motor channel u in [-1, 1].
+
+    Rotor: T = k_f (u w_max)^2, u in [0, 1] (negative thrust is clipped to 0).
+    Thruster: T = k_w w|w| with w = u w_max_water, u in [-1, 1]. Non-finite thrust maps to 0.
+    """
+    t = np.nan_to_num(np.asarray(thrust_n, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+    if role == "rotor":
+        u = np.sqrt(np.maximum(t, 0.0) / drives.rotor_thrust_coefficient) / drives.rotor_max_speed_rad_s
+        return np.clip(u, 0.0, 1.0)
+    u = np.sign(t) * np.sqrt(np.abs(t) / drives.water_thrust_coefficient) / drives.water_max_speed_rad_s
+    return np.clip(u, -1.0, 1.0)
+
+
+def thrust_from_motor_command(drives: DrivesDescription, role: Role, command: np.ndarray) -> np.ndarray:
+    """Forward thrust curve (N) of a normalised motor command, the inverse of `motor_command_from_thrust`."""
+    u = np.asarray(command, dtype=float)
+    if role == "rotor":
+        return drives.rotor_thrust_coefficient * (np.clip(u, 0.0, 1.0) * drives.rotor_max_speed_rad_s) ** 2
+    w = np.clip(u, -1.0, 1.0) * drives.water_max_speed_rad_s
+    return drives.water_thrust_coefficient * w * np.abs(w)

@@ -1,0 +1,106 @@
+"""Bounded QP allocation on OSQP 1.x, warm-started with a fixed sparsity pattern (MATH.md §4, §12.4).
+
+    min  1/2 effort |f|^2 + 1/2 sigma' S sigma + sum_k 1/2 p_k (alpha_k - 2)^2
+    s.t. B f - sigma - alpha_0 tau_0 - alpha_1 tau_1 = 0,   f_min <= f <= f_max,   0 <= alpha_k <= 1
+
+tau_k are the priority groups of the reachable wrench (allocator.py explains the design). Variables
+x = [f (n); sigma (6); alpha (2)]; A = [[B, -I, -tau_0, -tau_1], [I, 0, 0], [0, 0, I]]. The B and tau
+blocks are stored densely (explicit zeros kept), so `update(Ax=...)` never fails when entries pass
+through zero as the bevel angles change; Ax follows the CSC data order. A failed unit is excluded by the
+caller's bounds (0..0) and the others take over its share.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from autopilot.allocation.allocator import AllocationResult, AllocationWeights, build_result, inputs_finite
+from autopilot.allocation.pinv import failed_units, pseudo_inverse_and_range
+
+log = logging.getLogger(__name__)
+
+N_WRENCH = 6
+N_GROUPS = 2
+FAST_PATH_TOL_N = 1e-9
+
+
+def constraint_matrix(effectiveness: np.ndarray, tau_groups: np.ndarray) -> np.ndarray:
+    """Dense [[B, -I, -tau_0, -tau_1], [I, 0, 0], [0, 0, I]] for n = B.shape[1] units."""
+    n = effectiveness.shape[1]
+    return np.block([
+        [effectiveness, -np.eye(N_WRENCH), -tau_groups],
+        [np.eye(n), np.zeros((n, N_WRENCH + N_GROUPS))],
+        [np.zeros((N_GROUPS, n + N_WRENCH)), np.eye(N_GROUPS)],
+    ])
+
+
+class QpAllocator:
+    """OSQP allocator for n units; the problem is set up once and updated each call (warm start)."""
+
+    def __init__(self, n_units: int = 6, weights: AllocationWeights | None = None, *,
+                 eps: float = 1e-6, max_iter: int = 2000) -> None:
+        self.n_units = n_units
+        self.weights = weights or AllocationWeights()
+        self._masks = self.weights.group_masks()
+        self._slack = self.weights.slack_diagonal()
+        pattern = constraint_matrix(np.ones((N_WRENCH, n_units)), np.ones((N_WRENCH, N_GROUPS)))
+        rows, cols = np.nonzero(pattern)
+        a = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=pattern.shape)
+        # CSC data order: row index and column of every stored entry
+        self._rows = a.indices.copy()
+        self._cols = np.repeat(np.arange(a.shape[1]), np.diff(a.indptr))
+        self._p_diag = np.r_[np.full(n_units, self.weights.effort), self._slack, np.ones(N_GROUPS)]
+        m = a.shape[0]
+        self._solver = osqp.OSQP()
+        self._solver.setup(sp.diags(self._p_diag, format="csc"), np.zeros(a.shape[1]), a, np.zeros(m), np.ones(m),
+                           verbose=False, warm_starting=True, polishing=True, eps_abs=eps, eps_rel=eps,
+                           max_iter=max_iter, check_termination=5)
+        self._last: AllocationResult | None = None
+
+    def allocate(self, effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max_n: np.ndarray,
+                 wrench: np.ndarray) -> AllocationResult:
+        """Thrusts (N) that produce `wrench` ([N; N m], FRD about the CG) as well as the bounds allow."""
+        b = np.asarray(effectiveness, dtype=float)
+        lo, hi, tau = (np.asarray(x, dtype=float) for x in (thrust_min_n, thrust_max_n, wrench))
+        valid_shapes = b.shape == (N_WRENCH, self.n_units) and lo.shape == hi.shape == (self.n_units,)
+        if not valid_shapes or tau.shape != (N_WRENCH,) or not inputs_finite(b, lo, hi, tau) or np.any(lo > hi):
+            return self._rejected(b.shape)
+        b_active = np.where(failed_units(lo, hi), 0.0, b)
+        pinv, projector = pseudo_inverse_and_range(b_active, self.weights.range_tol)
+        reachable = projector @ tau
+        f_exact = pinv @ reachable
+        if np.all(f_exact >= lo - FAST_PATH_TOL_N) and np.all(f_exact <= hi + FAST_PATH_TOL_N):
+            result = build_result(b, lo, hi, tau, f_exact, "exact")
+        else:
+            result = self._solve_qp(b, lo, hi, tau, reachable)
+        self._last = result
+        return result
+
+    def _solve_qp(self, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarray,
+                  reachable: np.ndarray) -> AllocationResult:
+        n = self.n_units
+        groups = np.column_stack([np.where(mask, reachable, 0.0) for mask in self._masks])
+        p_alpha = np.asarray(self.weights.reward) * np.einsum("ik,i,ik->k", groups, self._slack, groups)
+        p_alpha = np.maximum(p_alpha, 1e-9)  # an empty group keeps a strictly convex alpha term
+        p_diag = np.r_[self._p_diag[: n + N_WRENCH], p_alpha]
+        self._solver.update(Px=p_diag, q=np.r_[np.zeros(n + N_WRENCH), -2.0 * p_alpha],
+                            Ax=constraint_matrix(b, groups)[self._rows, self._cols],
+                            l=np.r_[np.zeros(N_WRENCH), lo, np.zeros(N_GROUPS)],
+                            u=np.r_[np.zeros(N_WRENCH), hi, np.ones(N_GROUPS)])
+        res = self._solver.solve(raise_error=False)
+        status = str(res.info.status)
+        x = res.x
+        if res.info.status_val not in (1, 2) or x is None or not np.all(np.isfinite(x)):
+            log.warning("OSQP allocation failed (%s); falling back to clipped least squares", status)
+            x = np.r_[np.linalg.lstsq(b, tau, rcond=None)[0], np.zeros(N_WRENCH), np.zeros(N_GROUPS)]
+        scale = (float(np.clip(x[-2], 0.0, 1.0)), float(np.clip(x[-1], 0.0, 1.0)))
+        return build_result(b, lo, hi, tau, x[:n], status, int(res.info.iter), scale)
+
+    def _rejected(self, shape: tuple[int, ...]) -> AllocationResult:
+        log.warning("allocation input rejected (shape %s; non-finite values or min > max)", shape)
+        thrust = self._last.thrust_n if self._last is not None else np.zeros(self.n_units)
+        return AllocationResult(thrust, np.zeros(N_WRENCH), 0, True, "rejected_input")

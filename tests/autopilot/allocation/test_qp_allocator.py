@@ -1,0 +1,134 @@
+"""QP allocation (OSQP): feasible wrenches reproduced, infeasible ones saturate sensibly, failed units."""
+
+import logging
+
+import numpy as np
+import pytest
+
+from autopilot.allocation.effectiveness import compute_effectiveness, role_moment_constant, thrust_limits
+from autopilot.allocation.qp import QpAllocator
+from autopilot.vehicle.loader import load_description
+
+DESC = load_description()
+WEIGHT_N = DESC.total_mass_kg * DESC.environment.gravity_m_s2
+
+
+def setup(domain: str, role: str, failed=None):
+    drives = DESC.drives
+    b = compute_effectiveness(drives, drives.bevel_for_domain(domain), role_moment_constant(drives, role))
+    return b, thrust_limits(drives, role, failed)
+
+
+def assert_within_bounds(result, lim):
+    assert np.all(result.thrust_n >= lim.min_n - 1e-9) and np.all(result.thrust_n <= lim.max_n + 1e-9)
+
+
+@pytest.mark.parametrize("domain, role", [("fly", "rotor"), ("swim", "thruster")])
+def test_feasible_wrench_reproduced(domain, role):
+    b, lim = setup(domain, role)
+    alloc = QpAllocator()
+    for tau in ([0, 0, -WEIGHT_N, 0, 0, 0], [2.0, -1.0, -WEIGHT_N, 0.3, -0.2, 0.1]):
+        res = alloc.allocate(b, lim.min_n, lim.max_n, np.array(tau))
+        assert np.linalg.norm(b @ res.thrust_n - tau) < 1e-10
+        assert not res.saturated
+        assert_within_bounds(res, lim)
+
+
+def test_pure_thrust_overload_keeps_direction():
+    """Three times the weight straight up: the achieved wrench stays a pure vertical force."""
+    b, lim = setup("swim", "thruster")
+    tau = np.array([0, 0, -3 * WEIGHT_N, 0, 0, 0])
+    res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    assert res.saturated and res.saturation_mask != 0
+    assert_within_bounds(res, lim)
+    achieved = b @ res.thrust_n
+    np.testing.assert_allclose(res.unallocated, tau - achieved, atol=1e-12)
+    assert achieved[2] < -WEIGHT_N  # it produces more than hover, but not all of it
+    # off-axis components stay small relative to what is produced (direction preserved)
+    assert np.linalg.norm(np.delete(achieved, 2)) < 0.02 * abs(achieved[2])
+
+
+def test_infeasible_wrench_priorities_no_sign_flip():
+    """Thrust overload plus roll and yaw: the low group (yaw) gives up first, no axis flips sign."""
+    b, lim = setup("swim", "thruster")
+    tau = np.array([0, 0, -3 * WEIGHT_N, 0.5, 0.0, 0.3])
+    res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    assert_within_bounds(res, lim)
+    assert res.saturated
+    achieved = b @ res.thrust_n
+    assert res.scale[0] > 0.3 and res.scale[1] < res.scale[0]
+    assert achieved[3] > 0.0 and achieved[5] > -0.1  # roll kept positive, yaw not reversed
+    cos = achieved @ tau / (np.linalg.norm(achieved) * np.linalg.norm(tau))
+    assert cos > 0.999
+    high = achieved[2:5] @ tau[2:5] / (np.linalg.norm(achieved[2:5]) * np.linalg.norm(tau[2:5]))
+    assert high > 0.99999  # the high-priority group keeps its direction
+
+
+def test_lateral_force_unreachable_at_zero_bevel():
+    """Rank 4: a lateral force is reported unallocated and does not scale down thrust and attitude."""
+    drives = DESC.drives
+    b = compute_effectiveness(drives, np.zeros(6), drives.rotor_moment_constant_m)
+    lim = thrust_limits(drives, "rotor")
+    tau = np.array([3.0, -2.0, -WEIGHT_N, 0.2, -0.1, 0.05])
+    res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    np.testing.assert_allclose(res.unallocated, [3.0, -2.0, 0, 0, 0, 0], atol=1e-9)
+    assert res.saturated
+
+
+def test_failed_unit_excluded_and_rest_reallocated():
+    failed = np.array([False, False, False, True, False, False])
+    b, lim = setup("swim", "thruster", failed)
+    f_nominal = np.array([12.0, -3.0, 8.0, 0.0, 10.0, 5.0])
+    tau = b @ f_nominal  # a wrench the five healthy units can make
+    res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    assert res.thrust_n[3] == 0.0
+    assert np.linalg.norm(b @ res.thrust_n - tau) < 1e-9
+    assert res.saturation_mask & (1 << 3) == 0
+    # a wrench that needs the failed unit saturates gracefully instead of crashing
+    res = QpAllocator().allocate(b, lim.min_n, lim.max_n, np.array([0, 0, -2.5 * WEIGHT_N, 0.5, 0, 0]))
+    assert res.thrust_n[3] == 0.0 and res.saturated
+    assert_within_bounds(res, lim)
+
+
+def test_sparsity_robust_when_entries_pass_through_zero():
+    """Bevels swept through angles where entries of B are exactly zero; every update succeeds."""
+    drives = DESC.drives
+    lim = thrust_limits(drives, "rotor")
+    alloc = QpAllocator()
+    tau = np.array([0.5, -0.3, -WEIGHT_N, 0.05, -0.02, 0.01])
+    for beta in np.linspace(0.0, np.pi / 3, 25):
+        b = compute_effectiveness(drives, np.full(6, beta) * [1, 1, -1, -1, 1, 1], drives.rotor_moment_constant_m)
+        res = alloc.allocate(b, lim.min_n, lim.max_n, tau)
+        assert res.status != "rejected_input"
+        assert_within_bounds(res, lim)
+        reachable = np.linalg.matrix_rank(b, tol=1e-9) == 6
+        if reachable and not res.saturated:
+            assert np.linalg.norm(b @ res.thrust_n - tau) < 1e-9
+    assert np.count_nonzero(compute_effectiveness(drives, np.zeros(6), 0.0) == 0.0) > 0
+
+
+def test_warm_started_sequence_is_consistent():
+    """A slowly varying saturated sequence: every step solved, thrusts move smoothly."""
+    b, lim = setup("fly", "rotor")
+    alloc = QpAllocator()
+    prev = None
+    for k in range(50):
+        tau = np.array([0, 0, -2.0 * WEIGHT_N * (1 + 0.01 * k), 0.1 * np.sin(0.1 * k), 0, 0])
+        res = alloc.allocate(b, lim.min_n, lim.max_n, tau)
+        assert res.status in ("solved", "exact")
+        assert_within_bounds(res, lim)
+        if prev is not None:
+            assert np.max(np.abs(res.thrust_n - prev)) < 1.0
+        prev = res.thrust_n
+
+
+def test_bad_input_rejected_keeps_previous(caplog):
+    b, lim = setup("fly", "rotor")
+    alloc = QpAllocator()
+    good = alloc.allocate(b, lim.min_n, lim.max_n, np.array([0, 0, -WEIGHT_N, 0, 0, 0]))
+    with caplog.at_level(logging.WARNING):
+        bad = alloc.allocate(b, lim.min_n, lim.max_n, np.array([0, 0, np.nan, 0, 0, 0]))
+    assert bad.status == "rejected_input"
+    np.testing.assert_array_equal(bad.thrust_n, good.thrust_n)
+    assert "rejected" in caplog.text
+    assert alloc.allocate(b[:, :5], lim.min_n, lim.max_n, np.zeros(6)).status == "rejected_input"
