@@ -1,0 +1,1 @@
+"""Trajectory planning: pure functions of time giving position, velocity, acceleration and attitude (MATH.md §9)."""

@@ -1,0 +1,73 @@
+"""Position trajectories: cubic splines through timed waypoints in R^3 (MATH.md §9, paper eq. 20).
+
+`SplineTrajectory` is a pure function of time t (s) -> (p, v, a); frame-agnostic (the caller's frame,
+e.g. world NED). Before the first and after the last waypoint the end point is held (v = a = 0).
+Two shapes:
+- "clamped" (default): one `scipy.interpolate.CubicSpline(bc_type="clamped")` through all waypoints:
+  zero velocity at the two ends, continuous acceleration, the waypoints passed without stopping.
+- "stop": a cubic Hermite segment per interval with zero velocity at every waypoint, so a repeated
+  waypoint is an exact hold (the paper's hover windows) and no segment overshoots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
+
+Shape = Literal["clamped", "stop"]
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """Position (m), velocity (m/s) and acceleration (m/s^2) at one time."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class SplineTrajectory:
+    """Cubic spline through (times_s[i], points[i]); immutable after construction."""
+
+    def __init__(self, times_s: np.ndarray, points: np.ndarray, shape: Shape = "clamped") -> None:
+        t = np.asarray(times_s, dtype=float)
+        y = np.asarray(points, dtype=float)
+        if y.ndim == 1:
+            y = y[:, None]
+        if t.ndim != 1 or t.size < 2 or y.shape[0] != t.size:
+            raise ValueError(f"need >= 2 waypoints with one time each, got times {t.shape} and points {y.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+            raise ValueError("waypoint times and points must be finite")
+        if np.any(np.diff(t) <= 0.0):
+            raise ValueError("waypoint times must be strictly increasing")
+        if shape == "clamped":
+            self._p: PPoly = CubicSpline(t, y, bc_type="clamped", axis=0)
+        elif shape == "stop":
+            self._p = CubicHermiteSpline(t, y, np.zeros_like(y), axis=0)
+        else:
+            raise ValueError(f"unknown spline shape {shape!r}")
+        self._v = self._p.derivative(1)
+        self._a = self._p.derivative(2)
+        self.times_s = t
+        self.points = y
+
+    @property
+    def start_s(self) -> float:
+        return float(self.times_s[0])
+
+    @property
+    def end_s(self) -> float:
+        return float(self.times_s[-1])
+
+    def sample(self, t_s: float) -> TrajectorySample:
+        """(p, v, a) at time t_s; held at the end points outside [start_s, end_s]."""
+        if not np.isfinite(t_s):
+            raise ValueError(f"time must be finite, got {t_s}")
+        if t_s < self.start_s or t_s > self.end_s:
+            end = self.points[0] if t_s < self.start_s else self.points[-1]
+            zero = np.zeros_like(end)
+            return TrajectorySample(end.copy(), zero, zero.copy())
+        return TrajectorySample(self._p(t_s), self._v(t_s), self._a(t_s))
