@@ -1,0 +1,297 @@
+"""HIL lockstep TCP server: PX4's simulator-MAVLink protocol (HIL_AND_BRIDGE_ANCHORS.md §1.3); no physics.
+
+One step: the current step's sensor messages (`mav_bridge.hil`, stamped with sim time) go to the client;
+the server waits for a lockstep HIL_ACTUATOR_CONTROLS answering that `time_usec` (and, once the client has
+sent lockstep AVVMS_JOINT_TORQUE_COMMANDs, for one of those too), then advances the plant one control
+period. Until the client answers (start-up, after a reconnect, after a rejected command) the same bytes
+are re-sent every `resend_period_s` of wall time without stepping. Bad input never steps the plant:
+non-finite values are rejected, out-of-range values clamped, malformed bytes skipped, each kind logged
+once per connection; a second client gets a STATUSTEXT and is closed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import socket
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from mav_bridge.hil import HilCodec, actuator_controls_from_msg, joint_torque_from_msg
+
+log = logging.getLogger(__name__)
+
+BUSY_TEXT = "sitl: a client is already connected"
+_RECV_BYTES = 65536
+
+
+class Stepper(Protocol):
+    """What the server drives: the encoded sensor bytes of the current step and a one-period advance."""
+
+    time_usec: int
+    frame_bytes: bytes
+
+    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> None: ...
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    host: str
+    port: int
+    speed: float = 1.0  # pacing: F x real time; 0 = free-run
+    torque_limits_n_m: tuple[float, ...] = (10.0,) * 6
+    resend_period_s: float = 0.1
+
+
+class _Connection:
+    """One autopilot client: socket, parser, output queue and what it has sent for the current step."""
+
+    def __init__(self, sock: socket.socket, peer: Any):
+        self.sock, self.peer = sock, peer
+        self.codec = HilCodec()  # parser only; the server's own codec packs
+        self.out = bytearray()
+        self.controls: Any = None  # validated ActuatorControls answering the current step
+        self.torque: np.ndarray | None = None  # validated torques answering the current step
+        self.torque_lockstep = False  # the client sends lockstep joint torque commands
+        self.logged: Counter[str] = Counter()
+        self.resend_at = 0.0
+
+
+class HilServer:
+    """Single-threaded lockstep server around a `Stepper` (see the module docstring)."""
+
+    def __init__(self, stepper: Stepper, config: ServerConfig):
+        self.stepper, self.config = stepper, config
+        self._limits = np.asarray(config.torque_limits_n_m, dtype=float)
+        self._held_torque = np.zeros(len(self._limits))
+        self._busy_codec = HilCodec()  # separate sequence counter: refusals do not change the step stream
+        self._client: _Connection | None = None
+        self._listener: socket.socket | None = None
+        self._anchor: tuple[float, int] | None = None  # (wall s, sim us) for pacing
+        self._send_at = 0.0
+        self._frame_queued = True  # the current step's bytes have been handed to the connection
+        self.stopping = False
+
+    # -- lifecycle -------------------------------------------------------------------------------------
+    def listen(self) -> str:
+        """Bind and listen; returns the URL (tcp://host:port)."""
+        self._listener = socket.create_server((self.config.host, self.config.port), backlog=4)
+        self._listener.setblocking(False)
+        host, port = self._listener.getsockname()[:2]
+        return f"tcp://{host}:{port}"
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._drop_client("server stopping")
+        if self._listener is not None:
+            self._listener.close()
+            self._listener = None
+
+    def serve_forever(self) -> None:
+        while not self.stopping:
+            self.poll(0.2)
+
+    # -- one iteration ---------------------------------------------------------------------------------
+    def poll(self, max_wait_s: float) -> None:
+        """Wait up to `max_wait_s` for socket events or timers and handle them."""
+        now = time.monotonic()
+        c = self._client
+        deadline = now + max_wait_s
+        if c is not None:
+            deadline = min(deadline, c.resend_at)
+        if not self._frame_queued:
+            deadline = min(deadline, self._send_at)
+        rlist = [self._listener] + ([c.sock] if c is not None else [])
+        wlist = [c.sock] if c is not None and c.out else []
+        try:
+            readable, writable, _ = select.select(rlist, wlist, [], max(0.0, deadline - now))
+        except InterruptedError:
+            return
+        if self._listener in readable:
+            self._accept()
+        if c is not None and c is self._client and c.sock in readable:
+            self._receive(c)
+        if c is not None and c is self._client and c.sock in writable:
+            self._flush(c)
+        self._maybe_step()
+        self._send_due()
+
+    def _accept(self) -> None:
+        try:
+            sock, peer = self._listener.accept()
+        except OSError:
+            return
+        if self._client is not None:
+            log.warning("refused a second client %s: %s (serving %s)", peer, BUSY_TEXT, self._client.peer)
+            try:
+                sock.setblocking(True)
+                sock.settimeout(0.5)
+                sock.sendall(self._busy_codec.pack_statustext(BUSY_TEXT))
+            except OSError:
+                pass
+            sock.close()
+            return
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self._client = _Connection(sock, peer)
+        self._anchor = None
+        log.info("client %s connected: serving the step at t=%.3f s (time_usec %d)", peer,
+                 self.stepper.time_usec / 1e6, self.stepper.time_usec)
+        if self._frame_queued:
+            self._queue_frame(self._client)
+
+    def _drop_client(self, reason: str) -> None:
+        c = self._client
+        self._client = None
+        if c is None:
+            return
+        extra = ", ".join(f"{k}: {n}" for k, n in sorted(c.logged.items()) if n > 1)
+        log.info("client %s disconnected (%s) at t=%.3f s; state kept, waiting for a client%s", c.peer, reason,
+                 self.stepper.time_usec / 1e6, f" [counts: {extra}]" if extra else "")
+        try:
+            c.sock.close()
+        except OSError:
+            pass
+
+    def _receive(self, c: _Connection) -> None:
+        try:
+            data = c.sock.recv(_RECV_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError as exc:
+            self._drop_client(f"receive error: {exc}")
+            return
+        if not data:
+            self._drop_client("closed by the client")
+            return
+        try:
+            messages = c.codec.parse(data)
+        except Exception as exc:  # pymavlink in robust mode should not raise; never let it crash the plant
+            self._once(c, "parser", f"MAVLink parser error {exc!r}: bytes dropped")
+            c.codec = HilCodec()
+            return
+        for msg in messages:
+            self._handle(c, msg)
+
+    def _flush(self, c: _Connection) -> None:
+        try:
+            sent = c.sock.send(c.out)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError as exc:
+            self._drop_client(f"send error: {exc}")
+            return
+        del c.out[:sent]
+
+    # -- messages --------------------------------------------------------------------------------------
+    def _once(self, c: _Connection, kind: str, text: str) -> None:
+        """Log `text` the first time `kind` happens on this connection; count the rest."""
+        c.logged[kind] += 1
+        if c.logged[kind] == 1:
+            log.warning("%s (logged once per connection)", text)
+
+    def _handle(self, c: _Connection, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            reason = str(getattr(msg, "reason", "bad data"))
+            key = "unknown message id" if "unknown MAVLink message ID" in reason else reason.split(" 0x")[0][:40]
+            self._once(c, f"bad:{key}", f"skipped malformed MAVLink bytes from {c.peer}: {reason}")
+        elif kind == "HIL_ACTUATOR_CONTROLS":
+            self._on_controls(c, actuator_controls_from_msg(msg))
+        elif kind == "AVVMS_JOINT_TORQUE_COMMAND":
+            self._on_torque(c, joint_torque_from_msg(msg))
+        elif kind not in ("HEARTBEAT",):
+            self._once(c, f"ignored:{kind}", f"ignoring {kind} from {c.peer} (not part of the HIL link)")
+
+    def _answers_current_step(self, c: _Connection, kind: str, time_usec: int) -> bool:
+        now = self.stepper.time_usec
+        if time_usec == now:
+            return True
+        if time_usec < now:  # normal after a re-send: an answer to a step already taken
+            log.debug("stale %s for t=%d us (current %d us) ignored", kind, time_usec, now)
+        else:
+            self._once(c, f"future:{kind}", f"{kind} time_usec {time_usec} is not the current step {now}: "
+                                            "ignored (answer with the HIL_SENSOR time_usec)")
+        return False
+
+    def _on_controls(self, c: _Connection, ctrl: Any) -> None:
+        if not ctrl.lockstep:
+            self._once(c, "no-lockstep", "HIL_ACTUATOR_CONTROLS without the lockstep flag (flags bit 0): ignored")
+            return
+        if not self._answers_current_step(c, "HIL_ACTUATOR_CONTROLS", ctrl.time_usec):
+            return
+        used = np.asarray(ctrl.raw[:12], dtype=float)
+        if not np.all(np.isfinite(used)):
+            bad = [i for i in range(12) if not math.isfinite(used[i])]
+            self._once(c, "controls:non-finite", f"rejected HIL_ACTUATOR_CONTROLS at t={ctrl.time_usec} us: "
+                                                 f"non-finite channel(s) {bad}; not stepping, state kept")
+            return
+        if np.any(np.abs(used) > 1.0):
+            bad = [i for i in range(12) if abs(used[i]) > 1.0]
+            self._once(c, "controls:range", f"HIL_ACTUATOR_CONTROLS channel(s) {bad} outside [-1, 1]: clamped")
+        c.controls = ctrl
+
+    def _on_torque(self, c: _Connection, cmd: Any) -> None:
+        c.torque_lockstep = c.torque_lockstep or cmd.lockstep
+        if not self._answers_current_step(c, "AVVMS_JOINT_TORQUE_COMMAND", cmd.time_usec):
+            return
+        torque = np.asarray(cmd.torque_n_m, dtype=float)
+        if not np.all(np.isfinite(torque)):
+            self._once(c, "torque:non-finite", f"rejected AVVMS_JOINT_TORQUE_COMMAND at t={cmd.time_usec} us: "
+                                               f"non-finite torque {torque.tolist()}; keeping the last torques")
+            return
+        if np.any(np.abs(torque) > self._limits):
+            self._once(c, "torque:range", f"joint torque {torque.tolist()} outside the limits "
+                                          f"{self._limits.tolist()} N m: clamped")
+        c.torque = np.clip(torque, -self._limits, self._limits)
+
+    # -- stepping and sending --------------------------------------------------------------------------
+    def _maybe_step(self) -> None:
+        c = self._client
+        if c is None or c.controls is None or not self._frame_queued:
+            return
+        if c.torque_lockstep and c.torque is None:
+            return
+        if c.torque is not None:
+            self._held_torque = c.torque
+        motor = np.clip(c.controls.motor, -1.0, 1.0)
+        bevel = np.clip(c.controls.bevel_rad, -math.pi, math.pi)
+        c.controls, c.torque = None, None
+        self.stepper.advance(motor, bevel, self._held_torque)
+        self._schedule_send()
+
+    def _schedule_send(self) -> None:
+        """Pace the next frame at `speed` x real time (free-run when speed is 0)."""
+        self._frame_queued = False
+        now = time.monotonic()
+        if self.config.speed <= 0.0:
+            self._send_at = now
+            return
+        if self._anchor is None:
+            self._anchor = (now, self.stepper.time_usec)
+        wall0, sim0 = self._anchor
+        self._send_at = wall0 + (self.stepper.time_usec - sim0) / 1e6 / self.config.speed
+        if self._send_at < now - 0.1:  # fell behind (slow client or machine): re-anchor, do not rush
+            self._anchor, self._send_at = (now, self.stepper.time_usec), now
+
+    def _send_due(self) -> None:
+        now = time.monotonic()
+        c = self._client
+        if not self._frame_queued and now >= self._send_at:
+            self._frame_queued = True
+            if c is not None:
+                self._queue_frame(c)
+        elif c is not None and self._frame_queued and now >= c.resend_at and not c.out:
+            log.debug("re-sending step t=%d us (no answer yet)", self.stepper.time_usec)
+            self._anchor = None
+            self._queue_frame(c)
+
+    def _queue_frame(self, c: _Connection) -> None:
+        c.out += self.stepper.frame_bytes
+        c.resend_at = time.monotonic() + self.config.resend_period_s
+        self._flush(c)

@@ -1,0 +1,85 @@
+"""Sensor models of the plant: each is a function (PlantData snapshot, params, rng) -> reading.
+
+`SensorSuite` samples all of them once per lockstep step and assembles the `mav_bridge.hil.SensorFrame`
+the HIL server sends. Every sensor draws from its own child of the injected generator, so one seed gives
+one noise stream per sensor whatever the GPS rate or the fix state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mav_bridge.hil import ContactState, GeodeticOrigin, GroundTruth, ImuBaro, SensorFrame
+from sitl.sensors.baro import BaroParams, read_baro
+from sitl.sensors.encoders import EncoderParams, read_drives, read_joints
+from sitl.sensors.gps import GpsParams, read_gps
+from sitl.sensors.imu import ImuParams, ImuState, read_imu, rotation_body_to_ned, specific_force_frd
+from sitl.sensors.mag import MagParams, read_mag
+
+__all__ = ["SensorParams", "SensorSuite", "ImuParams", "MagParams", "BaroParams", "GpsParams", "EncoderParams"]
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """All sensor parameters; `gps_period_steps`: HIL_GPS on every n-th step (5 at 125 Hz = 25 Hz)."""
+
+    imu: ImuParams = field(default_factory=ImuParams)
+    mag: MagParams = field(default_factory=MagParams)
+    baro: BaroParams = field(default_factory=BaroParams)
+    gps: GpsParams = field(default_factory=GpsParams)
+    encoders: EncoderParams = field(default_factory=EncoderParams)
+    gps_period_steps: int = 5
+
+    @classmethod
+    def for_world(cls, origin: GeodeticOrigin, water_surface_z: float, gravity_m_s2: float,
+                  water_density_kg_m3: float, gps_period_steps: int = 5) -> SensorParams:
+        """Default noise figures placed in a world: home, water surface (NED z), the plant's g and rho."""
+        return cls(imu=ImuParams(gravity_m_s2=gravity_m_s2),
+                   baro=BaroParams(home_alt_m=origin.alt_m, water_surface_z=water_surface_z,
+                                   water_density_kg_m3=water_density_kg_m3, gravity_m_s2=gravity_m_s2),
+                   gps=GpsParams(origin=origin, water_surface_z=water_surface_z),
+                   gps_period_steps=max(1, int(gps_period_steps)))
+
+
+def ground_truth(data: Any, origin: GeodeticOrigin, wind_ned: np.ndarray, gravity_m_s2: float) -> GroundTruth:
+    """Noise-free state of the plant snapshot for HIL_STATE_QUATERNION."""
+    quat_xyzw = np.asarray(data.q[3:7], dtype=float)
+    vel_ned = rotation_body_to_ned(quat_xyzw) @ np.asarray(data.v[0:3], dtype=float)
+    lat, lon, alt = origin.to_geodetic(np.asarray(data.q[0:3], dtype=float))
+    return GroundTruth(quat_wxyz=np.roll(quat_xyzw, 1), rates_frd=np.asarray(data.v[3:6], dtype=float), lat_deg=lat,
+                       lon_deg=lon, alt_m=alt, vel_ned_m_s=vel_ned,
+                       airspeed_m_s=float(np.linalg.norm(vel_ned - np.asarray(wind_ned))),
+                       specific_force_frd=specific_force_frd(data, gravity_m_s2))
+
+
+def contact_state(data: Any) -> ContactState:
+    mask = data.contact_mask
+    if not np.isscalar(mask):  # a boolean array per unit
+        mask = int(sum(1 << i for i, touching in enumerate(np.asarray(mask).reshape(-1)) if touching))
+    return ContactState(np.asarray(data.normal_force, dtype=float), int(mask), float(data.submerged_fraction))
+
+
+class SensorSuite:
+    """Samples every sensor of one plant; holds the sensors' state (IMU biases) and their generators."""
+
+    def __init__(self, params: SensorParams, world: Any, rng: np.random.Generator):
+        self.params = params
+        self.world = world
+        self._imu_rng, self._mag_rng, self._baro_rng, self._gps_rng, self._enc_rng = rng.spawn(5)
+        self.imu_state = ImuState.initial(params.imu, self._imu_rng)
+
+    def read(self, data: Any, step_index: int, time_usec: int, dt_s: float) -> SensorFrame:
+        """The sensor frame of step `step_index` (sim time `time_usec`); GPS on every gps_period_steps-th step."""
+        p = self.params
+        imu = read_imu(data, p.imu, self.imu_state, dt_s, self._imu_rng)
+        baro = read_baro(data, p.baro, self._baro_rng)
+        imu_baro = ImuBaro(imu.accel_frd, imu.gyro_frd, read_mag(data, p.mag, self._mag_rng), baro.abs_pressure_pa,
+                           baro.pressure_alt_m, baro.temperature_c)
+        gps = read_gps(data, p.gps, self._gps_rng) if step_index % p.gps_period_steps == 0 else None
+        truth = ground_truth(data, p.gps.origin, self.world.wind_ned(np.asarray(data.q[0:3])), p.imu.gravity_m_s2)
+        return SensorFrame(time_usec=time_usec, imu=imu_baro, gps=gps, truth=truth,
+                           joints=read_joints(data, p.encoders, self._enc_rng),
+                           drives=read_drives(data, p.encoders, self._enc_rng), contact=contact_state(data))

@@ -1,0 +1,49 @@
+"""Joint and bevel encoders: quantised angles plus white noise; joint rates with noise; applied torques."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mav_bridge.hil import DriveState, JointState
+
+
+@dataclass(frozen=True)
+class EncoderParams:
+    """Resolutions (rad per count) and noise sigmas (rad, rad/s, N m)."""
+
+    joint_resolution_rad: float = 2.0 * np.pi / 2**14  # 14-bit absolute encoder
+    joint_noise_sigma_rad: float = 1.0e-4
+    joint_rate_noise_sigma_rad_s: float = 5.0e-3
+    effort_noise_sigma_n_m: float = 0.0
+    bevel_resolution_rad: float = 2.0 * np.pi / 2**12  # 12-bit servo encoder
+    bevel_noise_sigma_rad: float = 5.0e-4
+
+
+def quantise(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
+    """Round angles to the nearest encoder count."""
+    return np.round(np.asarray(angle_rad) / resolution_rad) * resolution_rad
+
+
+def wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def read_joints(data: Any, params: EncoderParams, rng: np.random.Generator) -> JointState:
+    """Arm joint encoders of the plant snapshot (q[7:13], v[6:12], joint_effort)."""
+    noise = rng.standard_normal((3, 6))
+    q = quantise(np.asarray(data.q[7:13]) + params.joint_noise_sigma_rad * noise[0], params.joint_resolution_rad)
+    qd = np.asarray(data.v[6:12]) + params.joint_rate_noise_sigma_rad_s * noise[1]
+    effort = np.asarray(data.joint_effort, dtype=float) + params.effort_noise_sigma_n_m * noise[2]
+    return JointState(q, qd, effort)
+
+
+def read_drives(data: Any, params: EncoderParams, rng: np.random.Generator) -> DriveState:
+    """Bevel encoders (wrapped to [-pi, pi)), motor speeds, thrusts and roles of the six drive units."""
+    beta = quantise(np.asarray(data.beta) + params.bevel_noise_sigma_rad * rng.standard_normal(6),
+                    params.bevel_resolution_rad)
+    return DriveState(wrap_pi(beta), np.asarray(data.motor_speed, dtype=float), np.asarray(data.thrust, dtype=float),
+                      tuple(int(r) for r in data.role))
