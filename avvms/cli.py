@@ -11,6 +11,8 @@ import sys
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sitl": ("sitl.cli", "run the SITL plant (HIL TCP server, clock master)"),
+    "bridge": ("mav_bridge.bridge_cli", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
+    "telemetry": ("mav_bridge.telemetry_cli", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
 }
 
 

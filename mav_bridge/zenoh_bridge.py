@@ -1,0 +1,184 @@
+"""The MAVLink -> Zenoh bridge process (DESIGN.md §5): one session, a publisher per stream, latched status,
+a liveliness token per vehicle while its heartbeat is fresh, a queryable answering the latest value of every key.
+
+Works for any MAVLink 2 vehicle: every message goes to `mavlink/<MSGNAME>`; the named streams appear when the
+vehicle sends what they are made of. Vehicles on one link are kept apart by sysid. Holds the side effects only:
+payloads come from `codec` and `streams`.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import threading
+import time
+from collections import Counter
+from collections.abc import Mapping
+from typing import Any, Protocol
+
+import zenoh
+from zenoh import ext
+
+from mav_bridge.codec import encode_json, message_source, message_to_dict
+from mav_bridge.keys import KeySpace
+from mav_bridge.streams import VehicleStreams, is_vehicle_heartbeat
+
+log = logging.getLogger(__name__)
+
+HIGH_RATE_STREAMS = frozenset({"pose", "joints", "ee", "drives"})
+LATCHED_STREAMS = {"status": 1, "statustext": 10}  # stream -> cache depth for late joiners
+TICK_PERIOD_S = 0.1
+STATUS_HEARTBEAT_S = 0.5  # sporadic miss-detection heartbeat of latched streams (rmw_zenoh's TRANSIENT_LOCAL choice)
+LOG_EVERY = 100  # log the 1st, 101st, ... bad frame, not every one
+
+
+class Egress(Protocol):
+    """An extra output (the ROS 2 egress) fed with the derived streams and the raw messages."""
+
+    def on_stream(self, sysid: int, stream: str, payload: dict[str, Any]) -> None: ...
+
+    def on_message(self, sysid: int, msg: Any) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class ZenohBridge:
+    """Publishes what `handle` is given; `tick` runs the timers (periodic status, stale heartbeats)."""
+
+    def __init__(self, session: zenoh.Session, keys: KeySpace, enums: Mapping[str, Any], *,
+                 heartbeat_timeout_s: float = 3.0, status_period_s: float = 0.5, egress: Egress | None = None) -> None:
+        self.session = session
+        self.keys = keys
+        self.enums = enums
+        self.heartbeat_timeout_s = heartbeat_timeout_s
+        self.status_period_s = status_period_s
+        self.egress = egress
+        self.vehicles: dict[int, VehicleStreams] = {}
+        self.publishers: dict[str, Any] = {}
+        self.seq: Counter[str] = Counter()
+        self.latest: dict[str, bytes] = {}
+        self.tokens: dict[int, zenoh.LivelinessToken] = {}
+        self.counts: Counter[str] = Counter()
+        self._lock = threading.Lock()
+        self._queryable = session.declare_queryable(keys.everything(), self._on_query)
+
+    # --- input ----------------------------------------------------------------------------------------
+    def handle(self, msg: Any, now: float) -> None:
+        """Publish one received message and whatever streams it updates; never raises."""
+        name = msg.get_type()
+        if name == "BAD_DATA":
+            self.counts["bad_data"] += 1
+            if self.counts["bad_data"] % LOG_EVERY == 1:
+                log.warning("bad MAVLink data (%d so far): %s", self.counts["bad_data"], getattr(msg, "reason", "?"))
+            return
+        self.counts["received"] += 1
+        try:
+            sysid = message_source(msg)[0]
+            if name.startswith("UNKNOWN_"):
+                self.counts["unknown_id"] += 1
+                if self.counts["unknown_id"] % LOG_EVERY == 1:
+                    log.info("message of unknown id %s from sysid %d (published raw)", name, sysid)
+            self._publish(self.keys.mavlink(sysid, name), message_to_dict(msg), stream=None)
+            vehicle = self.vehicle(sysid)
+            for stream, payload in vehicle.ingest(msg, now):
+                self._publish(self.keys.stream(sysid, stream), payload, stream=stream)
+                if self.egress is not None:
+                    self.egress.on_stream(sysid, stream, payload)
+            if self.egress is not None:
+                self.egress.on_message(sysid, msg)
+            if is_vehicle_heartbeat(msg) and sysid not in self.tokens:
+                self.tokens[sysid] = self.session.liveliness().declare_token(self.keys.alive(sysid))
+                log.info("vehicle %d alive", sysid)
+        except Exception:  # a message we cannot turn into JSON must not stop the bridge
+            self.counts["errors"] += 1
+            log.exception("could not bridge %s", name)
+
+    def vehicle(self, sysid: int) -> VehicleStreams:
+        if sysid not in self.vehicles:
+            self.vehicles[sysid] = VehicleStreams(sysid, self.enums, self.status_period_s, self.heartbeat_timeout_s)
+        return self.vehicles[sysid]
+
+    def tick(self, now: float) -> None:
+        """Periodic status of every vehicle; undeclare the liveliness of vehicles whose heartbeat went stale."""
+        for sysid, vehicle in list(self.vehicles.items()):
+            try:
+                status = vehicle.status_due(now)
+                if status is not None:
+                    self._publish(self.keys.stream(sysid, "status"), status, stream="status")
+                if sysid in self.tokens and not vehicle.heartbeat_fresh(now):
+                    self.tokens.pop(sysid).undeclare()
+                    log.warning("vehicle %d: no heartbeat for %.1f s, liveliness withdrawn", sysid,
+                                self.heartbeat_timeout_s)
+            except Exception:
+                self.counts["errors"] += 1
+                log.exception("timer of vehicle %d", sysid)
+
+    # --- output ---------------------------------------------------------------------------------------
+    def _publisher(self, key: str, stream: str | None) -> Any:
+        pub = self.publishers.get(key)
+        if pub is None:
+            if stream in LATCHED_STREAMS:
+                pub = ext.declare_advanced_publisher(
+                    self.session, key, encoding=zenoh.Encoding.APPLICATION_JSON,
+                    congestion_control=zenoh.CongestionControl.BLOCK, cache=ext.CacheConfig(LATCHED_STREAMS[stream]),
+                    sample_miss_detection=ext.MissDetectionConfig(heartbeat=None,
+                                                                  sporadic_heartbeat=STATUS_HEARTBEAT_S),
+                    publisher_detection=True)
+            else:
+                pub = self.session.declare_publisher(
+                    key, encoding=zenoh.Encoding.APPLICATION_JSON, congestion_control=zenoh.CongestionControl.DROP,
+                    priority=zenoh.Priority.DATA_HIGH if stream in HIGH_RATE_STREAMS else zenoh.Priority.DATA,
+                    express=stream in HIGH_RATE_STREAMS)
+            self.publishers[key] = pub
+        return pub
+
+    def _publish(self, key: str, payload: dict[str, Any], stream: str | None) -> None:
+        self.seq[key] += 1
+        payload["seq"] = self.seq[key]
+        data = encode_json(payload)
+        self._publisher(key, stream).put(data)
+        with self._lock:
+            self.latest[key] = data
+        self.counts["published"] += 1
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        with self._lock:
+            items = list(self.latest.items())
+        for key, data in items:
+            if query.key_expr.intersects(key):
+                query.reply(key, data, encoding=zenoh.Encoding.APPLICATION_JSON)
+
+    def close(self) -> None:
+        for token in self.tokens.values():
+            token.undeclare()
+        self.tokens.clear()
+        self._queryable.undeclare()
+        for pub in self.publishers.values():
+            pub.undeclare()
+        self.publishers.clear()
+        if self.egress is not None:
+            self.egress.close()
+
+
+def run(connection: Any, bridge: ZenohBridge, stop: threading.Event) -> None:
+    """Read `connection` (a pymavlink mavfile) until `stop` is set, feeding the bridge and its timers."""
+    next_tick = 0.0
+    while not stop.is_set():
+        ready, _, _ = select.select([connection.fd], [], [], TICK_PERIOD_S)
+        if ready:
+            while True:
+                try:
+                    msg = connection.recv_msg()
+                except Exception:  # pymavlink raising on a frame it cannot parse: count, keep reading
+                    bridge.counts["parse_errors"] += 1
+                    log.exception("MAVLink parser error")
+                    break
+                if msg is None:
+                    break
+                bridge.handle(msg, time.monotonic())
+                if time.monotonic() >= next_tick:  # a flood must not starve the timers
+                    break
+        now = time.monotonic()
+        if now >= next_tick:
+            bridge.tick(now)
+            next_tick = now + TICK_PERIOD_S
