@@ -64,3 +64,10 @@ def neutral_configuration(model: pin.Model, p_ned: np.ndarray, q_arm: np.ndarray
     q[:3] = p_ned
     q[7:] = q_arm
     return q
+
+
+def end_effector_pose(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """[p_ned (3), quat x, y, z, w (4)] of the end-effector frame at configuration q (fills `data`)."""
+    pin.framesForwardKinematics(model, data, q)
+    placement = data.oMf[model.getFrameId(EE_FRAME)]
+    return np.r_[placement.translation, pin.Quaternion(placement.rotation).coeffs()]

@@ -1,0 +1,69 @@
+"""`avvms autopilot`: the controller process (connects to the plant's HIL server, serves ground stations)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from avvms.flags import add_flags
+
+SCRIPTS = ("paper",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "sysid", "instance", "domain", "vehicle",
+              "params", "home", "log-dir")
+    parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
+    parser.add_argument("--control-rate", type=float, default=125.0, help="control loop rate (Hz); the plant "
+                        "sets the step, this must match its --control-rate")
+    parser.add_argument("--script", choices=SCRIPTS, default=None, help="run a scripted scenario sequence")
+    parser.add_argument("--record", default=None, metavar="CSV", help="write the per-step time series here")
+    parser.add_argument("--exit-when-done", action="store_true", help="exit when the script has finished")
+
+
+def main(args: argparse.Namespace) -> int:
+    from autopilot.loop import AutopilotConfig, AutopilotLoop
+    from autopilot.modes.navigation import Domain
+    from autopilot.vehicle.loader import DescriptionError, load_description
+    from mav_bridge.links import instance_url
+
+    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
+    if args.log_dir:
+        Path(args.log_dir).mkdir(parents=True, exist_ok=True)
+        handlers.append(logging.FileHandler(Path(args.log_dir) / "autopilot.log"))
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s autopilot %(levelname)s %(name)s: %(message)s",
+                        handlers=handlers)
+    try:
+        desc = load_description(args.vehicle)
+    except (DescriptionError, OSError) as exc:
+        logging.error("%s", exc)
+        return 2
+    if not args.control_rate > 0:
+        logging.error("--control-rate must be > 0")
+        return 2
+    script = None
+    if args.script == "paper":
+        from autopilot.scenarios.paper import PaperScript
+
+        script = PaperScript(desc)
+    config = AutopilotConfig(
+        hil_url=str(instance_url(args.hil, args.instance)), sysid=args.sysid + args.instance,
+        domain=Domain[args.domain.upper()], controller=args.controller, control_period_s=1.0 / args.control_rate,
+        home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done)
+    loop = AutopilotLoop(desc, config, script)
+    stopping = {"flag": False}
+
+    def _stop(signum, _frame):
+        logging.info("signal %d: stopping", signum)
+        stopping["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    print(f"autopilot: connecting to {config.hil_url} (sysid {config.sysid}, {args.controller})", flush=True)
+    loop.run(lambda: stopping["flag"])
+    if loop.finished():
+        print("autopilot: script finished", flush=True)
+    return 0

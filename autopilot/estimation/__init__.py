@@ -1,0 +1,1 @@
+"""Estimation: sensor frames -> `VehicleEstimate` behind the `Estimator` interface."""

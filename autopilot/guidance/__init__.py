@@ -1,0 +1,1 @@
+"""Guidance: the active task turns vehicle time into a `Reference` for the controller."""

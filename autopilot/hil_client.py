@@ -1,0 +1,104 @@
+"""Autopilot end of the lockstep HIL link: TCP client to the plant, reconnecting, answering each step.
+
+The plant owns time (DESIGN.md §1): each `SensorFrame` it sends is answered with one
+AVVMS_JOINT_TORQUE_COMMAND and one HIL_ACTUATOR_CONTROLS (lockstep flag) stamped with the frame's
+`time_usec`. A frame with the same `time_usec` as the last one is a re-send (the plant has not stepped,
+e.g. after a reconnect): it is answered again with the same command, never computed twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from mav_bridge import links
+from mav_bridge.hil import ActuatorControls, HilCodec, JointTorqueCommand, SensorFrame, SensorFrameAssembler
+
+log = logging.getLogger(__name__)
+
+StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""frame -> (motor (6) in [-1, 1], bevel command (6) rad, joint torque (6) N m)."""
+
+
+class HilClient:
+    """Connects to the plant at `url` (tcp://host:port) and serves `step` for every new sensor frame."""
+
+    def __init__(self, url: str, *, sysid: int = 1, reconnect_s: float = 0.5):
+        self.url = links.parse_url(url)
+        if self.url.scheme != "tcp":
+            raise ValueError(f"HIL link {url!r}: the autopilot connects over tcp://")
+        self.sysid = sysid
+        self.reconnect_s = reconnect_s
+        self.codec = HilCodec(src_system=sysid, src_component=1)
+        self._sock: socket.socket | None = None
+        self._assembler = SensorFrameAssembler()
+        self._last_time_usec: int | None = None
+        self._last_reply = b""
+        self.frames = 0
+
+    def _connect(self, stop: Callable[[], bool]) -> bool:
+        while not stop():
+            try:
+                sock = socket.create_connection((self.url.host, self.url.port), timeout=2.0)
+            except OSError:
+                time.sleep(self.reconnect_s)
+                continue
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            sock.settimeout(0.5)
+            self._sock = sock
+            self._assembler = SensorFrameAssembler()
+            mav = self.codec.mavlink
+            # PX4 sends a HEARTBEAT first to start the simulator's sensor stream (HIL_AND_BRIDGE_ANCHORS §1.1).
+            sock.sendall(self.codec._pack(mav.MAVLink_heartbeat_message(
+                mav.MAV_TYPE_GENERIC, mav.MAV_AUTOPILOT_PX4, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 0, 3)))
+            log.info("HIL link connected to %s", self.url)
+            return True
+        return False
+
+    def _drop(self, why: str) -> None:
+        log.warning("HIL link %s: %s; reconnecting", self.url, why)
+        if self._sock is not None:
+            self._sock.close()
+        self._sock = None
+
+    def run(self, step: StepFunction, stop: Callable[[], bool]) -> None:
+        """Serve frames until `stop()` is true; survives plant restarts (reconnects and resumes)."""
+        while not stop():
+            if self._sock is None and not self._connect(stop):
+                return
+            try:
+                data = self._sock.recv(65536)
+            except TimeoutError:
+                continue
+            except OSError as exc:
+                self._drop(str(exc))
+                continue
+            if not data:
+                self._drop("closed by the plant")
+                continue
+            for msg in self.codec.parse(data):
+                if msg.get_type() == "BAD_DATA":
+                    continue
+                frame = self._assembler.add(msg)
+                if frame is not None:
+                    self._answer(frame, step)
+
+    def _answer(self, frame: SensorFrame, step: StepFunction) -> None:
+        if frame.time_usec != self._last_time_usec:
+            if self._last_time_usec is not None and frame.time_usec < self._last_time_usec:
+                log.warning("plant time went back (%d -> %d us): a new run", self._last_time_usec, frame.time_usec)
+            motor, bevel, torque = step(frame)
+            self._last_reply = (
+                self.codec.pack_joint_torque(JointTorqueCommand(frame.time_usec, torque, True))
+                + self.codec.pack_actuator_controls(ActuatorControls(frame.time_usec, motor, bevel, True))
+            )
+            self._last_time_usec = frame.time_usec
+            self.frames += 1
+        try:
+            self._sock.sendall(self._last_reply)
+        except OSError as exc:
+            self._drop(str(exc))

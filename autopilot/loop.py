@@ -1,0 +1,98 @@
+"""The autopilot process: HIL clock -> estimate -> commander (tasks, domain) -> control stack -> actuators.
+
+The only module that knows every stage; it holds the side effects (sockets, files) and no maths.
+Vehicle time comes from the plant's sensor stamps (never the wall clock).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from autopilot.commander import Commander
+from autopilot.control.base import Reference
+from autopilot.estimation.base import VehicleEstimate
+from autopilot.estimation.truth import TruthEstimator
+from autopilot.hil_client import HilClient
+from autopilot.modes.navigation import Domain
+from autopilot.recorder import Recorder
+from autopilot.stack import ControlStack
+from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.rigid_body import build_model, end_effector_pose
+from mav_bridge.hil import GeodeticOrigin, SensorFrame
+
+log = logging.getLogger(__name__)
+
+
+class Script(Protocol):
+    """A scripted sequence driving the commander (a scenario); `finished` ends the process when asked to."""
+
+    phase: str
+    finished: bool
+
+    def update(self, estimate: VehicleEstimate, commander: Commander) -> None: ...
+
+    def ee_target(self, t_s: float) -> np.ndarray | None: ...
+
+
+@dataclass
+class AutopilotConfig:
+    hil_url: str = "tcp://127.0.0.1:4560"
+    sysid: int = 1
+    domain: Domain = Domain.DRIVE
+    controller: str = "smc"
+    control_period_s: float = 0.008
+    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    record_path: Path | None = None
+    exit_when_done: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class AutopilotLoop:
+    """One autopilot: built once, then `step` per sensor frame (the lockstep callback)."""
+
+    def __init__(self, desc: VehicleDescription, config: AutopilotConfig, script: Script | None = None):
+        self.desc = desc
+        self.config = config
+        self.estimator = TruthEstimator(GeodeticOrigin(*config.home))
+        self.stack = ControlStack(desc, controller=config.controller, dt_s=config.control_period_s)
+        self.commander = Commander(desc, self.stack, config.domain)
+        self.script = script
+        self.recorder = Recorder(config.record_path) if config.record_path else None
+        self._fk_model = build_model(desc)
+        self._fk_data = self._fk_model.createData()
+        self._idle = (np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
+
+    def step(self, frame: SensorFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        est = self.estimator.update(frame)
+        if est is None:
+            return self._idle
+        if self.script is not None and not self.script.finished:
+            self.script.update(est, self.commander)
+        out, reference = self.commander.step(est)
+        if self.recorder is not None and reference is not None:
+            self._record(est, reference, out)
+        return out.motor, out.bevel_rad, out.joint_torque
+
+    def _record(self, est: VehicleEstimate, reference: Reference, out) -> None:
+        ee = end_effector_pose(self._fk_model, self._fk_data, est.state.q)
+        target = self.script.ee_target(est.t) if self.script is not None else None
+        ee_d = end_effector_pose(self._fk_model, self._fk_data, reference.q) if target is None else target
+        phase = self.script.phase if self.script is not None else ""
+        self.recorder.record(est.t, phase, int(self.commander.domain), self.commander.armed, est.state.q,
+                             reference.q, ee, ee_d, out.wrench_body, out.joint_torque, out.thrust_n)
+
+    def finished(self) -> bool:
+        return bool(self.config.exit_when_done and self.script is not None and self.script.finished)
+
+    def run(self, stop) -> None:
+        client = HilClient(self.config.hil_url, sysid=self.config.sysid)
+        try:
+            client.run(self.step, lambda: stop() or self.finished())
+        finally:
+            if self.recorder is not None:
+                self.recorder.close()

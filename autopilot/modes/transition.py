@@ -1,0 +1,72 @@
+"""The physical domain transition (DESIGN.md §3): motors off, six bevel servos turn, motors change role.
+
+A small state machine in vehicle time. While it runs the drive units give no thrust (the vehicle rests on
+the ground or floats) and the bevels are commanded to the target domain's angles; it completes when every
+measured bevel angle is within `tolerance_rad` of its target, or fails after `timeout_s`.
+The guards (may the transition start?) live in `modes/domain.py`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from autopilot.modes.navigation import Domain
+
+DOMAIN_KEYS = {Domain.DRIVE: "drive", Domain.FLY: "fly", Domain.SWIM: "swim"}
+
+
+class TransitionState(IntEnum):
+    """The dialect's AVVMS_TRANSITION_STATE."""
+
+    IDLE = 0
+    IN_PROGRESS = 1
+    DONE = 2
+    FAILED = 3
+
+
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class TransitionSettings:
+    settle_s: float = 0.3  # motors off before the bevels turn (s)
+    tolerance_rad: float = 0.02  # bevel angle error at which a unit counts as arrived
+    timeout_s: float = 10.0
+
+
+class DomainTransition:
+    """One transition from `source` to `target`, driven by `update(t, measured_bevel)` each control step."""
+
+    def __init__(self, source: Domain, target: Domain, start_bevel_rad: np.ndarray, target_bevel_rad: np.ndarray,
+                 t_start_s: float, settings: TransitionSettings | None = None):
+        self.source, self.target = source, target
+        self.settings = settings or TransitionSettings()
+        self.t_start_s = t_start_s
+        self.start_bevel_rad = np.asarray(start_bevel_rad, dtype=float)
+        self.target_bevel_rad = np.asarray(target_bevel_rad, dtype=float)
+        self.state = TransitionState.IN_PROGRESS
+        self.progress = 0.0
+
+    def bevel_command(self, t_s: float) -> np.ndarray:
+        """Bevel set-points: hold the start angles while the motors settle, then the target angles."""
+        if t_s - self.t_start_s < self.settings.settle_s:
+            return self.start_bevel_rad
+        return self.target_bevel_rad
+
+    def update(self, t_s: float, measured_bevel_rad: np.ndarray) -> TransitionState:
+        if self.state != TransitionState.IN_PROGRESS:
+            return self.state
+        error = np.abs(wrap_angle(self.target_bevel_rad - np.asarray(measured_bevel_rad)))
+        total = np.abs(wrap_angle(self.target_bevel_rad - self.start_bevel_rad))
+        travel = float(np.max(total)) if np.max(total) > 0 else 1.0
+        self.progress = float(np.clip(1.0 - np.max(error) / travel, 0.0, 1.0))
+        if t_s - self.t_start_s >= self.settings.settle_s and np.all(error < self.settings.tolerance_rad):
+            self.state, self.progress = TransitionState.DONE, 1.0
+        elif t_s - self.t_start_s > self.settings.timeout_s:
+            self.state = TransitionState.FAILED
+        return self.state

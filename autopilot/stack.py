@@ -1,0 +1,109 @@
+"""The control stack of one step: reference + estimate -> controller -> allocation -> actuator channels.
+
+Per domain (DESIGN.md §3): DRIVE runs the land controller (x, y, psi, skid-steer wheel speeds, arm held);
+FLY runs the vehicle controller with the arm locked (air nominal model, rotors, unidirectional);
+SWIM runs the full vehicle + arm controller (water nominal model, bidirectional thrusters).
+The effectiveness is always computed from the *measured* bevel angles (PX4 split: effectiveness ->
+allocator; the controller only asks for a wrench). During a domain transition the units give no thrust.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.allocation.effectiveness import (
+    compute_effectiveness,
+    motor_command_from_thrust,
+    role_moment_constant,
+    thrust_limits,
+)
+from autopilot.allocation.qp import QpAllocator
+from autopilot.control.base import Controller, ControlOutput, Reference
+from autopilot.control.land import LandController
+from autopilot.control.pid import PidController, PidParams
+from autopilot.control.smc import SmcController, SmcParams
+from autopilot.dynamics.nominal import build_nominal_model
+from autopilot.estimation.base import VehicleEstimate
+from autopilot.modes.navigation import Domain
+from autopilot.modes.transition import wrap_angle
+from autopilot.vehicle.description import VehicleDescription
+
+log = logging.getLogger(__name__)
+
+CONTROLLERS = ("smc", "pid")
+
+
+@dataclass
+class StackOutput:
+    """Actuator channels of one step plus what the GCS and logs report about it."""
+
+    motor: np.ndarray  # (6,) normalised motor channels in [-1, 1]
+    bevel_rad: np.ndarray  # (6,) bevel commands, wrapped to [-pi, pi)
+    joint_torque: np.ndarray  # (6,) N m
+    wrench_body: np.ndarray = field(default_factory=lambda: np.zeros(6))  # commanded [F; M] FRD
+    thrust_n: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    unallocated: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    saturated: bool = False
+
+
+class ControlStack:
+    """Owns one controller per domain (built once) and the allocator; `step` is the hot path."""
+
+    def __init__(self, desc: VehicleDescription, *, controller: str = "smc", dt_s: float = 0.008,
+                 smc: SmcParams | None = None, pid: PidParams | None = None):
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+        self.desc = desc
+        self.kind = controller
+        self.failed = np.zeros(6, dtype=bool)
+        q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
+        smc = smc or SmcParams(dt_s=dt_s)
+        air, water = build_nominal_model(desc, "air"), build_nominal_model(desc, "water")
+        self.controllers: dict[Domain, Controller] = {Domain.DRIVE: LandController(desc, dt_s=dt_s)}
+        if controller == "smc":
+            self.controllers[Domain.FLY] = SmcController(air, q0, smc, mode="vehicle")
+            self.controllers[Domain.SWIM] = SmcController(water, q0, smc, mode="full")
+        else:
+            self.controllers[Domain.FLY] = PidController(air, q0, pid)
+            self.controllers[Domain.SWIM] = PidController(water, q0, pid)
+        self.allocator = QpAllocator()
+        self._saturated = False
+
+    def reset(self) -> None:
+        for c in self.controllers.values():
+            c.reset()
+        self._saturated = False
+
+    def step(self, domain: Domain, estimate: VehicleEstimate, reference: Reference,
+             bevel_command_rad: np.ndarray) -> StackOutput:
+        """One control step in `domain` (not during a transition: see `idle`)."""
+        ctrl = self.controllers[domain].compute(reference, estimate.state, saturated=self._saturated)
+        bevel = wrap_angle(bevel_command_rad)
+        if domain == Domain.DRIVE:
+            return self._wheels(ctrl, bevel)
+        role = "rotor" if domain == Domain.FLY else "thruster"
+        drives = self.desc.drives
+        b = compute_effectiveness(drives, estimate.bevel_rad, role_moment_constant(drives, role))
+        limits = thrust_limits(drives, role, self.failed)
+        result = self.allocator.allocate(b, limits.min_n, limits.max_n, ctrl.wrench_body)
+        self._saturated = result.saturated
+        motor = motor_command_from_thrust(drives, role, result.thrust_n)
+        return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
+                           result.unallocated, result.saturated)
+
+    def _wheels(self, ctrl: ControlOutput, bevel: np.ndarray) -> StackOutput:
+        drives = self.desc.drives
+        speed = np.zeros(6) if ctrl.wheel_speed_rad_s is None else ctrl.wheel_speed_rad_s
+        motor = np.clip(speed / drives.wheel_max_speed_rad_s, -1.0, 1.0)
+        motor[self.failed] = 0.0
+        return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body)
+
+    def idle(self, domain: Domain, estimate: VehicleEstimate, reference: Reference,
+             bevel_command_rad: np.ndarray) -> StackOutput:
+        """Motors off (disarmed or turning bevels); the arm still holds its reference with the domain's law."""
+        ctrl = self.controllers[domain].compute(reference, estimate.state)
+        self._saturated = False
+        return StackOutput(np.zeros(6), wrap_angle(bevel_command_rad), ctrl.joint_torque)
