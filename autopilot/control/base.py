@@ -88,8 +88,9 @@ class Reference:
 class ControlOutput:
     """Body wrench (6: force N, moment N m; FRD about the CG) and arm joint torques (6, N m).
 
-    wheel_speed_rad_s (6) is set only by the land controller: per-unit wheel speed set-points about
-    each unit's own axis (right-hand rule), in the order of the description's units.
+    wheel_speed_rad_s (6) is set only by the land controller: per-unit forward rolling speed set-points
+    (rad/s, positive = rolling towards body +x, as the plant's wheel channel), in the description's unit
+    order; the motor channel is u = wheel_speed / wheel_max_speed.
     """
 
     wrench_body: np.ndarray

@@ -30,15 +30,26 @@ def _vec(value, n: int) -> np.ndarray:
 class SmcParams:
     """SMC parameters (MATH.md §6 C8 values by default; units per row: m, rad, joint rad)."""
 
-    lambda_p: float | tuple[float, ...] = 1.0  # Λ_p (1/s), position error -> reference velocity
-    lambda_o: float | tuple[float, ...] = 1.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
-    lambda_q: float | tuple[float, ...] = 2.0  # Λ_q (1/s), joint error -> reference joint rate
+    lambda_p: float | tuple[float, ...] = 4.0  # Λ_p (1/s), position error -> reference velocity
+    lambda_o: float | tuple[float, ...] = 4.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
+    lambda_q: float | tuple[float, ...] = 4.0  # Λ_q (1/s), joint error -> reference joint rate
     k_d: float = 5.0  # K_D = k_d G (1/s)
-    k_s: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 0.3, 0.3, 0.15, 0.02, 0.02, 0.01)  # N, N m
-    phi: tuple[float, ...] = (0.05, 0.05, 0.05) + (0.1,) * 9  # boundary layer Φ (m/s, rad/s)
+    # switching gain K_s (N, N m) >= the disturbance bound |Δ_i| (§6 C6); water: current drag ~22 N (lesson 3)
+    k_s: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)
+    phi: tuple[float, ...] | None = None  # boundary layer Φ (m/s, rad/s); None: Φ = dt K_s / (layer_ratio G)
+    layer_ratio: float = 0.8  # dt·K_s/(Φ G) when Φ is derived: the thinnest layer the sample rate allows
     joint_hold_bandwidth_rad_s: float = 20.0  # "vehicle" mode: joint PD ω_n (K_P = G ω², K_D = 2 G ω)
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fluid velocity the model assumes
     dt_s: float = 0.008  # control period, for the dt·K_s/(Φ G) ≲ 1 check
+
+
+AIR_K_S = (12.0, 12.0, 12.0, 1.0, 1.0, 1.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)  # 20 % weight mismatch ~9 N
+
+
+def smc_params_for(medium: str, **overrides) -> SmcParams:
+    """Default parameters for a medium: water as §6 C8; air with K_s from the weight-mismatch bound."""
+    base = {"air": {"k_s": AIR_K_S}, "water": {}}[medium]
+    return SmcParams(**{**base, **overrides})
 
 
 @dataclass
@@ -90,7 +101,7 @@ class SmcController:
         self.lambda_p, self.lambda_o, self.lambda_q = _vec(p.lambda_p, 3), _vec(p.lambda_o, 3), _vec(p.lambda_q, 6)
         self.k_d = p.k_d * self.gain_scale
         self.k_s = _vec(p.k_s, 12)
-        self.phi = _vec(p.phi, 12)
+        self.phi = p.dt_s * self.k_s / (p.layer_ratio * self.gain_scale) if p.phi is None else _vec(p.phi, 12)
         self.current = np.asarray(p.current_ned_m_s, float)
         w = p.joint_hold_bandwidth_rad_s
         self.hold_kp = self.gain_scale[6:] * w * w

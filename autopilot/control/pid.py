@@ -1,0 +1,99 @@
+"""PID baseline (MATH.md §8, the paper's eq. 21) with anti-windup.
+
+τ = K_p e + K_I ∫e + K_d ė, e = [Rᵀ η̃₁ ; 2 ε̃ ; q̃] (body and joint coordinates, so τ is directly a body
+wrench + joint torques), ė = [Rᵀ η̇₁d − ν₁ ; R̃ ω_d − ν₂ ; q̇_d − q̇]. Gains scale with the inertia as the
+SMC's do: K_p = G ω², K_d = 2 ζ_d ω G, K_I = k_i ω K_p with G = diag(M̂(q0)).
+
+No model feed-forward by default (the paper's plain PID: gravity and buoyancy are left to the integral);
+`gravity_feedforward=True` adds the nominal ĝ(q) (gravity minus buoyancy of the nominal model).
+Anti-windup: each ∫e component is clamped so that |K_I ∫e| ≤ integral_limit, and integration stops
+while the allocator reports saturation (`saturated=True`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_error, quat_to_matrix
+from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms
+
+
+def _vec(value, n: int) -> np.ndarray:
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+
+
+@dataclass(frozen=True)
+class PidParams:
+    """PID parameters; per-row vectors are 12 long ([force x3, moment x3, joints x6]) or scalars."""
+
+    bandwidth_rad_s: float | tuple[float, ...] = 4.0  # ω per row (1/s); 4 = the SMC default Λ
+    damping_ratio: float = 1.0  # ζ_d
+    integral_ratio: float = 0.2  # k_i: K_I = k_i ω K_p
+    integral_limit: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 5.0, 5.0, 2.0, 0.5, 0.5, 0.5)  # N, N m
+    gravity_feedforward: bool = False
+    dt_s: float = 0.008  # nominal control period (used when the time stamps do not advance sensibly)
+
+
+@dataclass
+class PidData:
+    """Integrator state."""
+
+    integral: np.ndarray  # ∫e (12,): m s, rad s
+    last_t: float | None = None
+
+
+def pid_error(reference: Reference, estimate: StateEstimate) -> tuple[np.ndarray, np.ndarray]:
+    """(e, ė) in body and joint coordinates (MATH.md §8)."""
+    q, v = estimate.q, estimate.v
+    rot = quat_to_matrix(q[3:7])
+    rot_d, pd_dot, _ = reference.world_translation()
+    _, eps = quat_error(q[3:7], reference.q[3:7])
+    e = np.r_[rot.T @ (reference.q[:3] - q[:3]), 2.0 * eps, reference.q[7:] - q[7:]]
+    e_dot = np.r_[rot.T @ pd_dot - v[:3], (rot.T @ rot_d) @ reference.v[3:6] - v[3:6], reference.v[6:] - v[6:]]
+    return e, e_dot
+
+
+class PidController:
+    """PID with anti-windup; owns its integrator state."""
+
+    def __init__(self, nominal: NominalModel, q0: np.ndarray, params: PidParams | None = None):
+        self.nominal = nominal
+        self.params = params or PidParams()
+        p = self.params
+        self.gain_scale = inertia_diagonal(nominal, np.asarray(q0, float))
+        w = _vec(p.bandwidth_rad_s, 12)
+        self.k_p = self.gain_scale * w * w
+        self.k_d = self.gain_scale * 2.0 * p.damping_ratio * w
+        self.k_i = p.integral_ratio * w * self.k_p
+        self.integral_max = _vec(p.integral_limit, 12) / self.k_i
+        self._nominal_data = nominal.create_data()
+        self.state = PidData(np.zeros(12))
+        self._last = ControlOutput(np.zeros(6), np.zeros(6))
+
+    def reset(self) -> None:
+        self.state = PidData(np.zeros(12))
+        self._last = ControlOutput(np.zeros(6), np.zeros(6))
+
+    def _step_s(self, t: float) -> float:
+        last, self.state.last_t = self.state.last_t, t
+        if last is None:
+            return 0.0
+        step = t - last
+        return step if 0.0 < step <= 5.0 * self.params.dt_s else self.params.dt_s
+
+    def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
+        """τ = K_p e + K_I ∫e + K_d ė (+ ĝ if configured); ∫e frozen while `saturated`."""
+        if not finite_state(estimate, reference):
+            return self._last
+        e, e_dot = pid_error(reference, estimate)
+        step = self._step_s(estimate.t)
+        if not saturated:
+            self.state.integral = np.clip(self.state.integral + e * step, -self.integral_max, self.integral_max)
+        tau = self.k_p * e + self.k_i * self.state.integral + self.k_d * e_dot
+        if self.params.gravity_feedforward:
+            zero = np.zeros(12)
+            tau += law_terms(self.nominal, self._nominal_data, estimate.q, zero, zero, zero, np.zeros(3))
+        self._last = ControlOutput(tau[:6].copy(), tau[6:].copy())
+        return self._last
