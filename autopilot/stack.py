@@ -62,7 +62,8 @@ class ControlStack:
         q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
         smc = smc or SmcParams(dt_s=dt_s)
         air, water = build_nominal_model(desc, "air"), build_nominal_model(desc, "water")
-        self.controllers: dict[Domain, Controller] = {Domain.DRIVE: LandController(desc, dt_s=dt_s)}
+        land = LandController(build_nominal_model(desc, "land"), desc.drives, q0)
+        self.controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
         if controller == "smc":
             self.controllers[Domain.FLY] = SmcController(air, q0, smc, mode="vehicle")
             self.controllers[Domain.SWIM] = SmcController(water, q0, smc, mode="full")

@@ -12,6 +12,7 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sitl": ("sitl.cli", "run the SITL plant (HIL TCP server, clock master)"),
     "autopilot": ("autopilot.cli", "run the autopilot (HIL client, controller, ground-station MAVLink)"),
+    "scenario": ("autopilot.scenarios.cli", "run a scripted scenario end to end (report.json, CSV, plots)"),
     "bridge": ("mav_bridge.bridge_cli", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
     "telemetry": ("mav_bridge.telemetry_cli", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
 }

@@ -1,4 +1,4 @@
-"""Tasks: hold a pose, follow a vehicle trajectory. Each maps vehicle time (s) to a full `Reference`.
+"""Tasks: hold a pose, follow a vehicle, joint or end-effector trajectory; each maps time to a `Reference`.
 
 A task's own clock starts at `t0_s` (vehicle time when it was started), so trajectories are written in
 task time from 0. Frames: world NED, body FRD; arm joints in rad.
@@ -13,7 +13,9 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.control.base import Reference
-from autopilot.trajectory.orientation import PoseTrajectory
+from autopilot.ik.solver import IkSolver
+from autopilot.trajectory.orientation import PoseSample, PoseTrajectory
+from autopilot.trajectory.spline import SplineTrajectory
 
 
 class Task(Protocol):
@@ -65,6 +67,61 @@ class VehicleTrajectoryTask:
         zeros = np.zeros(6)
         return Reference.from_world(s.position, s.velocity, s.acceleration, quat, rot.T @ s.angular_velocity,
                                     rot.T @ s.angular_acceleration, self.q_arm, zeros, zeros)
+
+    def done(self, t_s: float) -> bool:
+        return t_s - self.t0_s >= self.trajectory.position.end_s
+
+
+@dataclass
+class JointTrajectoryTask:
+    """Move the arm along a joint spline (6 columns) while the vehicle holds the pose `q_vehicle` (7)."""
+
+    trajectory: SplineTrajectory
+    q_vehicle: np.ndarray
+    t0_s: float
+    name: str = "arm"
+
+    def reference(self, t_s: float) -> Reference:
+        s = self.trajectory.sample(t_s - self.t0_s)
+        return Reference(np.r_[self.q_vehicle, s.position], np.r_[np.zeros(6), s.velocity],
+                         np.r_[np.zeros(6), s.acceleration])
+
+    def done(self, t_s: float) -> bool:
+        return t_s - self.t0_s >= self.trajectory.end_s
+
+
+class EndEffectorTask:
+    """Drive the end effector along a pose trajectory (world NED) through the two-stage IK (MATH.md §5, §7).
+
+    `reference(t)` advances the IK by one control period, so it must be called once per step (the
+    commander does). In the `hover_windows_s` (task time) the vehicle is held and only the arm moves.
+    """
+
+    def __init__(self, trajectory: PoseTrajectory, solver: IkSolver, t0_s: float, dt_s: float,
+                 hover_windows_s: tuple[tuple[float, float], ...] = (), name: str = "end_effector"):
+        self.trajectory = trajectory
+        self.solver = solver
+        self.t0_s = t0_s
+        self.dt_s = dt_s
+        self.hover_windows_s = hover_windows_s
+        self.name = name
+        self._last: Reference | None = None
+        self._last_t: float | None = None
+
+    def hovering(self, tau_s: float) -> bool:
+        return any(a <= tau_s < b for a, b in self.hover_windows_s)
+
+    def target(self, t_s: float) -> PoseSample:
+        return self.trajectory.sample(t_s - self.t0_s)
+
+    def reference(self, t_s: float) -> Reference:
+        if self._last is not None and t_s == self._last_t:
+            return self._last
+        tau = t_s - self.t0_s
+        out = self.solver.step(self.trajectory.sample(tau), self.trajectory.sample(tau + self.dt_s),
+                               vehicle_free=not self.hovering(tau))
+        self._last, self._last_t = Reference(out.xi_d, out.zeta_d, out.zeta_dot_d), t_s
+        return self._last
 
     def done(self, t_s: float) -> bool:
         return t_s - self.t0_s >= self.trajectory.position.end_s

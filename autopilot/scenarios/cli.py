@@ -1,0 +1,52 @@
+"""`avvms scenario run NAME`: run a scenario end to end over the real links; writes report.json, CSV, PNGs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+
+SCENARIOS = ("paper",)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
+    run = sub.add_parser("run", help="run a scenario")
+    run.add_argument("name", choices=SCENARIOS)
+    run.add_argument("--controller", choices=("smc", "pid", "both"), default="smc")
+    run.add_argument("--out", default="scenario-out", metavar="DIR", help="output directory")
+    run.add_argument("--seed", type=int, default=1, help="plant randomness seed")
+    run.add_argument("--speed", type=float, default=0.0, help="pacing (0 = free-run, the default)")
+    sub.add_parser("list", help="list the scenarios")
+
+
+def summary(report: dict) -> str:
+    lines = []
+    for name, ctrl in report["controllers"].items():
+        lines.append(f"{name}: {ctrl['sim_s']:.1f} s sim in {ctrl['wall_s']:.1f} s wall "
+                     f"(x{ctrl['real_time_factor']:.1f})")
+        for phase, m in ctrl["phases"].items():
+            parts = [f"{k}={v:.4g}" for k, v in m.items() if k.endswith(("_max_m", "_max_deg"))]
+            lines.append(f"  {phase:5s} " + " ".join(parts))
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s scenario %(levelname)s: %(message)s")
+    if args.action == "list":
+        print("\n".join(SCENARIOS))
+        return 0
+    from autopilot.scenarios.paper import SPEC
+    from autopilot.scenarios.runner import run_scenario
+
+    controllers = ["smc", "pid"] if args.controller == "both" else [args.controller]
+    try:
+        report = run_scenario(SPEC, controllers, args.out, seed=args.seed, speed=args.speed,
+                              progress=lambda text: print(text, flush=True))
+    except (RuntimeError, TimeoutError, ValueError) as exc:
+        print(f"scenario {args.name} failed: {exc}", file=sys.stderr)
+        return 1
+    print(summary(report))
+    print(json.dumps({"report": f"{args.out}/report.json"}))
+    return 0

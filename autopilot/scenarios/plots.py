@@ -1,0 +1,113 @@
+"""PNG plots of a scenario time series, in the spirit of the paper's Figures 6-11."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _euler_deg(quat_xyzw: np.ndarray) -> np.ndarray:
+    """(n, 3) roll, pitch, yaw (deg, ZYX) of body->NED quaternions."""
+    x, y, z, w = quat_xyzw.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.degrees(np.column_stack([roll, pitch, yaw]))
+
+
+def _cols(series: dict[str, np.ndarray], prefix: str, n: int, mask=slice(None)) -> np.ndarray:
+    return np.column_stack([series[f"{prefix}{i}"][mask] for i in range(n)])
+
+
+def _shade_phases(ax, series: dict[str, np.ndarray]) -> None:
+    t, phase = series["t"], series["phase"]
+    for name, color in (("land", "tab:brown"), ("air", "tab:cyan"), ("water", "tab:blue")):
+        m = phase == name
+        if np.any(m):
+            ax.axvspan(t[m][0], t[m][-1], color=color, alpha=0.08)
+
+
+def _measured_vs_commanded(path: Path, t, meas, cmd, labels, title, unit, series) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 2.2 * len(labels)), sharex=True)
+    for i, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(t, cmd[:, i], "k--", lw=1, label="commanded")
+        ax.plot(t, meas[:, i], "tab:red", lw=1, label="measured")
+        ax.set_ylabel(f"{labels[i]} ({unit})")
+        if series is not None:
+            _shade_phases(ax, series)
+    np.atleast_1d(axes)[0].legend(loc="best", fontsize=8)
+    np.atleast_1d(axes)[0].set_title(title)
+    np.atleast_1d(axes)[-1].set_xlabel("vehicle time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) -> list[Path]:
+    """Write the figures for one controller's run into `out_dir`; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t = series["t"]
+    paths = []
+    p = out / f"{label}_vehicle_position.png"
+    _measured_vs_commanded(p, t, _cols(series, "p", 3), _cols(series, "p_d", 3), ("x N", "y E", "z D"),
+                           f"{label}: vehicle position (Fig. 6/8)", "m", series)
+    paths.append(p)
+    p = out / f"{label}_vehicle_orientation.png"
+    _measured_vs_commanded(p, t, _euler_deg(_cols(series, "quat", 4)), _euler_deg(_cols(series, "quat_d", 4)),
+                           ("roll", "pitch", "yaw"), f"{label}: vehicle orientation and heading (Fig. 7/9)",
+                           "deg", series)
+    paths.append(p)
+    water = series["phase"] == "water"
+    if np.any(water):
+        tw = t[water]
+        p = out / f"{label}_end_effector.png"
+        meas = np.c_[_cols(series, "ee", 3, water), _euler_deg(_cols(series, "ee_quat", 4, water))]
+        cmd = np.c_[_cols(series, "ee_d", 3, water), _euler_deg(_cols(series, "ee_quat_d", 4, water))]
+        _measured_vs_commanded(p, tw, meas, cmd, ("x N", "y E", "z D", "roll", "pitch", "yaw"),
+                               f"{label}: end effector in water (Fig. 10)", "m | deg", None)
+        paths.append(p)
+        fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+        q, q_d = _cols(series, "q", 6, water), _cols(series, "q_d", 6, water)
+        for i in range(6):
+            axes[0].plot(tw, np.degrees(q[:, i]), lw=1, label=f"q{i + 1}")
+            axes[0].plot(tw, np.degrees(q_d[:, i]), "k--", lw=0.6)
+            axes[1].plot(tw, np.degrees(q_d[:, i] - q[:, i]), lw=1, label=f"q{i + 1}")
+        axes[0].set_ylabel("joint angle (deg)")
+        axes[1].set_ylabel("joint error (deg)")
+        axes[1].set_xlabel("vehicle time (s)")
+        axes[0].legend(ncol=6, fontsize=7)
+        axes[0].set_title(f"{label}: joints in water (Fig. 11)")
+        fig.tight_layout()
+        p = out / f"{label}_joints.png"
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        paths.append(p)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    w, tau = _cols(series, "wrench", 6), _cols(series, "tau_q", 6)
+    for i, name in enumerate(("Fx", "Fy", "Fz")):
+        axes[0].plot(t, w[:, i], lw=0.8, label=name)
+    for i, name in enumerate(("Mx", "My", "Mz")):
+        axes[1].plot(t, w[:, 3 + i], lw=0.8, label=name)
+    for i in range(6):
+        axes[2].plot(t, tau[:, i], lw=0.8, label=f"tau{i + 1}")
+    for ax, unit in zip(axes, ("force (N)", "moment (N m)", "joint torque (N m)"), strict=True):
+        ax.set_ylabel(unit)
+        ax.legend(ncol=6, fontsize=7)
+        _shade_phases(ax, series)
+    axes[0].set_title(f"{label}: control forces and torques")
+    axes[2].set_xlabel("vehicle time (s)")
+    fig.tight_layout()
+    p = out / f"{label}_control.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    paths.append(p)
+    return paths

@@ -1,0 +1,95 @@
+"""Run a scenario end to end: the real `avvms sitl` and `avvms autopilot` processes over the real HIL link.
+
+Each controller gets its own run directory (logs, time-series CSV, plots); `report.json` gathers them.
+The autopilot never imports sitl: the plant is a child process like any other.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from autopilot.scenarios.plots import write_plots
+from autopilot.scenarios.report import controller_report, load_series
+from avvms.launcher import ProcessGroup
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """What a scenario runs: plant flags, autopilot flags, a bound on its vehicle-time length."""
+
+    name: str
+    sitl_args: tuple[str, ...]
+    autopilot_args: tuple[str, ...]
+    timeout_wall_s: float = 900.0
+    notes: dict = field(default_factory=dict)
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def run_controller(spec: ScenarioSpec, controller: str, out_dir: Path, seed: int, speed: float,
+                   progress: Callable[[str], None] = print) -> dict:
+    """One run of `spec` with `controller`; returns its report section."""
+    run_dir = out_dir / controller
+    hil = f"tcp://127.0.0.1:{free_tcp_port()}"
+    csv_path = run_dir / "timeseries.csv"
+    with ProcessGroup(run_dir) as group:
+        group.start("sitl", ["sitl", "--hil", hil, "--seed", str(seed), "--speed", str(speed),
+                             "--log-dir", str(run_dir), *spec.sitl_args])
+        group.wait_ready("sitl", "listening on", timeout_s=60)
+        t0 = time.monotonic()
+        autopilot = group.start("autopilot", ["autopilot", "--hil", hil, "--controller", controller,
+                                              "--record", str(csv_path), "--exit-when-done", "--log-dir", str(run_dir),
+                                              *spec.autopilot_args])
+        last = 0.0
+        while autopilot.process.poll() is None:
+            dead = group.first_dead()
+            if dead is not None and dead.name != "autopilot":
+                raise RuntimeError(f"{dead.name} died (exit {dead.process.returncode}):\n{group.tail(dead.name)}")
+            if time.monotonic() - t0 > spec.timeout_wall_s:
+                raise TimeoutError(f"{spec.name}/{controller}: not finished after {spec.timeout_wall_s} s")
+            if time.monotonic() - last > 5.0:
+                last = time.monotonic()
+                progress(f"{spec.name}/{controller}: {_last_phase(csv_path)} "
+                         f"({time.monotonic() - t0:.0f} s wall)")
+            time.sleep(0.2)
+        wall = time.monotonic() - t0
+        if autopilot.process.returncode != 0:
+            raise RuntimeError(f"autopilot exited with {autopilot.process.returncode}:\n{group.tail('autopilot')}")
+    series = load_series(csv_path)
+    write_plots(series, run_dir, controller)
+    return controller_report(series, wall)
+
+
+def _last_phase(csv_path: Path) -> str:
+    try:
+        with open(csv_path, "rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - 2000))
+            line = f.read().decode(errors="replace").strip().splitlines()[-1].split(",")
+        return f"t = {float(line[0]):.1f} s, phase {line[1] or '-'}"
+    except (OSError, IndexError, ValueError):
+        return "starting"
+
+
+def run_scenario(spec: ScenarioSpec, controllers: list[str], out_dir: str | Path, seed: int = 1,
+                 speed: float = 0.0, progress: Callable[[str], None] = print) -> dict:
+    """Run every controller, write `<out_dir>/report.json` and return the report."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = {"scenario": spec.name, "seed": seed, "notes": spec.notes, "controllers": {}}
+    for controller in controllers:
+        report["controllers"][controller] = run_controller(spec, controller, out, seed, speed, progress)
+        (out / "report.json").write_text(json.dumps(report, indent=2))
+    return report
