@@ -199,12 +199,14 @@ class HilServer:
         kind = msg.get_type()
         if kind == "BAD_DATA":
             reason = str(getattr(msg, "reason", "bad data"))
-            key = "unknown message id" if "unknown MAVLink message ID" in reason else reason.split(" 0x")[0][:40]
+            key = reason.split(" 0x")[0][:40]
             self._once(c, f"bad:{key}", f"skipped malformed MAVLink bytes from {c.peer}: {reason}")
         elif kind == "HIL_ACTUATOR_CONTROLS":
             self._on_controls(c, actuator_controls_from_msg(msg))
         elif kind == "AVVMS_JOINT_TORQUE_COMMAND":
             self._on_torque(c, joint_torque_from_msg(msg))
+        elif kind.startswith("UNKNOWN_"):
+            self._once(c, "unknown message id", f"ignoring a message with an unknown id from {c.peer}: {kind}")
         elif kind not in ("HEARTBEAT",):
             self._once(c, f"ignored:{kind}", f"ignoring {kind} from {c.peer} (not part of the HIL link)")
 

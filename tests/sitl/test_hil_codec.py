@@ -1,0 +1,119 @@
+"""mav_bridge.hil: round trips through real pymavlink bytes, PX4 field conventions, robust parsing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mav_bridge import hil
+
+
+def sample_frame(t: int = 8000, gps_fix: int = 3) -> hil.SensorFrame:
+    return hil.SensorFrame(
+        time_usec=t,
+        imu=hil.ImuBaro(np.array([0.12, -0.3, -9.79]), np.array([0.01, -0.02, 0.03]), np.array([0.21, 0.015, 0.43]),
+                        95_461.2, 488.3, 11.8),
+        gps=hil.GpsFix(gps_fix, 47.3977, 8.5456, 487.9, np.array([1.2, -0.4, 0.1]), 0.2, 0.3, 10),
+        truth=hil.GroundTruth(np.array([0.9998, 0.01, -0.02, 0.0]), np.array([0.1, 0.2, -0.3]), 47.3977, 8.5456,
+                              487.9, np.array([1.2, -0.4, 0.1]), 1.27, np.array([0.0, 0.0, -9.81])),
+        joints=hil.JointState(np.linspace(-1, 1, 6), np.linspace(0, 0.5, 6), np.linspace(-2, 2, 6)),
+        drives=hil.DriveState(np.full(6, -np.pi), np.full(6, 20.0), np.zeros(6), (2,) * 6),
+        contact=hil.ContactState(np.full(6, 7.6), 0b111111, 0.0))
+
+
+def decode_all(data: bytes) -> list[hil.SensorFrame]:
+    parser, assembler = hil.HilCodec(), hil.SensorFrameAssembler()
+    return [f for f in (assembler.add(m) for m in parser.parse(data)) if f is not None]
+
+
+def test_sensor_frame_round_trip_and_px4_conventions():
+    frame = sample_frame()
+    data = hil.HilCodec().pack_sensor_frame(frame)
+    msgs = hil.HilCodec().parse(data)
+    assert [m.get_type() for m in msgs] == ["HIL_STATE_QUATERNION", "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE",
+                                            "AVVMS_CONTACT_STATE", "HIL_GPS", "HIL_SENSOR"]
+    sensor, gps, truth = msgs[-1], msgs[-2], msgs[0]
+    assert sensor.fields_updated == 0x1BFF and sensor.id == 0
+    assert sensor.abs_pressure == pytest.approx(954.612, rel=1e-6)  # hPa
+    assert gps.eph == 20 and gps.epv == 30 and gps.lat == round(47.3977e7) and gps.alt == 487900
+    assert (gps.vn, gps.ve, gps.vd) == (120, -40, 10)
+    assert truth.zacc == -1000 and truth.vx == 120  # mG, cm/s
+    (back,) = decode_all(data)
+    assert back.time_usec == 8000
+    np.testing.assert_allclose(back.imu.accel_frd, frame.imu.accel_frd, rtol=1e-6)
+    assert back.imu.abs_pressure_pa == pytest.approx(frame.imu.abs_pressure_pa, rel=1e-6)
+    np.testing.assert_allclose(back.gps.vel_ned_m_s, frame.gps.vel_ned_m_s)
+    assert back.gps.lat_deg == pytest.approx(frame.gps.lat_deg, abs=1e-7)
+    np.testing.assert_allclose(back.truth.quat_wxyz, frame.truth.quat_wxyz, rtol=1e-6)
+    np.testing.assert_allclose(back.joints.effort_n_m, frame.joints.effort_n_m, rtol=1e-6)
+    assert back.drives.role == (2,) * 6 and back.contact.contact_mask == 63
+
+
+def test_gps_without_fix_carries_no_position():
+    data = hil.HilCodec().pack_sensor_frame(sample_frame(gps_fix=0))
+    gps = [m for m in hil.HilCodec().parse(data) if m.get_type() == "HIL_GPS"][0]
+    assert (gps.fix_type, gps.lat, gps.lon, gps.alt, gps.eph, gps.vel) == (0, 0, 0, 0, 65535, 65535)
+    (back,) = decode_all(data)
+    assert not back.gps.has_fix and math.isnan(back.gps.lat_deg)
+
+
+def test_same_frames_give_the_same_bytes_and_parts_of_other_steps_are_dropped():
+    a, b = hil.HilCodec(), hil.HilCodec()
+    frames = [sample_frame(8000 * k) for k in range(3)]
+    assert b"".join(a.pack_sensor_frame(f) for f in frames) == b"".join(b.pack_sensor_frame(f) for f in frames)
+    msgs = hil.HilCodec().parse(a.pack_sensor_frame(sample_frame(24000)))
+    assembler = hil.SensorFrameAssembler()
+    for m in msgs[:-1]:
+        assembler.add(m)
+    other = hil.HilCodec().parse(hil.HilCodec().pack_sensor_frame(
+        hil.SensorFrame(32000, sample_frame().imu, None, None, None, None, None)))
+    frame = assembler.add(other[-1])  # HIL_SENSOR of another step: the pending parts are not its
+    assert frame.time_usec == 32000 and frame.joints is None and frame.gps is None
+
+
+def test_actuator_controls_and_torque_round_trip():
+    codec = hil.HilCodec(src_system=1, src_component=1)
+    bevel = np.array([np.pi, -np.pi, np.pi / 3, -np.pi / 3, 0.0, np.pi / 2])
+    data = codec.pack_joint_torque(hil.JointTorqueCommand(16000, np.arange(6.0), True))
+    data += codec.pack_actuator_controls(hil.ActuatorControls(16000, np.linspace(-1, 1, 6), bevel, True))
+    torque_msg, ctrl_msg = hil.HilCodec().parse(data)
+    assert list(ctrl_msg.controls[6:12]) == pytest.approx([1.0, -1.0, 1 / 3, -1 / 3, 0.0, 0.5], abs=1e-7)
+    assert ctrl_msg.flags == 1
+    ctrl = hil.actuator_controls_from_msg(ctrl_msg)
+    np.testing.assert_allclose(ctrl.bevel_rad, bevel, atol=1e-6)
+    np.testing.assert_allclose(ctrl.motor, np.linspace(-1, 1, 6), atol=1e-7)
+    assert ctrl.lockstep and ctrl.time_usec == 16000 and len(ctrl.raw) == 16
+    torque = hil.joint_torque_from_msg(torque_msg)
+    assert torque.lockstep and torque.time_usec == 16000
+    np.testing.assert_array_equal(torque.torque_n_m, np.arange(6.0))
+
+
+def test_non_finite_values_pack_without_raising():
+    frame = sample_frame()
+    bad_truth = hil.GroundTruth(frame.truth.quat_wxyz, frame.truth.rates_frd, math.nan, math.inf, -math.inf,
+                                np.array([1e9, math.nan, 0.0]), math.nan, np.array([math.inf, 0.0, 0.0]))
+    data = hil.HilCodec().pack_sensor_frame(hil.SensorFrame(8000, frame.imu, None, bad_truth, None, None, None))
+    truth = hil.HilCodec().parse(data)[0]
+    assert (truth.lat, truth.lon, truth.vx, truth.vy, truth.xacc) == (0, 0, 32767, 0, 0)
+
+
+def test_parser_skips_garbage_bad_crc_and_unknown_ids():
+    codec = hil.HilCodec()
+    good = codec.pack_statustext("hello")
+    bad_crc = bytearray(codec.pack_statustext("broken"))
+    bad_crc[-1] ^= 0xFF
+    unknown = bytearray(codec.pack_statustext("unknown id"))
+    unknown[7:10] = (45999).to_bytes(3, "little")  # no such message id
+    stream = b"\x00\x01garbage" + bytes(bad_crc) + bytes(unknown) + good
+    kinds = [m.get_type() for m in hil.HilCodec().parse(stream)]
+    assert kinds == ["BAD_DATA", "BAD_DATA", "UNKNOWN_45999", "STATUSTEXT"]
+
+
+def test_geodetic_round_trip():
+    home = hil.GeodeticOrigin(47.397742, 8.545594, 488.0)
+    p = np.array([1234.5, -678.9, -42.0])
+    np.testing.assert_allclose(home.to_ned(*home.to_geodetic(p)), p, atol=1e-9)
+    lat, lon, alt = home.to_geodetic(np.array([111.32, 0.0, 0.0]))
+    assert lat - home.lat_deg == pytest.approx(1e-3, rel=1e-3) and alt == 488.0
