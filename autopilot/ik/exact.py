@@ -1,0 +1,64 @@
+"""IK stage 2: the paper's "quadratic calculation optimization" (MATH.md §7 IK3, fixed joint angle method).
+
+The vehicle pose from stage 1 is frozen; the arm is then a non-redundant 6R chain for the 6-D task and
+is solved exactly by Newton's method on the SE(3) error, started from the stage-1 joints (so it lands
+on the branch nearest to them):
+
+    q <- q + (Jlog6(T_err^-1) J_arm^LOCAL)^-1 log6(T_err),   T_err = T_e(q)^-1 T_ed,   until |log6| < tol
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.ik.wpi import N_VEHICLE, IkData, IkModel
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ExactResult:
+    q: np.ndarray  # (13) configuration: stage-1 vehicle pose, exact arm joints
+    iterations: int
+    error_norm: float  # |log6| at the end
+    converged: bool
+    within_limits: bool
+
+
+def ee_error(ik: IkModel, ikd: IkData, q: np.ndarray, target: pin.SE3) -> tuple[pin.SE3, np.ndarray]:
+    """(T_e^-1 T_ed, log6 of it) at q; runs the forward kinematics."""
+    pin.forwardKinematics(ik.model, ikd.data, q)
+    pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
+    err = ikd.data.oMf[ik.ee_frame].actInv(target)
+    return err, pin.log6(err).vector
+
+
+def solve_arm_exact(ik: IkModel, ikd: IkData, q_stage1: np.ndarray, target: pin.SE3, *, tol: float = 1e-12,
+                    max_iter: int = 20, max_step_rad: float = 0.5) -> ExactResult:
+    """Exact arm joints for the frozen vehicle pose of `q_stage1` so that the end effector is at `target`."""
+    q = np.asarray(q_stage1, dtype=float).copy()
+    err, e = ee_error(ik, ikd, q, target)
+    it = 0
+    while np.linalg.norm(e) >= tol and it < max_iter:
+        jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL)
+        j_err = pin.Jlog6(err.inverse()) @ jac[:, N_VEHICLE:]
+        try:
+            dq = np.linalg.solve(j_err, e)
+        except np.linalg.LinAlgError:
+            dq = np.linalg.lstsq(j_err, e, rcond=1e-9)[0]
+        step = np.max(np.abs(dq))
+        if step > max_step_rad:  # keep Newton near the stage-1 branch
+            dq *= max_step_rad / step
+        q[7:] += dq
+        err, e = ee_error(ik, ikd, q, target)
+        it += 1
+    norm = float(np.linalg.norm(e))
+    within = bool(np.all(q[7:] >= ik.q_min) and np.all(q[7:] <= ik.q_max))
+    converged = norm < tol
+    if not converged:
+        log.warning("exact IK stage did not converge: |log6| = %.3e after %d iterations", norm, it)
+    return ExactResult(q, it, norm, converged, within)

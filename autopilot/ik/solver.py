@@ -1,0 +1,89 @@
+"""IK pipeline (MATH.md §5, §7): stage 1 (WPI or QP) then optionally stage 2 (exact arm), per control step.
+
+Methods: "wpi+exact" (the paper's scheme, default), "wpi" (stage 1 alone, drifts), "qp+exact",
+"qp" (joint position and velocity limits as constraints). Each step advances xi_d from t_k to t_k+1:
+stage 1 integrates zeta(V_ed(t_k)) from xi_d(t_k); stage 2 puts the end effector exactly on the target
+pose at t_k+1 with the vehicle pose of stage 1 frozen. The outputs are differenced consistently:
+zeta_d(t_k) = difference(xi_d(t_k), xi_d(t_k+1)) / dt (integrating it reproduces xi_d exactly) and
+zeta_dot_d(t_k) = (zeta_d(t_k) - zeta_d(t_k-1)) / dt (zero before the first step: start at rest).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.ik.exact import solve_arm_exact
+from autopilot.ik.qp import QpIk
+from autopilot.ik.wpi import IkData, IkModel, make_ik_data, wpi_velocity
+from autopilot.trajectory.orientation import PoseSample
+
+log = logging.getLogger(__name__)
+
+Method = Literal["wpi+exact", "wpi", "qp+exact", "qp"]
+METHODS: tuple[str, ...] = ("wpi+exact", "wpi", "qp+exact", "qp")
+
+
+@dataclass(frozen=True)
+class IkOutput:
+    """Reference for the dynamic controller at t_k (MATH.md §5 arrow IK -> SMC)."""
+
+    xi_d: np.ndarray  # (13) pinocchio configuration [p_ned, quat xyzw, q_arm]
+    zeta_d: np.ndarray  # (12) [nu_1 body, nu_2 body, qdot]
+    zeta_dot_d: np.ndarray  # (12)
+    exact_iterations: int  # Newton iterations of stage 2 (0 without it)
+    exact_used: bool  # False when stage 2 was off, did not converge, or left the limits (QP: also rate limits)
+
+
+def target_se3(sample: PoseSample) -> pin.SE3:
+    return pin.SE3(np.asarray(sample.rotation, dtype=float), np.asarray(sample.position, dtype=float))
+
+
+class IkSolver:
+    """Selectable two-stage IK; owns its IkData (and the OSQP problem for the QP variants)."""
+
+    def __init__(self, ik: IkModel, q0: np.ndarray, method: Method = "wpi+exact") -> None:
+        if method not in METHODS:
+            raise ValueError(f"unknown IK method {method!r}; choose one of {METHODS}")
+        self.ik = ik
+        self.method = method
+        self.data: IkData = make_ik_data(ik, q0)
+        self._qp = QpIk(ik) if method.startswith("qp") else None
+
+    def stage1_velocity(self, q: np.ndarray, twist: np.ndarray, vehicle_free: bool, target: pin.SE3) -> np.ndarray:
+        if self._qp is not None:
+            return self._qp.velocity(self.data, q, twist, vehicle_free=vehicle_free, target=target)
+        return wpi_velocity(self.ik, self.data, q, twist, vehicle_free=vehicle_free, target=target)
+
+    def rates_allowed(self, q_k: np.ndarray, q_next: np.ndarray) -> bool:
+        """The QP variants keep the joint-rate limits through stage 2 as well; WPI has no rate limits."""
+        if self._qp is None:
+            return True
+        rates = pin.difference(self.ik.model, q_k, q_next)[6:] / self.ik.dt_s
+        return bool(np.all(np.abs(rates) <= self.ik.qdot_max * (1.0 + 1e-9)))
+
+    def step(self, target_now: PoseSample, target_next: PoseSample, *, vehicle_free: bool = True) -> IkOutput:
+        """Advance one period: targets are the end-effector poses (world NED) at t_k and t_k+1."""
+        ik, ikd = self.ik, self.data
+        q_k = ikd.q
+        twist = target_now.twist()
+        if not (np.all(np.isfinite(twist)) and np.all(np.isfinite(target_next.position))
+                and np.all(np.isfinite(target_next.rotation))):
+            log.warning("IK target not finite; holding xi_d")
+            return IkOutput(q_k.copy(), np.zeros(ik.model.nv), np.zeros(ik.model.nv), 0, False)
+        zeta1 = self.stage1_velocity(q_k, twist, vehicle_free, target_se3(target_now))
+        q_next = pin.integrate(ik.model, q_k, zeta1 * ik.dt_s)
+        iterations, exact_used = 0, False
+        if self.method.endswith("+exact"):
+            exact = solve_arm_exact(ik, ikd, q_next, target_se3(target_next))
+            iterations = exact.iterations
+            if exact.converged and exact.within_limits and self.rates_allowed(q_k, exact.q):
+                q_next, exact_used = exact.q, True
+        zeta = pin.difference(ik.model, q_k, q_next) / ik.dt_s
+        zeta_dot = (zeta - ikd.zeta_prev) / ik.dt_s
+        ikd.q, ikd.zeta_prev = q_next, zeta
+        return IkOutput(q_k.copy(), zeta, zeta_dot, iterations, exact_used)

@@ -1,0 +1,110 @@
+"""IK stage 1: weighted pseudo-inverse over the 12-DOF vehicle + arm (MATH.md §7 IK1, IK2; §12.3).
+
+    zeta_d = W^-1 J' (J W^-1 J' + lambda I)^-1 V_ed,    xi_d(t_k+1) = xi_d(t_k) (+) zeta_d dt  (pin.integrate)
+
+J = J_eo is the end-effector frame Jacobian in LOCAL_WORLD_ALIGNED (MATH.md §2 K3), so V_ed = [v; omega]
+is the desired end-effector twist in world axes and zeta = [nu_1; nu_2; qdot] is in pinocchio's
+velocity coordinates (body-frame vehicle velocity, joint rates). W = diag(W_v, w(q)): W_v penalises
+vehicle motion (heavy roll/pitch rates keep the vehicle level), w(q) are the Chan-Dubey joint-limit
+weights. This file also holds the IK's Model/Data pair shared by the stages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.rigid_body import EE_FRAME, build_model
+
+N_VEHICLE = 6
+N_ARM = 6
+DEFAULT_VEHICLE_WEIGHTS = (1.0, 1.0, 1.0, 100.0, 100.0, 1.0)  # u, v, w, p, q, r
+
+
+@dataclass(frozen=True)
+class IkModel:
+    """Constants of the IK: kinematic model, end-effector frame, limits, weights, period."""
+
+    model: pin.Model
+    ee_frame: int
+    q_min: np.ndarray  # (6,) rad
+    q_max: np.ndarray  # (6,) rad
+    qdot_max: np.ndarray  # (6,) rad/s
+    vehicle_weights: np.ndarray  # (6,) W_v on [u, v, w, p, q, r]
+    damping: float  # lambda of the damped weighted pseudo-inverse
+    dt_s: float
+    clik_gain: float  # 1/s; 0 = open-loop WPI as in the paper (stage 2 removes the drift)
+
+
+def build_ik_model(desc: VehicleDescription, dt_s: float = 0.008, *,
+                   vehicle_weights: tuple[float, ...] = DEFAULT_VEHICLE_WEIGHTS, damping: float = 1e-6,
+                   clik_gain: float = 0.0) -> IkModel:
+    model = build_model(desc, with_arm_inertia=False)
+    q_min, q_max = desc.arm.limits()
+    qdot_max = np.array([lk.velocity_limit_rad_s for lk in desc.arm.links])
+    return IkModel(model, model.getFrameId(EE_FRAME), q_min, q_max, qdot_max,
+                   np.asarray(vehicle_weights, dtype=float), damping, dt_s, clik_gain)
+
+
+@dataclass
+class IkData:
+    """Per-run state: pinocchio Data, the current xi_d (13) and what the next step differences against."""
+
+    data: pin.Data
+    q: np.ndarray
+    grad_prev: np.ndarray = field(default_factory=lambda: np.zeros(N_ARM))
+    zeta_prev: np.ndarray = field(default_factory=lambda: np.zeros(N_VEHICLE + N_ARM))
+
+
+def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
+    q = np.asarray(q0, dtype=float).copy()
+    q[3:7] /= np.linalg.norm(q[3:7])
+    return IkData(ik.model.createData(), q)
+
+
+def limit_gradient(ik: IkModel, q_arm: np.ndarray) -> np.ndarray:
+    """dH/dq of the Chan-Dubey performance criterion (MATH.md §7 IK2), q clamped just inside the limits."""
+    span = ik.q_max - ik.q_min
+    q = np.clip(q_arm, ik.q_min + 1e-6 * span, ik.q_max - 1e-6 * span)
+    return span**2 * (2 * q - ik.q_max - ik.q_min) / (4 * (ik.q_max - q) ** 2 * (q - ik.q_min) ** 2)
+
+
+def joint_limit_weights(ik: IkModel, ikd: IkData, q_arm: np.ndarray) -> np.ndarray:
+    """w_i = 1 + |dH/dq_i| while |dH/dq_i| grows (moving toward a limit), else 1; updates grad_prev."""
+    g = np.abs(limit_gradient(ik, q_arm))
+    w = np.where(g - ikd.grad_prev >= 0.0, 1.0 + g, 1.0)
+    ikd.grad_prev = g
+    return w
+
+
+def ee_pose_error(ik: IkModel, ikd: IkData, target: pin.SE3) -> np.ndarray:
+    """[p_d - p; log3(R_d R')] in world axes (uses the frame placement of the last kinematics call)."""
+    current = ikd.data.oMf[ik.ee_frame]
+    return np.r_[target.translation - current.translation, pin.log3(target.rotation @ current.rotation.T)]
+
+
+def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, vehicle_free: bool = True,
+                 target: pin.SE3 | None = None) -> np.ndarray:
+    """zeta_d (12) = J_W^# V (MATH.md §12.3); vehicle_free=False locks the vehicle (only the arm moves).
+
+    With `target` and clik_gain > 0 the twist gets the closed-loop term K e_pose (CLIK).
+    """
+    jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    v = np.asarray(twist, dtype=float)
+    if target is not None and ik.clik_gain > 0.0:
+        pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
+        v = v + ik.clik_gain * ee_pose_error(ik, ikd, target)
+    w_arm = joint_limit_weights(ik, ikd, q[7:])
+    w_inv = np.r_[1.0 / ik.vehicle_weights if vehicle_free else np.zeros(N_VEHICLE), 1.0 / w_arm]
+    jw = jac * w_inv
+    return jw.T @ np.linalg.solve(jw @ jac.T + ik.damping * np.eye(6), v)
+
+
+def wpi_step(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, vehicle_free: bool = True,
+             target: pin.SE3 | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(zeta_d, q_next): one stage-1 step integrated on SE(3) x R^n over dt."""
+    zeta = wpi_velocity(ik, ikd, q, twist, vehicle_free=vehicle_free, target=target)
+    return zeta, pin.integrate(ik.model, q, zeta * ik.dt_s)
