@@ -1,0 +1,115 @@
+"""GCS endpoints and the message-type → handler table (MAVSDK's core/mavlink_message_handler).
+
+The autopilot SENDS to each `udpout://` endpoint (14550 GCS, 14540 API, 14560 bridge) and receives the
+replies on the same socket, as PX4 does; a `udpin://` endpoint listens and replies to its senders.
+Each `Link` remembers the peers (sysid, compid) heard on it. No service logic here.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink import mavutil
+
+from mav_bridge import dialect
+from mav_bridge.links import parse_url
+
+log = logging.getLogger(__name__)
+
+MAX_MESSAGES_PER_POLL = 200  # per link and step: bounded work even under a flood
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A GCS endpoint: name (gcs, api, bridge, ...), URL, optional stream rate overrides {MSGNAME: Hz}."""
+
+    name: str
+    url: str
+    stream_rates_hz: dict[str, float] | None = None
+
+
+class Link:
+    """One MAVLink endpoint (pymavlink connection) with its peers."""
+
+    def __init__(self, spec: LinkSpec, sysid: int, compid: int) -> None:
+        url = parse_url(spec.url)
+        if url.scheme not in ("udpout", "udpin", "udp"):
+            raise ValueError(f"GCS link {spec.name}: {spec.url} (only udpout:// and udpin:// are GCS links)")
+        dialect.use_in_mavutil()
+        self.spec = spec
+        self.name = spec.name
+        self.conn = mavutil.mavlink_connection(url.mavutil_device(), source_system=sysid, source_component=compid)
+        self.peers: set[tuple[int, int]] = set()
+
+    def send(self, msg) -> None:
+        try:
+            self.conn.mav.send(msg)
+        except Exception as e:  # a failing socket must not stop the loop
+            log.warning("link %s: send %s failed: %s", self.name, msg.get_type(), e)
+
+    def receive(self) -> list:
+        out = []
+        for _ in range(MAX_MESSAGES_PER_POLL):
+            try:
+                msg = self.conn.recv_msg()
+            except Exception as e:
+                log.warning("link %s: receive failed: %s", self.name, e)
+                break
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                continue
+            out.append(msg)
+        return out
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+Handler = Callable[[object, Link], None]
+
+
+class Dispatcher:
+    """Owns the links; routes each received message to the handlers registered for its type."""
+
+    def __init__(self, specs: list[LinkSpec], sysid: int = 1, compid: int = 1) -> None:
+        self.sysid, self.compid = sysid, compid
+        self.links = [Link(s, sysid, compid) for s in specs]
+        self._handlers: dict[str, list[Handler]] = {}
+        self._new_peer: list[Callable[[Link, int, int], None]] = []
+
+    def register(self, msg_type: str, handler: Handler) -> None:
+        self._handlers.setdefault(msg_type, []).append(handler)
+
+    def on_new_peer(self, callback: Callable[[Link, int, int], None]) -> None:
+        self._new_peer.append(callback)
+
+    def poll(self) -> int:
+        """Receive everything pending on every link and dispatch it; returns the number of messages."""
+        count = 0
+        for link in self.links:
+            for msg in link.receive():
+                src = (msg.get_srcSystem(), msg.get_srcComponent())
+                if src == (self.sysid, self.compid):
+                    continue  # our own traffic echoed by a router
+                count += 1
+                if src not in link.peers:
+                    link.peers.add(src)
+                    for cb in self._new_peer:
+                        cb(link, *src)
+                for handler in self._handlers.get(msg.get_type(), ()):
+                    try:
+                        handler(msg, link)
+                    except Exception:
+                        log.exception("link %s: handler for %s failed", link.name, msg.get_type())
+        return count
+
+    def broadcast(self, msg) -> None:
+        for link in self.links:
+            link.send(msg)
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()

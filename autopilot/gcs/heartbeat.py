@@ -1,0 +1,71 @@
+"""HEARTBEAT: identity (PX4 claim, MAV_TYPE by domain), mode, armed; sent at 1 Hz and at once on change.
+
+1 Hz in vehicle time, and never less than 1 Hz of wall time, because the clients' connection watchdogs
+(MAVSDK: 3 s) run on their wall clock. An immediate heartbeat goes out on every link when the mode,
+arming, domain or system status changes, and on one link when a new peer is heard there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from autopilot.gcs.vehicle_api import VehicleSnapshot
+from autopilot.modes.navigation import Domain, MainMode, encode_custom_mode
+from mav_bridge import dialect
+
+MAV_TYPE_BY_DOMAIN = {Domain.DRIVE: 10, Domain.FLY: 13, Domain.SWIM: 12}  # GROUND_ROVER, HEXAROTOR, SUBMARINE
+MAV_AUTOPILOT_PX4 = 12
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
+FLAG_CUSTOM, FLAG_AUTO, FLAG_GUIDED, FLAG_STABILIZE, FLAG_MANUAL, FLAG_ARMED = 1, 4, 8, 16, 64, 128
+
+
+@dataclass(frozen=True)
+class HeartbeatFields:
+    type: int
+    autopilot: int
+    base_mode: int
+    custom_mode: int
+    system_status: int
+
+
+def heartbeat_fields(snap: VehicleSnapshot, failsafe_active: bool) -> HeartbeatFields:
+    """HEARTBEAT content for `snap` (DESIGN.md §3)."""
+    mode = snap.nav_mode
+    base = FLAG_CUSTOM | (FLAG_ARMED if snap.armed else 0)
+    if mode.main in (MainMode.MANUAL, MainMode.POSCTL):
+        base |= FLAG_MANUAL | FLAG_STABILIZE
+    else:
+        base |= FLAG_AUTO | FLAG_GUIDED | FLAG_STABILIZE
+    status = MAV_STATE_CRITICAL if failsafe_active else (MAV_STATE_ACTIVE if snap.armed else MAV_STATE_STANDBY)
+    return HeartbeatFields(MAV_TYPE_BY_DOMAIN[Domain(snap.domain)], MAV_AUTOPILOT_PX4, base,
+                           encode_custom_mode(mode.main, mode.sub, int(snap.domain)), status)
+
+
+class HeartbeatService:
+    """Decides when a HEARTBEAT is due and builds it."""
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        self.period_s = period_s
+        self._last_vehicle_s: float | None = None
+        self._last_wall_s: float | None = None
+        self._last_fields: HeartbeatFields | None = None
+        self._links_due: set[str] = set()
+
+    def request_on(self, link_name: str) -> None:
+        """Send one at the next step on this link (a new peer appeared)."""
+        self._links_due.add(link_name)
+
+    def due(self, snap: VehicleSnapshot, wall_s: float, failsafe_active: bool) -> tuple[object | None, bool, set[str]]:
+        """(HEARTBEAT message or None, send it on every link?, names of the links that need it anyway)."""
+        fields = heartbeat_fields(snap, failsafe_active)
+        periodic = (self._last_vehicle_s is None or snap.time_s - self._last_vehicle_s >= self.period_s
+                    or snap.time_s < self._last_vehicle_s or wall_s - self._last_wall_s >= self.period_s)
+        broadcast = periodic or fields != self._last_fields
+        links, self._links_due = self._links_due, set()
+        if not (broadcast or links):
+            return None, False, set()
+        if broadcast:
+            self._last_vehicle_s, self._last_wall_s, self._last_fields = snap.time_s, wall_s, fields
+        msg = dialect.load().MAVLink_heartbeat_message(fields.type, fields.autopilot, fields.base_mode,
+                                                        fields.custom_mode, fields.system_status, 3)
+        return msg, broadcast, links

@@ -1,0 +1,174 @@
+"""`GcsServer`: owns the dispatcher and the GCS services; `step(snapshot)` runs them once per control step.
+
+The loop calls `step` with the snapshot of the current control step (vehicle time). Order inside a step:
+receive and dispatch everything pending (commands are ACKed within this step), advance long commands and
+transfers, evaluate the failsafes (vehicle time), then send what is due: HEARTBEAT, streams, STATUSTEXT.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+
+from autopilot.gcs.commands import CommandService, HandlerContext
+from autopilot.gcs.dispatcher import Dispatcher, Link, LinkSpec
+from autopilot.gcs.heartbeat import HeartbeatService
+from autopilot.gcs.manual import ManualService
+from autopilot.gcs.missions import MissionService
+from autopilot.gcs.offboard import OffboardService
+from autopilot.gcs.params import ParamService
+from autopilot.gcs.streams import StreamService
+from autopilot.gcs.vehicle_api import VehicleCommander, VehicleSnapshot
+from autopilot.mission.store import MissionStore
+from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
+from autopilot.modes.navigation import HOLD, Domain, MainMode
+from autopilot.params.store import ParamStore, default_specs, failsafe_settings
+from mav_bridge import dialect
+
+log = logging.getLogger(__name__)
+
+MAV_TYPE_GCS = 6
+STATUSTEXT_CHUNK = 50
+SEVERITY_WARNING, SEVERITY_INFO, SEVERITY_CRITICAL = 4, 6, 2
+
+
+class GcsServer:
+    """The autopilot's MAVLink side for ground stations (DESIGN.md §1, §3; MAVLINK_CLIENTS.md §12)."""
+
+    def __init__(self, commander: VehicleCommander, links: list[LinkSpec], params: ParamStore | None = None,
+                 missions: MissionStore | None = None, sysid: int = 1,
+                 wall_clock: Callable[[], float] = time.monotonic) -> None:
+        self.sysid = sysid
+        self.commander = commander
+        self.params = params if params is not None else ParamStore(default_specs())
+        self.missions = missions if missions is not None else MissionStore()
+        self._wall = wall_clock
+        self.dispatcher = Dispatcher(links, sysid, 1)
+        self.streams = StreamService([s.name for s in links], {s.name: s.stream_rates_hz for s in links})
+        self.heartbeat = HeartbeatService()
+        self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))
+        self.manual = ManualService(sysid, commander)
+        ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready)
+        self.commands = CommandService(sysid, ctx, self._send_to, self.statustext)
+        self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext)
+        self.mission_service = MissionService(sysid, self.missions, commander, self._send_to,
+                                              self.dispatcher.broadcast, self.statustext)
+        self.failsafe = FailsafeMonitor()
+        self.last_gcs_heartbeat_s: float | None = None
+        self._snap: VehicleSnapshot | None = None
+        self._wall_s = 0.0
+        self._domain: Domain | None = None
+        self._statustext_id = 0
+        self._register()
+
+    # -- wiring --------------------------------------------------------------------------------------
+    def _register(self) -> None:
+        d = self.dispatcher
+        d.on_new_peer(lambda link, _sys, _comp: self.heartbeat.request_on(link.name))
+        d.register("HEARTBEAT", self._on_heartbeat)
+        for kind in ("COMMAND_LONG", "COMMAND_INT"):
+            d.register(kind, lambda m, link: self.commands.handle(m, link.name, self._snap, self._wall_s))
+        d.register("PARAM_REQUEST_LIST", lambda m, link: self.param_service.handle_request_list(m, link.name))
+        d.register("PARAM_REQUEST_READ", lambda m, link: self.param_service.handle_request_read(m, link.name))
+        d.register("PARAM_SET", lambda m, link: self.param_service.handle_set(m, link.name))
+        d.register("FILE_TRANSFER_PROTOCOL", lambda m, link: self.param_service.handle_ftp(m, link.name))
+        ms = self.mission_service
+        d.register("MISSION_COUNT", lambda m, link: ms.handle_count(m, link.name, self._wall_s))
+        for kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            d.register(kind, lambda m, link: ms.handle_item(m, link.name, self._wall_s))
+        d.register("MISSION_REQUEST_LIST", lambda m, link: ms.handle_request_list(m, link.name))
+        for kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            d.register(kind, lambda m, link: ms.handle_request_item(m, link.name, self._snap))
+        d.register("MISSION_CLEAR_ALL", lambda m, link: ms.handle_clear_all(m, link.name))
+        d.register("MISSION_SET_CURRENT", lambda m, link: ms.handle_set_current(m, link.name, self._snap))
+        for kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET"):
+            d.register(kind, lambda m, link: self.offboard.handle(m, self._snap))
+        d.register("MANUAL_CONTROL", lambda m, link: self.manual.handle(m, self._snap))
+        d.register("PING", self._on_ping)
+
+    def _link(self, name: str) -> Link:
+        return next(link for link in self.dispatcher.links if link.name == name)
+
+    def _send_to(self, link_name: str, msg) -> None:
+        self._link(link_name).send(msg)
+
+    def _on_heartbeat(self, msg, _link: Link) -> None:
+        if msg.type == MAV_TYPE_GCS:
+            self.last_gcs_heartbeat_s = self._snap.time_s
+
+    def _on_ping(self, msg, link: Link) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:
+            link.send(dialect.load().MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                                          msg.get_srcComponent()))
+
+    # -- public --------------------------------------------------------------------------------------
+    def statustext(self, severity: int, text: str) -> None:
+        """Announce `text` on every link (MAVLink 2 chunks of 50 characters when longer)."""
+        log.log(logging.WARNING if severity <= SEVERITY_WARNING else logging.INFO, "STATUSTEXT: %s", text)
+        data = text.encode("utf-8", "replace")
+        m = dialect.load()
+        if len(data) <= STATUSTEXT_CHUNK:
+            self.dispatcher.broadcast(m.MAVLink_statustext_message(severity, data, 0, 0))
+            return
+        self._statustext_id = self._statustext_id % 65535 + 1
+        chunks = [data[i:i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
+        if len(chunks[-1]) == STATUSTEXT_CHUNK:
+            chunks.append(b"")  # a full last chunk needs an empty terminator
+        for seq, chunk in enumerate(chunks):
+            self.dispatcher.broadcast(m.MAVLink_statustext_message(severity, chunk, self._statustext_id, seq))
+
+    def step(self, snap: VehicleSnapshot) -> None:
+        """One control step: receive, advance, failsafes, send."""
+        self._snap, self._wall_s = snap, self._wall()
+        if self._domain is not None and snap.domain != self._domain:
+            self.streams.context.modes_seq += 1
+        self._domain = snap.domain
+        self.streams.mission_total = self.missions.count()
+        self.streams.context.battery_low = self.params.get("BAT_LOW_THR")
+        self.streams.context.battery_critical = self.params.get("BAT_CRIT_THR")
+        self.dispatcher.poll()
+        self.commands.step(snap, self._wall_s)
+        self.mission_service.step(snap, self._wall_s)
+        self.param_service.step()
+        for event in self.failsafe.update(self._failsafe_inputs(snap), failsafe_settings(self.params)):
+            self._apply_failsafe(event, snap)
+        self._send_due(snap)
+
+    def close(self) -> None:
+        self.dispatcher.close()
+
+    def __enter__(self) -> GcsServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- internals -----------------------------------------------------------------------------------
+    def _failsafe_inputs(self, snap: VehicleSnapshot) -> FailsafeInputs:
+        return FailsafeInputs(snap.time_s, snap.armed, self.last_gcs_heartbeat_s,
+                              snap.nav_mode.main == MainMode.OFFBOARD, self.offboard.last_setpoint_s,
+                              snap.battery.remaining)
+
+    def _apply_failsafe(self, event: FailsafeEvent, snap: VehicleSnapshot) -> None:
+        self.statustext(SEVERITY_INFO if event.cleared else SEVERITY_CRITICAL, event.text)
+        if event.cleared or event.action == FailsafeAction.WARN or not snap.armed:
+            return
+        c = self.commander
+        if event.action == FailsafeAction.RTL:
+            outcome = c.rtl()
+        elif event.action == FailsafeAction.LAND and snap.domain == Domain.FLY:
+            outcome = c.land()
+        else:  # HOLD, or LAND outside FLY: stop where we are
+            outcome = c.set_mode(HOLD, None)
+        if outcome.result not in (0, 5):
+            self.statustext(SEVERITY_CRITICAL, f"Failsafe action {event.action.name} refused: {outcome.reason}")
+
+    def _send_due(self, snap: VehicleSnapshot) -> None:
+        hb, broadcast, hb_links = self.heartbeat.due(snap, self._wall_s, bool(self.failsafe.active))
+        cache: dict[int, list] = {}
+        for link in self.dispatcher.links:
+            if hb is not None and (broadcast or link.name in hb_links):
+                link.send(hb)
+            for msg in self.streams.due(link.name, snap, cache):
+                link.send(msg)

@@ -1,0 +1,297 @@
+"""Telemetry: message builders from a `VehicleSnapshot` and per-link stream schedules in vehicle time.
+
+Each builder is a pure function (snapshot, context) → message(s). `StreamService` keeps, per link, the
+interval of each streamed message (defaults after MAVLINK_CLIENTS.md §12.5, overridable per link,
+changed by SET_MESSAGE_INTERVAL on that link) and answers REQUEST_MESSAGE for any message it can build.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from autopilot.gcs.vehicle_api import VehicleSnapshot
+from autopilot.modes import navigation as nav
+from mav_bridge import dialect
+
+# MAV_SYS_STATUS_SENSOR bits
+GYRO, ACCEL, MAG, BARO, GPS, VISION = 0x1, 0x2, 0x4, 0x8, 0x20, 0x80
+MOTORS, AHRS, BATTERY, PREARM = 0x8000, 0x200000, 0x2000000, 0x10000000
+# MAV_PROTOCOL_CAPABILITY bits (MAVLINK_CLIENTS.md §12.4; no FTP: we only NAK it)
+CAPABILITIES = (0x4 | 0x8 | 0x10 | 0x40 | 0x80 | 0x100 | 0x2000)  # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE,
+# SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT, MAVLINK2
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, FIRMWARE_VERSION_TYPE_OFFICIAL
+
+
+@dataclass
+class StreamContext:
+    """What builders need besides the snapshot."""
+
+    sysid: int = 1
+    modes_seq: int = 0  # AVAILABLE_MODES_MONITOR.seq, bumped when the mode set changes (domain change)
+    battery_low: float = 0.15
+    battery_critical: float = 0.07
+
+
+def euler_from_q(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, ZYX) of the body FRD → NED quaternion w, x, y, z."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def _ms(s: VehicleSnapshot) -> int:
+    return int(s.time_s * 1e3) & 0xFFFFFFFF
+
+
+def _us(s: VehicleSnapshot) -> int:
+    return int(s.time_s * 1e6)
+
+
+def _clamp_int(v: float, lo: int, hi: int) -> int:
+    return int(max(lo, min(hi, round(v)))) if math.isfinite(v) else 0
+
+
+def _m():
+    return dialect.load()
+
+
+def attitude(s: VehicleSnapshot, _c: StreamContext):
+    r, p, y = euler_from_q(s.q_wxyz)
+    return _m().MAVLink_attitude_message(_ms(s), r, p, y, *s.angular_velocity_frd_rad_s)
+
+
+def attitude_quaternion(s: VehicleSnapshot, _c: StreamContext):
+    return _m().MAVLink_attitude_quaternion_message(_ms(s), *s.q_wxyz, *s.angular_velocity_frd_rad_s)
+
+
+def local_position_ned(s: VehicleSnapshot, _c: StreamContext):
+    return _m().MAVLink_local_position_ned_message(_ms(s), *s.position_ned_m, *s.velocity_ned_m_s)
+
+
+def _heading_cdeg(s: VehicleSnapshot) -> int:
+    return int(round(math.degrees(euler_from_q(s.q_wxyz)[2]) % 360.0 * 100)) % 36000
+
+
+def global_position_int(s: VehicleSnapshot, _c: StreamContext):
+    g, h = s.geo, s.home.geo
+    v = s.velocity_ned_m_s
+    return _m().MAVLink_global_position_int_message(
+        _ms(s), round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3), round((g.alt_m - h.alt_m) * 1e3),
+        _clamp_int(v[0] * 100, -32768, 32767), _clamp_int(v[1] * 100, -32768, 32767),
+        _clamp_int(v[2] * 100, -32768, 32767), _heading_cdeg(s))
+
+
+def gps_raw_int(s: VehicleSnapshot, _c: StreamContext):
+    g, v = s.geo, s.velocity_ned_m_s
+    fix = 3 if s.health.gps else 0
+    speed = math.hypot(v[0], v[1])
+    cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000 if speed > 0.05 else 65535
+    return _m().MAVLink_gps_raw_int_message(
+        _us(s), fix, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3),
+        80 if fix else 65535, 120 if fix else 65535, _clamp_int(speed * 100, 0, 65534), cog,
+        s.gps_satellites if fix else 0)
+
+
+def sys_status(s: VehicleSnapshot, _c: StreamContext):
+    h = s.health
+    flags = {GYRO: h.gyro, ACCEL: h.accel, MAG: h.mag, BARO: h.baro, GPS: h.gps, MOTORS: h.motors,
+             AHRS: h.ahrs, BATTERY: h.battery, PREARM: h.prearm}
+    present = GYRO | ACCEL | MAG | BARO | GPS | MOTORS | AHRS | BATTERY | PREARM | (VISION if h.local_position else 0)
+    health = sum(bit for bit, ok in flags.items() if ok) | (VISION if h.local_position else 0)
+    b = s.battery
+    return _m().MAVLink_sys_status_message(
+        present, present, health, 0, _clamp_int(b.voltage_v * 1e3, 0, 65534),
+        _clamp_int(b.current_a * 100, -1, 32767) if math.isfinite(b.current_a) else -1,
+        _clamp_int(b.remaining * 100, 0, 100) if math.isfinite(b.remaining) else -1, 0, 0, 0, 0, 0, 0)
+
+
+def battery_status(s: VehicleSnapshot, c: StreamContext):
+    b = s.battery
+    volts = [_clamp_int(b.voltage_v * 1e3, 0, 65534)] + [65535] * 9
+    if not math.isfinite(b.remaining):
+        charge = 0  # UNDEFINED
+    else:
+        charge = 3 if b.remaining <= c.battery_critical else (2 if b.remaining <= c.battery_low else 1)
+    return _m().MAVLink_battery_status_message(
+        0, 1, 1, 32767, volts, _clamp_int(b.current_a * 100, -1, 32767) if math.isfinite(b.current_a) else -1,
+        _clamp_int(b.consumed_mah, 0, 2**31 - 1), -1,
+        _clamp_int(b.remaining * 100, 0, 100) if math.isfinite(b.remaining) else -1, 0, charge)
+
+
+def extended_sys_state(s: VehicleSnapshot, _c: StreamContext):
+    return _m().MAVLink_extended_sys_state_message(0, int(s.landed_state))
+
+
+def home_position(s: VehicleSnapshot, _c: StreamContext):
+    g = s.home.geo
+    return _m().MAVLink_home_position_message(
+        round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3), *s.home.position_ned_m,
+        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(s))
+
+
+def gps_global_origin(s: VehicleSnapshot, _c: StreamContext):
+    o = s.home.origin
+    return _m().MAVLink_gps_global_origin_message(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7),
+                                                  round(o.alt_m * 1e3), _us(s))
+
+
+def vfr_hud(s: VehicleSnapshot, _c: StreamContext):
+    v = s.velocity_ned_m_s
+    speed = math.hypot(v[0], v[1])
+    return _m().MAVLink_vfr_hud_message(speed, speed, _heading_cdeg(s) // 100, _clamp_int(s.throttle * 100, 0, 100),
+                                        s.geo.alt_m, -v[2])
+
+
+def mission_current(s: VehicleSnapshot, _c: StreamContext, total: int = 0):
+    return _m().MAVLink_mission_current_message(s.mission_current_seq, total, int(s.mission_state), 0)
+
+
+def autopilot_version(s: VehicleSnapshot, c: StreamContext):
+    return _m().MAVLink_autopilot_version_message(
+        CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x4156564D53000000 | c.sysid)
+
+
+def _mode_msg(mode: nav.NavMode, s: VehicleSnapshot, index: int, number: int):
+    props = nav.MODE_PROPERTY_AUTO if nav.is_auto(mode) else 0
+    return _m().MAVLink_available_modes_message(
+        number, index, int(nav.standard_mode(mode, s.domain)),
+        nav.encode_custom_mode(mode.main, mode.sub, int(s.domain)), props, nav.display_name(mode).encode())
+
+
+def available_modes(s: VehicleSnapshot, _c: StreamContext, index: int = 0) -> list:
+    """All modes of the current domain (index 0) or the 1-based `index` one."""
+    modes = nav.available_modes(s.domain)
+    if index:
+        return [_mode_msg(modes[index - 1], s, index, len(modes))] if 0 < index <= len(modes) else []
+    return [_mode_msg(m, s, i, len(modes)) for i, m in enumerate(modes, start=1)]
+
+
+def current_mode(s: VehicleSnapshot, _c: StreamContext):
+    m, dom = s.nav_mode, int(s.domain)
+    intended = s.intended_nav_mode or m
+    return _m().MAVLink_current_mode_message(int(nav.standard_mode(m, s.domain)),
+                                             nav.encode_custom_mode(m.main, m.sub, dom),
+                                             nav.encode_custom_mode(intended.main, intended.sub, dom))
+
+
+def available_modes_monitor(_s: VehicleSnapshot, c: StreamContext):
+    return _m().MAVLink_available_modes_monitor_message(c.modes_seq & 0xFF)
+
+
+def joint_state(s: VehicleSnapshot, _c: StreamContext):
+    j = s.joints
+    return _m().MAVLink_avvms_joint_state_message(_us(s), j.position_rad, j.velocity_rad_s, j.effort_n_m)
+
+
+def drive_state(s: VehicleSnapshot, _c: StreamContext):
+    d = s.drives
+    return _m().MAVLink_avvms_drive_state_message(_us(s), d.bevel_angle_rad, d.motor_speed_rad_s, d.thrust_n, d.role)
+
+
+def end_effector(s: VehicleSnapshot, _c: StreamContext):
+    e = s.ee
+    return _m().MAVLink_avvms_end_effector_message(_us(s), e.position_ned_m, e.q_wxyz, e.velocity_ned_m_s,
+                                                   e.angular_velocity_ned_rad_s)
+
+
+def domain_status(s: VehicleSnapshot, _c: StreamContext):
+    t = s.transition
+    if t is None:
+        return _m().MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(s.domain), 0, 1.0)
+    return _m().MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(t.target), int(t.state), t.progress)
+
+
+Builder = Callable[[VehicleSnapshot, StreamContext], object]
+# msgid → (name, builder, default rate Hz; 0 = only on request)
+MESSAGES: dict[int, tuple[str, Builder, float]] = {
+    1: ("SYS_STATUS", sys_status, 1.0),
+    24: ("GPS_RAW_INT", gps_raw_int, 1.0),
+    30: ("ATTITUDE", attitude, 10.0),
+    31: ("ATTITUDE_QUATERNION", attitude_quaternion, 10.0),
+    32: ("LOCAL_POSITION_NED", local_position_ned, 10.0),
+    33: ("GLOBAL_POSITION_INT", global_position_int, 10.0),
+    42: ("MISSION_CURRENT", mission_current, 1.0),
+    49: ("GPS_GLOBAL_ORIGIN", gps_global_origin, 0.0),
+    74: ("VFR_HUD", vfr_hud, 2.0),
+    147: ("BATTERY_STATUS", battery_status, 1.0),
+    148: ("AUTOPILOT_VERSION", autopilot_version, 0.0),
+    242: ("HOME_POSITION", home_position, 0.5),
+    245: ("EXTENDED_SYS_STATE", extended_sys_state, 1.0),
+    435: ("AVAILABLE_MODES", available_modes, 0.0),
+    436: ("CURRENT_MODE", current_mode, 0.5),
+    437: ("AVAILABLE_MODES_MONITOR", available_modes_monitor, 0.3),
+    46001: ("AVVMS_JOINT_STATE", joint_state, 10.0),
+    46002: ("AVVMS_DRIVE_STATE", drive_state, 10.0),
+    46004: ("AVVMS_END_EFFECTOR", end_effector, 10.0),
+    46005: ("AVVMS_DOMAIN_STATUS", domain_status, 2.0),
+}
+_ID_BY_NAME = {name: mid for mid, (name, _b, _r) in MESSAGES.items()}
+MAX_RATE_HZ = 200.0
+
+
+class StreamService:
+    """Per-link intervals (vehicle seconds) and due times; builds what is due."""
+
+    def __init__(self, link_names: list[str], overrides: dict[str, dict[str, float] | None] | None = None) -> None:
+        self._defaults: dict[str, dict[int, float]] = {}
+        for name in link_names:
+            rates = {mid: hz for mid, (_n, _b, hz) in MESSAGES.items()}
+            for msg_name, hz in ((overrides or {}).get(name) or {}).items():
+                rates[_ID_BY_NAME[msg_name]] = hz
+            self._defaults[name] = rates
+        self._rates = {name: dict(r) for name, r in self._defaults.items()}
+        self._next: dict[str, dict[int, float]] = {name: {} for name in link_names}
+        self.context = StreamContext()
+        self.mission_total = 0
+
+    def rate_hz(self, link: str, msgid: int) -> float:
+        return self._rates[link].get(msgid, 0.0)
+
+    def set_interval(self, link: str, msgid: int, interval_us: float) -> str:
+        """SET_MESSAGE_INTERVAL on `link`: -1 stop, 0 default, > 0 µs. Empty string or why refused."""
+        if msgid not in MESSAGES:
+            return f"message {msgid} is not streamed"
+        if interval_us == -1:
+            self._rates[link][msgid] = 0.0
+        elif interval_us == 0:
+            self._rates[link][msgid] = self._defaults[link][msgid]
+        elif interval_us > 0 and math.isfinite(interval_us):
+            self._rates[link][msgid] = min(MAX_RATE_HZ, 1e6 / interval_us)
+        else:
+            return f"interval {interval_us} µs invalid"
+        self._next[link].pop(msgid, None)
+        return ""
+
+    def build(self, msgid: int, snap: VehicleSnapshot, index: int = 0) -> list | None:
+        """The message(s) for REQUEST_MESSAGE(msgid, index), None if we cannot build it."""
+        entry = MESSAGES.get(msgid)
+        if entry is None:
+            return None
+        builder = entry[1]
+        if msgid == 435:
+            return available_modes(snap, self.context, index)
+        if msgid == 42:
+            return [mission_current(snap, self.context, self.mission_total)]
+        out = builder(snap, self.context)
+        return out if isinstance(out, list) else [out]
+
+    def due(self, link: str, snap: VehicleSnapshot, cache: dict[int, list]) -> list:
+        """Messages due on `link` at `snap.time_s`; `cache` shares built messages between links in one step."""
+        out = []
+        nxt = self._next[link]
+        for msgid, hz in self._rates[link].items():
+            if hz <= 0 or msgid == 435:
+                continue
+            period, t = 1.0 / hz, nxt.get(msgid)
+            if t is not None and t - period <= snap.time_s < t:
+                continue  # not due yet (a jump back in time falls through and restarts the schedule)
+            late = t is None or snap.time_s - t > period or snap.time_s < t - period
+            nxt[msgid] = snap.time_s + period if late else t + period
+            if msgid not in cache:
+                cache[msgid] = self.build(msgid, snap) or []
+            out.extend(cache[msgid])
+        return out

@@ -1,0 +1,191 @@
+"""Mission items as the INT mission protocol carries them, their validation and atomic persistence.
+
+An item keeps MISSION_ITEM_INT's fields: x/y are degE7 in global frames, metres x 1e4 in local frames
+and raw integers in MAV_FRAME_MISSION; z is metres in the frame's altitude reference. The store holds
+one list per mission type (0 mission, 1 fence, 2 rally) and counts versions so the executor sees a change.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, replace
+from enum import IntEnum
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+class Frame(IntEnum):
+    GLOBAL = 0
+    LOCAL_NED = 1
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+
+
+class Cmd(IntEnum):
+    """Mission item commands we execute."""
+
+    NAV_WAYPOINT = 16
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    DO_SET_MODE = 176
+    DO_CHANGE_SPEED = 178
+    AVVMS_EE_POSE = 46100
+
+
+class MissionResult(IntEnum):
+    """MAV_MISSION_RESULT values we answer with."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+GLOBAL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT,
+                           Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT})
+LOCAL_FRAMES = frozenset({Frame.LOCAL_NED})
+POSITION_COMMANDS = frozenset({Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME, Cmd.NAV_LAND, Cmd.NAV_TAKEOFF})
+MAX_ITEMS = 1000
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT (see the module docstring for x/y units)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    mission_type: int = 0
+
+
+def xy_scale(frame: int) -> float:
+    """Integer units per float unit of x/y in `frame`: 1e7 (degrees), 1e4 (metres) or 1 (raw)."""
+    if frame in GLOBAL_FRAMES:
+        return 1e7
+    if frame in LOCAL_FRAMES:
+        return 1e4
+    return 1.0
+
+
+def validate_item(item: MissionItem) -> tuple[MissionResult, str]:
+    """(ACCEPTED, "") or the MAV_MISSION_RESULT and reason for refusing `item`."""
+    try:
+        cmd = Cmd(item.command)
+    except ValueError:
+        return MissionResult.UNSUPPORTED, f"item {item.seq}: command {item.command} not supported"
+    for i, p in enumerate((item.param1, item.param2, item.param3, item.param4, item.z), start=1):
+        if math.isinf(p):
+            code = MissionResult.INVALID_PARAM7 if i == 5 else MissionResult(MissionResult.INVALID_PARAM1 + i - 1)
+            return code, f"item {item.seq}: param{7 if i == 5 else i} is infinite"
+    if cmd in POSITION_COMMANDS or cmd == Cmd.NAV_RETURN_TO_LAUNCH:
+        allowed = GLOBAL_FRAMES | LOCAL_FRAMES | ({Frame.MISSION} if cmd == Cmd.NAV_RETURN_TO_LAUNCH else set())
+    elif cmd == Cmd.AVVMS_EE_POSE:
+        allowed = LOCAL_FRAMES | {Frame.MISSION}
+    else:
+        allowed = {Frame.MISSION} | GLOBAL_FRAMES  # DO_ items: position fields unused
+    if item.frame not in allowed:
+        return MissionResult.UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} not valid for {cmd.name}"
+    if cmd in POSITION_COMMANDS and item.frame in GLOBAL_FRAMES:
+        if not -90e7 <= item.x <= 90e7:
+            return MissionResult.INVALID_PARAM5_X, f"item {item.seq}: latitude {item.x / 1e7} out of range"
+        if not -180e7 <= item.y <= 180e7:
+            return MissionResult.INVALID_PARAM6_Y, f"item {item.seq}: longitude {item.y / 1e7} out of range"
+    if cmd in POSITION_COMMANDS and cmd != Cmd.NAV_TAKEOFF and math.isnan(item.z):
+        return MissionResult.INVALID_PARAM7, f"item {item.seq}: altitude is NaN"
+    if cmd == Cmd.NAV_LOITER_TIME and not (item.param1 >= 0.0):
+        return MissionResult.INVALID_PARAM1, f"item {item.seq}: loiter time {item.param1} must be >= 0"
+    if cmd == Cmd.DO_SET_MODE and not (item.param4 != item.param4 or item.param4 in (0, 1, 2, 3)):
+        return MissionResult.INVALID_PARAM4, f"item {item.seq}: domain {item.param4} not 0..3"
+    if cmd == Cmd.AVVMS_EE_POSE and not all(math.isfinite(v) for v in (item.param1, item.param2, item.param3, item.z)):
+        return MissionResult.INVALID, f"item {item.seq}: end-effector pose must be finite"
+    return MissionResult.ACCEPTED, ""
+
+
+class MissionStore:
+    """Mission lists per type, with an optional JSON file written atomically on each change."""
+
+    def __init__(self, path: str | Path | None = None) -> None:
+        self._lists: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
+        self._path = Path(path) if path is not None else None
+        self.version = 0
+        if self._path is not None and self._path.exists():
+            self._load()
+
+    def items(self, mission_type: int = 0) -> list[MissionItem]:
+        return list(self._lists.get(mission_type, []))
+
+    def count(self, mission_type: int = 0) -> int:
+        return len(self._lists.get(mission_type, []))
+
+    def replace(self, items: list[MissionItem], mission_type: int = 0) -> None:
+        """Install a whole list (seq renumbered 0..n-1) and persist it."""
+        if mission_type not in self._lists:
+            raise ValueError(f"mission type {mission_type} not stored")
+        self._lists[mission_type] = [replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items)]
+        self.version += 1
+        self._persist()
+
+    def clear(self, mission_type: int = 0) -> None:
+        self.replace([], mission_type)
+
+    def _persist(self) -> None:
+        if self._path is None:
+            return
+        self._path.parent.mkdir(parents=True, exist_ok=True)
+        data = {str(t): [asdict(it) for it in items] for t, items in self._lists.items()}
+        text = json.dumps(data, indent=1).replace("NaN", "null")
+        fd, tmp = tempfile.mkstemp(dir=self._path.parent, prefix=self._path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self._path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def _load(self) -> None:
+        assert self._path is not None
+        try:
+            data = json.loads(self._path.read_text())
+            lists = {int(t): [MissionItem(**{k: (math.nan if v is None else v) for k, v in it.items()})
+                              for it in items] for t, items in data.items()}
+        except (OSError, ValueError, TypeError) as e:
+            log.error("mission file %s unreadable (%s): starting empty", self._path, e)
+            return
+        for t, items in lists.items():
+            if t in self._lists:
+                self._lists[t] = items

@@ -1,0 +1,54 @@
+"""DRIVE / FLY / SWIM transition guards (DESIGN.md §3): pure checks on the vehicle's situation.
+
+A domain change turns the six bevel servos and changes the motors' role, so it is refused when unsafe:
+DRIVE needs ground contact, SWIM needs the vehicle at or below the water surface, leaving FLY needs
+the vehicle landed or on the water. No MAVLink, no physics here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from autopilot.modes.navigation import Domain
+
+# Default submerged fraction at which the vehicle counts as "at or below the surface" (a floating
+# hull with ~1 % net buoyancy sits almost fully submerged; half means it is in the water, not on the shore).
+DEFAULT_SWIM_SUBMERGED_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class DomainSituation:
+    """What the guards look at. `submerged_fraction` 0..1 of the hull volume."""
+
+    domain: Domain
+    transition_in_progress: bool
+    ground_contact: bool
+    landed: bool
+    submerged_fraction: float
+
+
+@dataclass(frozen=True)
+class GuardResult:
+    """Whether a transition may start; `temporary` marks a refusal that may pass later by itself."""
+
+    allowed: bool
+    reason: str = ""
+    temporary: bool = False
+
+
+def check_transition(target: Domain, situation: DomainSituation,
+                     swim_submerged_fraction: float = DEFAULT_SWIM_SUBMERGED_FRACTION) -> GuardResult:
+    """May the vehicle start changing from `situation.domain` to `target`? Reasons are user-facing text."""
+    if situation.transition_in_progress:
+        return GuardResult(False, "domain transition already in progress", temporary=True)
+    if target == situation.domain:
+        return GuardResult(True, f"already in {target.name}")
+    on_water = situation.submerged_fraction > 0.0
+    if situation.domain == Domain.FLY and not (situation.landed or on_water):
+        return GuardResult(False, f"leaving FLY needs the vehicle landed or on water (to {target.name})")
+    if target == Domain.DRIVE and not situation.ground_contact:
+        return GuardResult(False, "DRIVE needs ground contact")
+    if target == Domain.SWIM and situation.submerged_fraction < swim_submerged_fraction:
+        return GuardResult(False, f"SWIM needs the vehicle at or below the water surface "
+                                  f"(submerged {situation.submerged_fraction:.2f} < {swim_submerged_fraction:.2f})")
+    return GuardResult(True)

@@ -1,0 +1,238 @@
+"""Typed parameter store with bounds, MAVLink bytewise integer encoding and atomic persistence.
+
+Integers travel in PARAM_VALUE.param_value as their int32 bits reinterpreted as a float (PX4's and
+MAVSDK's "bytewise" encoding, MAVLINK_CLIENTS.md §9). A set outside the bounds, of the wrong kind or
+non-finite is refused and the stored value kept. The file is JSON {name: value}, written to a
+temporary file in the same directory and renamed over the old one.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import struct
+import tempfile
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+NAME_MAX_LEN = 16  # PARAM_VALUE.param_id is char[16]
+
+
+class ParamType(IntEnum):
+    """MAV_PARAM_TYPE values we store."""
+
+    UINT8 = 1
+    INT8 = 2
+    UINT16 = 3
+    INT16 = 4
+    UINT32 = 5
+    INT32 = 6
+    REAL32 = 9
+
+
+_INT_RANGE = {ParamType.UINT8: (0, 2**8 - 1), ParamType.INT8: (-2**7, 2**7 - 1),
+              ParamType.UINT16: (0, 2**16 - 1), ParamType.INT16: (-2**15, 2**15 - 1),
+              ParamType.UINT32: (0, 2**32 - 1), ParamType.INT32: (-2**31, 2**31 - 1)}
+_INT_FORMAT = {ParamType.UINT8: "<B", ParamType.INT8: "<b", ParamType.UINT16: "<H", ParamType.INT16: "<h",
+               ParamType.UINT32: "<I", ParamType.INT32: "<i"}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name (<= 16 chars), type, default, inclusive bounds, unit and meaning."""
+
+    name: str
+    type: ParamType
+    default: float
+    minimum: float
+    maximum: float
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not 0 < len(self.name) <= NAME_MAX_LEN:
+            raise ValueError(f"parameter name {self.name!r} must be 1..{NAME_MAX_LEN} characters")
+        if not self.minimum <= self.default <= self.maximum:
+            raise ValueError(f"{self.name}: default {self.default} outside [{self.minimum}, {self.maximum}]")
+
+
+def encode_wire(value: float, ptype: ParamType) -> float:
+    """The float carried in PARAM_VALUE/PARAM_SET: REAL32 as is, integers bytewise (bits of the int)."""
+    if ptype == ParamType.REAL32:
+        return float(value)
+    bits = struct.pack(_INT_FORMAT[ptype], int(value)).ljust(4, b"\x00")
+    return struct.unpack("<f", bits)[0]
+
+
+def decode_wire(wire: float, ptype: ParamType) -> float:
+    """Inverse of `encode_wire`."""
+    if ptype == ParamType.REAL32:
+        return float(wire)
+    bits = struct.pack("<f", wire)
+    size = struct.calcsize(_INT_FORMAT[ptype])
+    return float(struct.unpack(_INT_FORMAT[ptype], bits[:size])[0])
+
+
+@dataclass(frozen=True)
+class SetResult:
+    ok: bool
+    value: float
+    reason: str = ""
+
+
+class ParamStore:
+    """Values for a fixed list of specs; index order is the order of the specs."""
+
+    def __init__(self, specs: list[ParamSpec], path: str | Path | None = None) -> None:
+        names = [s.name for s in specs]
+        if len(set(names)) != len(names):
+            raise ValueError("duplicate parameter names")
+        self._specs = {s.name: s for s in specs}
+        self._order = names
+        self._values = {s.name: float(s.default) for s in specs}
+        self._path = Path(path) if path is not None else None
+        if self._path is not None and self._path.exists():
+            self._load()
+
+    def __len__(self) -> int:
+        return len(self._order)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._specs
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._order)
+
+    def spec(self, name: str) -> ParamSpec:
+        return self._specs[name]
+
+    def index_of(self, name: str) -> int:
+        return self._order.index(name)
+
+    def name_at(self, index: int) -> str | None:
+        return self._order[index] if 0 <= index < len(self._order) else None
+
+    def get(self, name: str) -> float:
+        return self._values[name]
+
+    def validate(self, name: str, value: float) -> str:
+        """Empty string if `value` may be stored under `name`, else why not."""
+        spec = self._specs.get(name)
+        if spec is None:
+            return f"unknown parameter {name!r}"
+        if not math.isfinite(value):
+            return f"{name}: {value} is not finite"
+        if spec.type != ParamType.REAL32 and not float(value).is_integer():
+            return f"{name}: {value} is not an integer"
+        if not spec.minimum <= value <= spec.maximum:
+            return f"{name}: {value:g} outside [{spec.minimum:g}, {spec.maximum:g}]"
+        return ""
+
+    def set(self, name: str, value: float) -> SetResult:
+        """Store `value` (persisting it) or refuse it and keep the old one."""
+        reason = self.validate(name, float(value))
+        if reason:
+            log.warning("parameter set refused: %s", reason)
+            return SetResult(False, self._values.get(name, math.nan), reason)
+        spec = self._specs[name]
+        stored = float(value) if spec.type != ParamType.REAL32 else struct.unpack("<f", struct.pack("<f", value))[0]
+        self._values[name] = stored
+        if self._path is not None:
+            self.save(self._path)
+        return SetResult(True, stored)
+
+    def save(self, path: str | Path) -> None:
+        """Atomic write: temporary file in the same directory, fsync, rename."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = {n: (int(v) if self._specs[n].type != ParamType.REAL32 else v) for n, v in self._values.items()}
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(data, f, indent=1, sort_keys=True)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def _load(self) -> None:
+        assert self._path is not None
+        try:
+            data = json.loads(self._path.read_text())
+        except (OSError, ValueError) as e:
+            log.error("parameter file %s unreadable (%s): using defaults", self._path, e)
+            return
+        if not isinstance(data, dict):
+            log.error("parameter file %s is not a JSON object: using defaults", self._path)
+            return
+        for name, value in data.items():
+            reason = self.validate(name, value) if isinstance(value, int | float) else f"{name}: not a number"
+            if reason:
+                log.warning("parameter file %s: ignoring %s", self._path, reason)
+            else:
+                self._values[name] = float(value)
+
+
+def failsafe_settings(store: ParamStore):
+    """The failsafe parameters as `FailsafeSettings` (timeouts in vehicle seconds)."""
+    from autopilot.modes.failsafe import FailsafeAction, FailsafeSettings
+
+    return FailsafeSettings(
+        gcs_loss_timeout_s=store.get("COM_DL_LOSS_T"), gcs_loss_action=FailsafeAction(int(store.get("NAV_DLL_ACT"))),
+        offboard_loss_timeout_s=store.get("COM_OF_LOSS_T"),
+        offboard_loss_action=FailsafeAction(int(store.get("COM_OBL_ACT"))),
+        battery_low_fraction=store.get("BAT_LOW_THR"), battery_critical_fraction=store.get("BAT_CRIT_THR"),
+        battery_action=FailsafeAction(int(store.get("COM_LOW_BAT_ACT"))))
+
+
+_R, _I = ParamType.REAL32, ParamType.INT32
+_ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
+
+
+def default_specs() -> list[ParamSpec]:
+    """The autopilot's parameters. Gains follow MATH.md §6 (SMC) and §8 (PID); the loop wires them."""
+    return [
+        # take-off, return, navigation (PX4 names: MAVSDK reads MIS_TAKEOFF_ALT and RTL_RETURN_ALT)
+        ParamSpec("MIS_TAKEOFF_ALT", _R, 2.5, 0.5, 100.0, "take-off altitude above home, m"),
+        ParamSpec("RTL_RETURN_ALT", _R, 10.0, 0.0, 200.0, "return altitude above home when flying, m"),
+        ParamSpec("MPC_XY_CRUISE", _R, 2.0, 0.1, 20.0, "default horizontal speed, m/s"),
+        ParamSpec("NAV_ACC_RAD", _R, 0.5, 0.05, 50.0, "waypoint acceptance radius, m"),
+        ParamSpec("DOM_SWIM_SUBM", _R, 0.5, 0.0, 1.0, "submerged fraction at which SWIM is allowed"),
+        # failsafes (vehicle time)
+        ParamSpec("COM_DL_LOSS_T", _R, 10.0, 1.0, 300.0, "GCS heartbeat loss timeout, s"),
+        ParamSpec("NAV_DLL_ACT", _I, 2, 0, 3, f"GCS loss action: {_ACTIONS}"),
+        ParamSpec("COM_OF_LOSS_T", _R, 1.0, 0.1, 60.0, "offboard setpoint loss timeout, s"),
+        ParamSpec("COM_OBL_ACT", _I, 1, 0, 3, f"offboard loss action: {_ACTIONS}"),
+        ParamSpec("BAT_LOW_THR", _R, 0.15, 0.05, 0.5, "low battery warning, fraction"),
+        ParamSpec("BAT_CRIT_THR", _R, 0.07, 0.01, 0.5, "critical battery, fraction"),
+        ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
+        # controller selection and gains (placeholders until the loop reads them)
+        ParamSpec("CTRL_TYPE", _I, 0, 0, 1, "dynamic controller: 0 SMC, 1 PID"),
+        ParamSpec("SMC_LAM_P", _R, 1.0, 0.0, 100.0, "Lambda_p, position, 1/s (MATH.md §6 C2)"),
+        ParamSpec("SMC_LAM_O", _R, 1.0, 0.0, 100.0, "Lambda_o, orientation, 1/s"),
+        ParamSpec("SMC_LAM_Q", _R, 2.0, 0.0, 100.0, "Lambda_q, joints, 1/s"),
+        ParamSpec("SMC_KD_SCALE", _R, 5.0, 0.0, 100.0, "K_D = scale * diag(M(q0)), 1/s"),
+        ParamSpec("SMC_KS_F", _R, 30.0, 0.0, 500.0, "K_s vehicle force, N"),
+        ParamSpec("SMC_KS_M", _R, 2.0, 0.0, 100.0, "K_s vehicle moment, N m"),
+        ParamSpec("SMC_KS_JSCALE", _R, 1.0, 0.0, 100.0, "K_s joints, multiplier of MATH.md §6 values"),
+        ParamSpec("SMC_PHI_LIN", _R, 0.05, 0.001, 10.0, "boundary layer, vehicle linear"),
+        ParamSpec("SMC_PHI_ANG", _R, 0.1, 0.001, 10.0, "boundary layer, vehicle angular"),
+        ParamSpec("SMC_PHI_JNT", _R, 0.1, 0.001, 10.0, "boundary layer, joints"),
+        ParamSpec("PID_KP_POS", _R, 1.0, 0.0, 1000.0, "PID position P, scale on M(q0) (MATH.md §8)"),
+        ParamSpec("PID_KI_POS", _R, 0.1, 0.0, 1000.0, "PID position I"),
+        ParamSpec("PID_KD_POS", _R, 1.0, 0.0, 1000.0, "PID position D"),
+        ParamSpec("PID_KP_ATT", _R, 1.0, 0.0, 1000.0, "PID attitude P"),
+        ParamSpec("PID_KI_ATT", _R, 0.1, 0.0, 1000.0, "PID attitude I"),
+        ParamSpec("PID_KD_ATT", _R, 1.0, 0.0, 1000.0, "PID attitude D"),
+        ParamSpec("PID_KP_JNT", _R, 1.0, 0.0, 1000.0, "PID joint P"),
+        ParamSpec("PID_KI_JNT", _R, 0.1, 0.0, 1000.0, "PID joint I"),
+        ParamSpec("PID_KD_JNT", _R, 1.0, 0.0, 1000.0, "PID joint D"),
+        ParamSpec("PID_I_MAX", _R, 1.0, 0.0, 1000.0, "anti-windup clamp on the integral"),
+    ]
