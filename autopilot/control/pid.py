@@ -6,8 +6,9 @@ SMC's do: K_p = G ω², K_d = 2 ζ_d ω G, K_I = k_i ω K_p with G = diag(M̂(q0
 
 No model feed-forward by default (the paper's plain PID: gravity and buoyancy are left to the integral);
 `gravity_feedforward=True` adds the nominal ĝ(q) (gravity minus buoyancy of the nominal model).
-Anti-windup: each ∫e component is clamped so that |K_I ∫e| ≤ integral_limit, and integration stops
-while the allocator reports saturation (`saturated=True`).
+Anti-windup: each ∫e component is clamped so that |K_I ∫e| stays below the nominal static load at q0
+(weight minus buoyancy, its moment, the joints' gravity torques) plus a margin for the disturbances,
+and integration stops while the allocator reports saturation (`saturated=True`).
 """
 
 from __future__ import annotations
@@ -28,10 +29,14 @@ def _vec(value, n: int) -> np.ndarray:
 class PidParams:
     """PID parameters; per-row vectors are 12 long ([force x3, moment x3, joints x6]) or scalars."""
 
-    bandwidth_rad_s: float | tuple[float, ...] = 4.0  # ω per row (1/s); 4 = the SMC default Λ
+    # ω per row (1/s): the SMC default Λ = 4 for the vehicle; joints 8 (with 4 the plain PID hovering in air
+    # has a slow unstable mode of attitude and joint 1, linearised eigenvalue +0.08 ± 1.2j 1/s; stable with
+    # 8 or with the gravity feed-forward)
+    bandwidth_rad_s: float | tuple[float, ...] = (4.0,) * 6 + (8.0,) * 6
     damping_ratio: float = 1.0  # ζ_d
     integral_ratio: float = 0.2  # k_i: K_I = k_i ω K_p
-    integral_limit: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 5.0, 5.0, 2.0, 0.5, 0.5, 0.5)  # N, N m
+    # anti-windup: |K_I ∫e| ≤ ‖ĝ(q0)‖ (per block: force, moment; per joint) + integral_margin (N, N m)
+    integral_margin: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 2.0, 2.0, 1.0, 0.2, 0.2, 0.2)
     gravity_feedforward: bool = False
     dt_s: float = 0.008  # nominal control period (used when the time stamps do not advance sensibly)
 
@@ -67,8 +72,13 @@ class PidController:
         self.k_p = self.gain_scale * w * w
         self.k_d = self.gain_scale * 2.0 * p.damping_ratio * w
         self.k_i = p.integral_ratio * w * self.k_p
-        self.integral_max = _vec(p.integral_limit, 12) / self.k_i
         self._nominal_data = nominal.create_data()
+        zero = np.zeros(12)
+        static = law_terms(nominal, self._nominal_data, np.asarray(q0, float), zero, zero, zero, np.zeros(3))
+        load = np.r_[np.full(3, np.linalg.norm(static[:3])), np.full(3, np.linalg.norm(static[3:6])),
+                     np.abs(static[6:])]
+        self.integral_limit = load + _vec(p.integral_margin, 12)  # N, N m
+        self.integral_max = self.integral_limit / self.k_i
         self.state = PidData(np.zeros(12))
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
