@@ -40,19 +40,22 @@ class World:
     land_start_xy: tuple[float, float] = (0.0, 0.0)  # where DRIVE/FLY runs start (on the plateau)
     water_start_xy: tuple[float, float] = (0.0, 0.0)  # where SWIM runs start (in the basin)
 
+    def __post_init__(self) -> None:
+        if len(self.profile_x_m) != len(self.profile_z_m) or not self.profile_x_m:
+            raise ValueError("ground profile needs matching, non-empty x and z breakpoints")
+        if np.any(np.diff(self.profile_x_m) <= 0):
+            raise ValueError("ground profile x breakpoints must increase")
+        self._xs = np.asarray(self.profile_x_m, dtype=float)
+        self._zs = np.asarray(self.profile_z_m, dtype=float)
+        self._slopes = np.r_[0.0, np.diff(self._zs) / np.diff(self._xs), 0.0]  # zero beyond both ends
+
     def ground_height_ned(self, x: np.ndarray | float, y: np.ndarray | float = 0.0) -> np.ndarray:
         """NED z (m) of the ground surface below world (x, y)."""
-        return np.interp(x, self.profile_x_m, self.profile_z_m)
+        return np.interp(x, self._xs, self._zs)
 
     def ground_slope(self, x: np.ndarray | float) -> np.ndarray:
         """dz/dx of the ground at x (the ground is uniform in y)."""
-        xs, zs = np.asarray(self.profile_x_m), np.asarray(self.profile_z_m)
-        if xs.size < 2:
-            return np.zeros_like(np.asarray(x, dtype=float))
-        slopes = np.diff(zs) / np.diff(xs)
-        idx = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, slopes.size - 1)
-        inside = (np.asarray(x) > xs[0]) & (np.asarray(x) < xs[-1])
-        return np.where(inside, slopes[idx], 0.0)
+        return self._slopes[np.searchsorted(self._xs, x, side="right")]
 
     def current_ned(self, p_ned: np.ndarray | None = None) -> np.ndarray:
         """Water current velocity (m/s, NED) at p (uniform field)."""
@@ -107,11 +110,4 @@ def make_world(name: str = DEFAULT_WORLD) -> World:
         return WORLDS[name]()
     except KeyError:
         raise KeyError(f"unknown world {name!r}; known: {', '.join(sorted(WORLDS))}") from None
-
-
-def surface_normal_ned(world: World, x: np.ndarray) -> np.ndarray:
-    """(n, 3) unit upward ground normals (NED, pointing to -z) at world x."""
-    s = np.atleast_1d(world.ground_slope(x))
-    n = np.stack([s, np.zeros_like(s), -np.ones_like(s)], axis=-1)
-    return n / np.sqrt(1.0 + s * s)[:, None]
 

@@ -9,10 +9,10 @@ Each body also has a *hydro frame* (origin at its centre of buoyancy/geometry, p
 damping is diagonal; `to_hydro[k]` maps a LOCAL twist to the hydro frame, its transpose maps a hydro-frame
 wrench back. The added mass is stored already transformed to the LOCAL frame.
 
-Arm links are cylinders (Antonelli, Underwater Robots, App. A): the cylinder spans the D-H segment from
-the joint origin to the origin of D-H frame i, i.e. [a_i, 0, d_i] in the joint frame, and is centred on
-its midpoint with its axis along it; a link with a zero-length segment (a = d = 0) lies along the joint
-axis z_{i-1}, centred on the joint origin.
+Arm links are cylinders (Antonelli, Underwater Robots, App. A) of uniform density: centred on the link's
+centre of mass (so its buoyancy acts where its weight does), with the axis along the D-H segment from the
+joint origin to the origin of D-H frame i ([a_i, 0, d_i] in the joint frame), or along the joint axis
+z_{i-1} when that segment has zero length (a = d = 0).
 
 Sign convention: the functions named `*_wrench(es)` return the terms as they appear on the left-hand
 side of M ζ̇ + C ζ + D ζ + g = τ (resistive terms positive), except `buoyancy_wrenches`, which returns the
@@ -37,6 +37,28 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+def _basis(build, n: int) -> np.ndarray:
+    """(n, k*k) linear map x -> vec(build(x)) for a matrix-valued linear function `build`."""
+    return np.array([build(np.eye(n)[i]).ravel() for i in range(n)])
+
+
+def _dual_cross_matrix(nu: np.ndarray) -> np.ndarray:
+    out = np.zeros((6, 6))
+    out[:3, :3] = out[3:, 3:] = skew(nu[3:])
+    out[3:, :3] = skew(nu[:3])
+    return out
+
+
+_SKEW_BASIS = _basis(skew, 3)  # (3, 9)
+_DUAL_CROSS_BASIS = _basis(_dual_cross_matrix, 6)  # (6, 36)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for stacked (..., 3) arrays (batched S(a) b: faster than np.cross on small stacks)."""
+    s = (a @ _SKEW_BASIS).reshape(a.shape[:-1] + (3, 3))
+    return (s @ b[..., None])[..., 0]
+
+
 def motion_transform(rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """6x6 map of a twist [v; w] from frame A to frame B, B at `origin` (in A) with axes `rotation` (columns
     = B's axes in A): v_B = Rᵀ(v_A + w_A x origin), w_B = Rᵀ w_A."""
@@ -50,9 +72,13 @@ def motion_transform(rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 def spatial_cross_dual(nu: np.ndarray, f: np.ndarray) -> np.ndarray:
     """ν ×* f = [w x f_lin ; v x f_lin + w x f_ang] for stacked (..., 6) arrays."""
-    v, w = nu[..., :3], nu[..., 3:]
-    fl, fa = f[..., :3], f[..., 3:]
-    return np.concatenate([np.cross(w, fl), np.cross(v, fl) + np.cross(w, fa)], axis=-1)
+    x = (nu @ _DUAL_CROSS_BASIS).reshape(nu.shape[:-1] + (6, 6))
+    return (x @ f[..., None])[..., 0]
+
+
+def _mv(m: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product (..., i, j) (..., j) -> (..., i)."""
+    return (m @ x[..., None])[..., 0]
 
 
 def added_mass_coriolis(added_mass: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
@@ -61,18 +87,18 @@ def added_mass_coriolis(added_mass: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
     C_A = [[0, -S(p1)], [-S(p1), -S(p2)]] with p = M_A ν_r, so C_A ν_r = ν_r ×* (M_A ν_r): skew, no work,
     and valid in any frame in which M_A is expressed.
     """
-    return spatial_cross_dual(nu_r, np.einsum("...ij,...j->...i", added_mass, nu_r))
+    return spatial_cross_dual(nu_r, _mv(added_mass, nu_r))
 
 
 def damping(linear: np.ndarray, quadratic: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """D(ν) ν = D_L ν + diag(D_Q |ν|) ν for diagonal coefficients (MATH.md §3 D1), same frame as ν."""
-    return linear * nu + quadratic * np.abs(nu) * nu
+    return (linear + quadratic * np.abs(nu)) * nu
 
 
 def relative_twists(twists: np.ndarray, rotations: np.ndarray, fluid_velocity_ned: np.ndarray) -> np.ndarray:
     """ν_r,j = ν_j - [R_jᵀ v_c ; 0] (MATH.md §2 K4) for (n, 6) LOCAL twists and (n, 3, 3) body-to-world R."""
     out = twists.copy()
-    out[:, :3] -= np.einsum("nji,j->ni", rotations, fluid_velocity_ned)
+    out[:, :3] -= fluid_velocity_ned @ rotations
     return out
 
 
@@ -83,23 +109,25 @@ def added_mass_wrenches(added_mass: np.ndarray, twists: np.ndarray, bias_acceler
     `bias_accelerations` are a_j = J̇_j ζ (pinocchio `data.a[j]` after forwardKinematics(q, v, 0)); the
     added-mass inertia M_A J_j ζ̇ itself belongs in the mass matrix (`joint_space_mass`).
     """
-    nu_r = relative_twists(twists, rotations, fluid_velocity_ned)
+    fluid_local = fluid_velocity_ned @ rotations  # R_jᵀ v_c
+    nu_r = twists.copy()
+    nu_r[:, :3] -= fluid_local
     acc = bias_accelerations.copy()
-    acc[:, :3] += np.cross(twists[:, 3:], twists[:, :3] - nu_r[:, :3])
-    return np.einsum("nij,nj->ni", added_mass, acc) + added_mass_coriolis(added_mass, nu_r)
+    acc[:, :3] += cross(twists[:, 3:], fluid_local)
+    return _mv(added_mass, acc) + added_mass_coriolis(added_mass, nu_r)
 
 
 def damping_wrenches(to_hydro: np.ndarray, linear: np.ndarray, quadratic: np.ndarray,
                      nu_r: np.ndarray) -> np.ndarray:
     """D(ν_r) ν_r of each body, diagonal in its hydro frame, returned in the LOCAL frame ((n, 6))."""
-    nu_h = np.einsum("nij,nj->ni", to_hydro, nu_r)
-    return np.einsum("nji,nj->ni", to_hydro, damping(linear, quadratic, nu_h))
+    nu_h = _mv(to_hydro, nu_r)
+    return _mv(np.swapaxes(to_hydro, -1, -2), damping(linear, quadratic, nu_h))
 
 
 def buoyancy_wrenches(rotations: np.ndarray, force_up_n: np.ndarray, centres_local: np.ndarray) -> np.ndarray:
     """Applied wrench (LOCAL frame) of an upward force `force_up_n` (N, world -z) acting at `centres_local`."""
     f = -rotations[:, 2, :] * force_up_n[:, None]  # Rᵀ [0, 0, -F]
-    return np.concatenate([f, np.cross(centres_local, f)], axis=-1)
+    return np.concatenate([f, cross(centres_local, f)], axis=-1)
 
 
 def restoring_wrench(rotation: np.ndarray, weight_n: float, buoyancy_n: float, r_g: np.ndarray,
@@ -121,7 +149,7 @@ def vertical_extent(rotations: np.ndarray, axes_local: np.ndarray, length_m: np.
                     radius_m: np.ndarray, fixed_extent_m: np.ndarray) -> np.ndarray:
     """Vertical extent (m) of each body: cylinders L|a_z| + 2 r sqrt(1 - a_z²); bodies with a fixed extent
     (> 0, the hull box) keep it."""
-    az = np.abs(np.einsum("nj,nj->n", rotations[:, 2, :], axes_local))
+    az = np.abs(np.sum(rotations[:, 2, :] * axes_local, axis=-1))
     cyl = length_m * az + 2.0 * radius_m * np.sqrt(np.clip(1.0 - az * az, 0.0, 1.0))
     return np.where(fixed_extent_m > 0.0, fixed_extent_m, cyl)
 
@@ -189,10 +217,10 @@ def build_hydro_bodies(desc: VehicleDescription) -> HydroBodies:
     volume, centre = [body.volume_m3], [np.array(body.centre_of_buoyancy_m)]
     axis, radius, length = [np.array([0.0, 0.0, 1.0])], [0.0], [0.0]
     for link in arm.links:
-        end = link_transform(link.a_m, link.d_m, link.alpha_rad).translation
-        seg = float(np.linalg.norm(end))
-        a = end / seg if seg > 1e-9 else np.array([0.0, 0.0, 1.0])
-        c = 0.5 * end if seg > 1e-9 else np.zeros(3)
+        t_link = link_transform(link.a_m, link.d_m, link.alpha_rad)
+        seg = float(np.linalg.norm(t_link.translation))
+        a = t_link.translation / seg if seg > 1e-9 else np.array([0.0, 0.0, 1.0])
+        c = t_link.act(np.asarray(link.com_m, dtype=float))  # uniform link: centre of buoyancy = COM
         to_hydro.append(motion_transform(_frame_with_z(a), c))
         added_hydro.append(cylinder_added_mass(rho_w, link.radius_m, link.length_m, link.mass_kg))
         lin.append(np.array([arm.skin_friction] * 3 + [0.0] * 3))
@@ -217,9 +245,11 @@ def build_hydro_bodies(desc: VehicleDescription) -> HydroBodies:
 
 def joint_space_mass(jacobians: np.ndarray, added_mass: np.ndarray) -> np.ndarray:
     """Σ_j J_jᵀ M_A,j J_j for (n, 6, nv) LOCAL joint Jacobians (MATH.md §3 D3)."""
-    return np.einsum("nip,nij,njq->pq", jacobians, added_mass, jacobians)
+    n, _, nv = jacobians.shape
+    return jacobians.reshape(n * 6, nv).T @ (added_mass @ jacobians).reshape(n * 6, nv)
 
 
 def generalized_forces(jacobians: np.ndarray, wrenches: np.ndarray) -> np.ndarray:
     """Σ_j J_jᵀ w_j (nv,) of LOCAL body wrenches (n, 6)."""
-    return np.einsum("nip,ni->p", jacobians, wrenches)
+    n, _, nv = jacobians.shape
+    return wrenches.reshape(n * 6) @ jacobians.reshape(n * 6, nv)

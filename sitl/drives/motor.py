@@ -1,0 +1,48 @@
+"""Motor speed: first-order lag towards the speed setpoint (MATH.md §4.1), within a speed limit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MotorLag:
+    """tau dw/dt = w_cmd - w, discretised exactly for a setpoint held over the step."""
+
+    time_constant_s: float
+
+    def step(self, speed: np.ndarray, speed_cmd: np.ndarray, speed_limit: np.ndarray, dt_s: float) -> np.ndarray:
+        """Motor speeds (rad/s) after dt, clipped to +-speed_limit."""
+        decay = np.exp(-dt_s / self.time_constant_s)
+        target = np.clip(speed_cmd, -speed_limit, speed_limit)
+        return np.clip(target + (speed - target) * decay, -speed_limit, speed_limit)
+
+
+@dataclass(frozen=True)
+class JointMotors:
+    """Arm joint motors: torque limits, viscous friction and spring-damper end stops at the joint limits."""
+
+    torque_limit_n_m: np.ndarray  # (6,)
+    viscous_friction_n_m_s: np.ndarray  # (6,)
+    q_min_rad: np.ndarray
+    q_max_rad: np.ndarray
+    limit_stiffness_n_m_rad: float
+    limit_damping_n_m_s_rad: float
+    friction_on: bool = True
+    limits_on: bool = True
+
+    def clamp(self, torque_cmd_n_m: np.ndarray) -> np.ndarray:
+        """The torque the motors can apply (N m)."""
+        return np.clip(torque_cmd_n_m, -self.torque_limit_n_m, self.torque_limit_n_m)
+
+    def joint_torques(self, q: np.ndarray, qdot: np.ndarray, applied_n_m: np.ndarray) -> np.ndarray:
+        """Net joint torques (N m): applied − F_v q̇ (MATH.md §3 D2) − end-stop spring–damper beyond a limit."""
+        tau = applied_n_m.copy()
+        if self.friction_on:
+            tau -= self.viscous_friction_n_m_s * qdot
+        if self.limits_on:
+            over = np.maximum(q - self.q_max_rad, 0.0) + np.minimum(q - self.q_min_rad, 0.0)
+            tau -= np.where(over != 0.0, self.limit_stiffness_n_m_rad * over + self.limit_damping_n_m_s_rad * qdot, 0.0)
+        return tau

@@ -1,0 +1,25 @@
+"""Bevel servo: tracks its commanded angle the shortest way round at a limited slew rate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class BevelServo:
+    """Rate-limited angle servo (all six units at once)."""
+
+    rate_rad_s: float
+
+    def step(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, dt_s: float) -> np.ndarray:
+        """Bevel angles after dt (rad, wrapped): move by at most rate * dt towards the command."""
+        error = wrap_angle(beta_cmd_rad - beta_rad)
+        max_step = self.rate_rad_s * dt_s
+        return wrap_angle(beta_rad + np.clip(error, -max_step, max_step))

@@ -1,0 +1,87 @@
+"""Floating base + 6R arm dynamics on pinocchio with added mass (MATH.md §3 D3); knows no medium.
+
+    M_tot = crba(q) + Σ_j J_jᵀ M_A,j J_j          (crba includes the armature)
+    ζ̇     = M_tot⁻¹ (τ + Σ_j J_jᵀ w_j − rnea(q, ζ, 0))
+
+where w_j are the applied body wrenches (LOCAL frame of joint j) that already contain the velocity
+terms of the added mass (−M_A,j a_j − C_A ν_r...), see `autopilot.vehicle.hydrodynamics`. Without added
+mass the same equation is solved by pinocchio's ABA (faster).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.vehicle.hydrodynamics import generalized_forces, joint_space_mass
+
+LOCAL = pin.ReferenceFrame.LOCAL
+
+
+@dataclass
+class BodyKinematics:
+    """Kinematic snapshot of the 7 bodies (joints 1..7) at (q, v): every array indexed by body k = joint - 1."""
+
+    rotations: np.ndarray  # (7, 3, 3) joint frame -> world
+    positions_ned: np.ndarray  # (7, 3) joint origins, world NED (m)
+    twists: np.ndarray  # (7, 6) LOCAL [v; w]
+    bias_accelerations: np.ndarray  # (7, 6) LOCAL J̇_j ζ (data.a with zero ζ̇)
+    jacobians: np.ndarray  # (7, 6, nv) LOCAL joint Jacobians
+
+    @property
+    def base_rotation(self) -> np.ndarray:
+        return self.rotations[0]
+
+    @property
+    def base_position_ned(self) -> np.ndarray:
+        return self.positions_ned[0]
+
+    @property
+    def base_twist(self) -> np.ndarray:
+        return self.twists[0]
+
+
+class RigidBodyDynamics:
+    """Forward dynamics of the pinocchio model; owns one pinocchio Data (reused every call)."""
+
+    def __init__(self, model: pin.Model):
+        self.model = model
+        self.data = model.createData()
+        self.joint_ids = tuple(range(1, model.njoints))
+        self._zero_v = np.zeros(model.nv)
+        self._zero_bias = np.zeros((len(self.joint_ids), 6))
+        self._lower = np.tril_indices(model.nv, -1)
+
+    def kinematics(self, q: np.ndarray, v: np.ndarray, with_bias: bool = True) -> BodyKinematics:
+        """Positions, rotations, LOCAL twists, Jacobians and (if `with_bias`, else zeros) bias accelerations."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v, self._zero_v)
+        pin.computeJointJacobians(model, data)
+        ids = self.joint_ids
+        placements = np.array([data.oMi[j].homogeneous for j in ids])
+        jacobians = np.array([pin.getJointJacobian(model, data, j, LOCAL) for j in ids])
+        bias = np.array([data.a[j].vector for j in ids]) if with_bias else self._zero_bias
+        return BodyKinematics(placements[:, :3, :3], placements[:, :3, 3], jacobians @ v, bias, jacobians)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, kin: BodyKinematics, tau: np.ndarray,
+                     body_wrenches: np.ndarray, added_mass: np.ndarray | None) -> np.ndarray:
+        """ζ̇ (nv,) for generalized forces `tau` (nv,), LOCAL body wrenches (7, 6) and added mass (7, 6, 6)."""
+        tau_total = tau + generalized_forces(kin.jacobians, body_wrenches)
+        if added_mass is None:
+            return pin.aba(self.model, self.data, q, v, tau_total).copy()
+        bias = pin.rnea(self.model, self.data, q, v, self._zero_v)
+        return np.linalg.solve(self.mass_matrix(q, kin, added_mass), tau_total - bias)
+
+    def mass_matrix(self, q: np.ndarray, kin: BodyKinematics, added_mass: np.ndarray | None) -> np.ndarray:
+        """M_tot(q) (nv, nv), symmetric, including armature and added mass."""
+        mass = pin.crba(self.model, self.data, q).copy()  # upper triangle only
+        mass[self._lower] = mass.T[self._lower]
+        return mass if added_mass is None else mass + joint_space_mass(kin.jacobians, added_mass)
+
+    def frame_placement(self, q: np.ndarray, frame_name: str) -> pin.SE3:
+        """World placement of a named frame at configuration q."""
+        fid = self.model.getFrameId(frame_name)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return pin.SE3(self.data.oMf[fid])

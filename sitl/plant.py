@@ -1,0 +1,224 @@
+"""The SITL plant: one control period = several physics substeps of the fixed recipe
+
+    drives (servos, motors: held over a substep) -> [per integrator stage: media -> contact -> dynamics]
+    -> integrate
+
+No force formulas here: media/, drives/, contact.py and dynamics.py own them. Deterministic: no wall
+clock, no global randomness (the only randomness is the PlantModel's seeded perturbation).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
+from sitl.contact import ContactResult, GroundContact
+from sitl.drives import DriveUnits, JointMotors, wrap_angle
+from sitl.dynamics import BodyKinematics, RigidBodyDynamics
+from sitl.integrator import INTEGRATORS
+from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
+from sitl.model import ActuatorCommand, PlantData, PlantModel
+from sitl.world import NO_GROUND_Z, World
+
+__all__ = ["ActuatorCommand", "Plant", "PlantData", "PlantModel", "DOMAINS"]
+
+log = logging.getLogger(__name__)
+
+DOMAINS = ("drive", "fly", "swim")
+
+
+class Plant:
+    """The vehicle in its world, advanced one control period per `step`."""
+
+    def __init__(self, model: PlantModel, world: World, *, domain: str = "drive", control_period_s: float = 0.008,
+                 physics_rate_hz: float = 500.0, integrator: str = "rk4"):
+        substeps = physics_rate_hz * control_period_s
+        if control_period_s <= 0 or substeps < 1 - 1e-9 or abs(substeps - round(substeps)) > 1e-6:
+            raise ValueError(f"physics rate {physics_rate_hz} Hz must be an integer multiple of the control rate "
+                             f"{1.0 / control_period_s:g} Hz")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator {integrator!r}; known: {', '.join(INTEGRATORS)}")
+        self.model, self.world = model, world
+        self.control_period_s = control_period_s
+        self.substeps = int(round(substeps))
+        self.dt_s = control_period_s / self.substeps
+        self._integrate = INTEGRATORS[integrator]
+        desc, sw = model.description, model.switches
+        env = desc.environment
+        self.dynamics = RigidBodyDynamics(model.pin_model)
+        self.units = DriveUnits.from_description(desc.drives)
+        q_min, q_max = desc.arm.limits()
+        friction = np.array([lk.viscous_friction_n_m_s for lk in desc.arm.links])
+        stops = model.contact
+        self.joints = JointMotors(desc.arm.torque_limits(), friction, q_min, q_max, stops.limit_stiffness_n_m_rad,
+                                  stops.limit_damping_n_m_s_rad, sw.damping, sw.joint_limits)
+        self.media = Media(WaterMedium(model.hydro, env.water_density_kg_m3, env.gravity_m_s2, sw.buoyancy,
+                                       sw.damping, sw.added_mass), AirMedium(model.hydro, sw.damping))
+        self.contact = GroundContact(desc.drives, model.contact, self.units.positions_m)
+        self._reach_m = 1.0 + float(np.linalg.norm(desc.arm.mount_xyz_m)) + sum(
+            abs(lk.a_m) + abs(lk.d_m) + lk.length_m for lk in desc.arm.links)  # bound on any body's distance
+        self.data = PlantData()
+        self._unit_wrench = np.zeros(6)
+        self._joint_applied = np.zeros(6)
+        self.reset(domain)
+
+    # ----------------------------------------------------------------------------------------- lifecycle
+    def reset(self, domain: str) -> None:
+        """Start pose of `domain`: drive/fly at rest on the land plateau, swim floating in the basin."""
+        if domain not in DOMAINS:
+            raise ValueError(f"unknown domain {domain!r}; expected one of {DOMAINS}")
+        desc = self.model.description
+        beta = wrap_angle(desc.drives.bevel_for_domain(domain))
+        d = PlantData(beta=beta, beta_cmd=beta.copy())
+        q_arm = np.array(desc.arm.stow_rad)
+        if domain == "swim":
+            x, y = self.world.water_start_xy
+            q = neutral_configuration(self.model.pin_model, np.array([x, y, self._floating_z(x, y, q_arm)]), q_arm)
+        else:
+            x, y = self.world.land_start_xy
+            q = neutral_configuration(self.model.pin_model, np.array([x, y, self._resting_z(x, y)]), q_arm)
+        d.q, d.v = q, np.zeros(self.model.pin_model.nv)
+        d.role = self.units.roles(beta, beta, self.media.water.point_submersion(self._hubs_ned(q), self._unit_extent(),
+                                                                                 self.world))
+        self.data = d
+        self._unit_wrench = np.zeros(6)
+        self._joint_applied = np.zeros(6)
+        self._record(q, d.v)
+
+    def _resting_z(self, x: float, y: float) -> float:
+        """Base z with the contact points pressed in by their static share m g / (6 k)."""
+        ground = float(self.world.ground_height_ned(x, y))
+        if ground >= NO_GROUND_Z:
+            return 0.0
+        desc = self.model.description
+        sag = desc.total_mass_kg * desc.environment.gravity_m_s2 / (6.0 * self.model.contact.stiffness_n_m)
+        return ground - desc.drives.wheel_radius_m - desc.drives.unit_z_m + sag
+
+    def _floating_z(self, x: float, y: float, q_arm: np.ndarray) -> float:
+        """Base z where buoyancy balances weight (bisection); fully submerged if the vehicle is heavy."""
+        surface = self.world.water_surface_z
+        desc = self.model.description
+        weight = desc.total_mass_kg * desc.environment.gravity_m_s2
+        lo, hi = surface - 0.5, surface + 0.5  # base above / below the surface
+        v0 = np.zeros(self.model.pin_model.nv)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            q = neutral_configuration(self.model.pin_model, np.array([x, y, mid]), q_arm)
+            kin = self.dynamics.kinematics(q, v0)
+            sub, _ = self.media.water.submersion(kin, self.world)
+            buoyancy = desc.environment.water_density_kg_m3 * desc.environment.gravity_m_s2 * np.dot(
+                self.model.hydro.volume_m3, sub)
+            lo, hi = (mid, hi) if buoyancy < weight else (lo, mid)
+        return 0.5 * (lo + hi)
+
+    # ----------------------------------------------------------------------------------------- stepping
+    def step(self, cmd: ActuatorCommand) -> None:
+        """Integrate exactly one control period with `cmd` held."""
+        d = self._apply_command(cmd)
+        v_before = d.v
+        for _ in range(self.substeps):
+            q, v = d.q, d.v
+            unit_sub = self.media.water.point_submersion(self._hubs_ned(q), self._unit_extent(), self.world)
+            d.unit_submerged_fraction = unit_sub
+            d.beta, d.motor_speed, d.role = self.units.step_servos_and_motors(
+                d.beta, d.beta_cmd, d.motor_speed, d.motor_cmd, unit_sub, self.dt_s)
+            rot = pin.Quaternion(q[3:7]).matrix()
+            loads = self.units.loads(d.beta, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
+            self._unit_wrench = loads.wrench_body
+            d.thrust = loads.thrust_n
+            v_before = v
+            d.q, d.v, _ = self._integrate(self.model.pin_model, q, v, self.dt_s, self._acceleration)
+            d.t_s += self.dt_s
+        d.v_dot = (d.v - v_before) / self.dt_s  # mean acceleration over the last substep
+        d.step_count += 1
+        self._record(d.q, d.v, shaft_power_w=float(np.sum(loads.shaft_power_w)))
+
+    def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
+        d = self.data
+        motor = np.array(cmd.motor, dtype=float).reshape(6)
+        bevel = np.array(cmd.bevel_rad, dtype=float).reshape(6)
+        torque = np.array(cmd.joint_torque, dtype=float).reshape(6)
+        for name, value, keep in (("motor", motor, d.motor_cmd), ("bevel", bevel, d.beta_cmd),
+                                  ("joint torque", torque, self._joint_applied)):
+            bad = ~np.isfinite(value)
+            if np.any(bad):
+                log.warning("non-finite %s command %s: keeping the previous values there", name, value)
+                value[bad] = keep[bad]
+        d.motor_cmd = np.clip(motor, -1.0, 1.0)
+        d.beta_cmd = wrap_angle(bevel)
+        self._joint_applied = self.joints.clamp(torque)
+        d.joint_effort = self._joint_applied.copy()
+        return d
+
+    def _acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The per-stage recipe: kinematics -> media -> contact -> dynamics."""
+        kin, fluid, contact = self._loads(q, v)
+        tau = np.zeros(self.model.pin_model.nv)
+        tau[:6] = self._unit_wrench + contact.wrench_body
+        tau[6:] = self.joints.joint_torques(q[7:], v[6:], self._joint_applied)
+        return self.dynamics.acceleration(q, v, kin, tau, fluid.wrenches, fluid.added_mass)
+
+    def _loads(self, q: np.ndarray, v: np.ndarray) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
+        kin = self.dynamics.kinematics(q, v, with_bias=self._may_be_wet(q))
+        fluid = self.media.loads(kin, self.world)
+        if self.model.switches.contact:
+            contact = self.contact.evaluate(kin.base_rotation, kin.base_position_ned, v[:6],
+                                            self.units.axes_frd(self.data.beta), self.data.role,
+                                            self.data.motor_speed, self.world)
+        else:
+            contact = ContactResult(np.zeros(6), np.zeros(6), np.zeros(6), 0)
+        return kin, fluid, contact
+
+    def _record(self, q: np.ndarray, v: np.ndarray, shaft_power_w: float = 0.0) -> None:
+        """Fill the outputs of PlantData that describe the state (q, v) at the end of the step."""
+        d = self.data
+        _, fluid, contact = self._loads(q, v)
+        d.body_submerged_fraction = fluid.submerged
+        d.submerged_fraction = float(fluid.submerged[0])
+        d.normal_force = contact.normal_force_n
+        d.contact_mask = contact.mask
+        d.wheel_torque = contact.wheel_torque_n_m
+        d.accel_body = d.v_dot[:3] + np.cross(v[3:6], v[:3])
+        wheel_power = float(np.sum(np.abs(contact.wheel_torque_n_m * d.motor_speed)))
+        joint_power = float(np.sum(np.abs(d.joint_effort * v[6:])))
+        d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / 0.7
+
+    # ----------------------------------------------------------------------------------------- helpers
+    def _may_be_wet(self, q: np.ndarray) -> bool:
+        """Whether any body can touch the water (added-mass bias terms are needed only then)."""
+        return (self.model.switches.added_mass and self.world.has_water()
+                and q[2] > self.world.water_surface_z - self._reach_m)
+
+    def _hubs_ned(self, q: np.ndarray) -> np.ndarray:
+        return q[:3] + self.units.positions_m @ pin.Quaternion(q[3:7]).matrix().T
+
+    def _unit_extent(self) -> float:
+        return 2.0 * self.model.description.drives.wheel_radius_m
+
+    def position_ned(self) -> np.ndarray:
+        return self.data.q[:3].copy()
+
+    def quaternion_wxyz(self) -> np.ndarray:
+        x, y, z, w = self.data.q[3:7]
+        return np.array([w, x, y, z])
+
+    def rotation(self) -> np.ndarray:
+        """Body (FRD) to world (NED) rotation matrix."""
+        return pin.Quaternion(self.data.q[3:7]).matrix()
+
+    def velocity_ned(self) -> np.ndarray:
+        return self.rotation() @ self.data.v[:3]
+
+    def ee_pose(self) -> pin.SE3:
+        """World (NED) placement of the end-effector frame."""
+        return self.dynamics.frame_placement(self.data.q, EE_FRAME)
+
+    def kinetic_energy(self) -> float:
+        """½ ζᵀ M_tot ζ (J) with the current added mass."""
+        d = self.data
+        kin = self.dynamics.kinematics(d.q, d.v)
+        fluid = self.media.loads(kin, self.world)
+        return 0.5 * float(d.v @ self.dynamics.mass_matrix(d.q, kin, fluid.added_mass) @ d.v)
