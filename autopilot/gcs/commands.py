@@ -104,9 +104,9 @@ class CommandService:
             return
         problem = check_params(spec, req)
         if problem:
-            self._statustext(4, problem)
             log.warning("command %s denied: %s", spec.name, problem)
             self._ack(req, Result.DENIED)
+            self._statustext(4, problem)
             return
         try:
             outcome, after = spec.handler(self.ctx, req, snap)
@@ -134,9 +134,9 @@ class CommandService:
                 self._ack(pend.request, Result.IN_PROGRESS, self._progress(pend.request, snap))
 
     def _finish(self, req: CommandRequest, name: str, outcome: Outcome) -> None:
+        self._ack(req, outcome.result)  # the ACK first: the client's 0.5 s timer is running
         if outcome.result in (Result.DENIED, Result.TEMPORARILY_REJECTED, Result.FAILED) and outcome.reason:
             self._statustext(4, outcome.reason if name in outcome.reason else f"{name}: {outcome.reason}")
-        self._ack(req, outcome.result, self._progress(req, None) if outcome.result == Result.IN_PROGRESS else 0)
 
     @staticmethod
     def _progress(req: CommandRequest, snap: VehicleSnapshot | None) -> int:

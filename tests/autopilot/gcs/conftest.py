@@ -65,6 +65,18 @@ class Harness:
                 return m
         return None
 
+    def statustext(self, timeout: float = 3.0) -> str | None:
+        """The next STATUSTEXT, with MAVLink 2 chunks (same id) joined."""
+        first = self.wait("STATUSTEXT", timeout=timeout)
+        if first is None or first.id == 0 or len(first.text) < 50:
+            return None if first is None else first.text
+        parts = [first.text]
+        while (m := self.wait("STATUSTEXT", lambda m: m.id == first.id, timeout)) is not None:
+            parts.append(m.text)
+            if len(m.text) < 50:
+                break
+        return "".join(parts)
+
     def drain(self) -> None:
         while self.client.recv_msg() is not None:
             pass
