@@ -82,8 +82,8 @@ class ParamService:
             if self._on_change is not None:
                 self._on_change(name, result.value)
         else:
-            self._statustext(4, f"param {result.reason}" if name in result.reason else f"param {name}: {result.reason}")
             self._send(link, self.value_message(name))
+            self._statustext(4, f"param {result.reason}" if name in result.reason else f"param {name}: {result.reason}")
 
     def handle_ftp(self, msg, link: str) -> None:
         """NAK every MAVFTP request with FileNotFound (we implement no FTP)."""
