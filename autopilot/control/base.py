@@ -16,6 +16,13 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for 3-vectors (10x faster than np.cross on single vectors)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def quat_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
     """Rotation body -> world of a unit quaternion (x, y, z, w)."""
     x, y, z, w = quat_xyzw
@@ -73,7 +80,7 @@ class Reference:
         """From world-frame position derivatives (m, m/s, m/s², NED) and body-frame angular rates (rad/s, rad/s²)."""
         rot_d = quat_to_matrix(np.asarray(quat_xyzw, float))
         v_lin = rot_d.T @ np.asarray(v_ned, float)
-        a_lin = rot_d.T @ np.asarray(a_ned, float) - np.cross(w_body, v_lin)  # d/dt(R_dᵀ ṗ_d)
+        a_lin = rot_d.T @ np.asarray(a_ned, float) - cross3(w_body, v_lin)  # d/dt(R_dᵀ ṗ_d)
         q = np.r_[p_ned, quat_xyzw, q_arm].astype(float)
         return cls(q, np.r_[v_lin, w_body, qd_arm].astype(float), np.r_[a_lin, w_dot_body, qdd_arm].astype(float))
 
@@ -81,7 +88,7 @@ class Reference:
         """(R_d, η̇₁d, η̈₁d): desired rotation and the world-frame (NED) velocity and acceleration of the base."""
         rot_d = quat_to_matrix(self.q[3:7])
         w_d = self.v[3:6]
-        return rot_d, rot_d @ self.v[:3], rot_d @ (self.a[:3] + np.cross(w_d, self.v[:3]))
+        return rot_d, rot_d @ self.v[:3], rot_d @ (self.a[:3] + cross3(w_d, self.v[:3]))
 
 
 @dataclass(frozen=True)

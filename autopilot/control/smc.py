@@ -13,7 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_error, quat_to_matrix
+from autopilot.control.base import (
+    ControlOutput,
+    Reference,
+    StateEstimate,
+    cross3,
+    finite_state,
+    quat_error,
+    quat_to_matrix,
+)
 from autopilot.dynamics.nominal import NominalData, NominalModel, inertia_diagonal, law_terms
 
 log = logging.getLogger(__name__)
@@ -80,8 +88,8 @@ def reference_velocity(reference: Reference, estimate: StateEstimate, lambda_p: 
     v_s[:3] = rot.T @ (pd_dot + lambda_p * p_err)
     v_s[3:6] = w_d_b + lambda_o * eps
     v_s[6:] = reference.v[6:] + lambda_q * (reference.q[7:] - q[7:])
-    a_s[:3] = -np.cross(nu2, v_s[:3]) + rot.T @ (pd_ddot + lambda_p * (pd_dot - rot @ nu1))
-    a_s[3:6] = np.cross(w_err, w_d_b) + rot_err @ w_d_dot + lambda_o * 0.5 * (eta * w_err - np.cross(eps, w_err))
+    a_s[:3] = -cross3(nu2, v_s[:3]) + rot.T @ (pd_ddot + lambda_p * (pd_dot - rot @ nu1))
+    a_s[3:6] = cross3(w_err, w_d_b) + rot_err @ w_d_dot + lambda_o * 0.5 * (eta * w_err - cross3(eps, w_err))
     a_s[6:] = reference.a[6:] + lambda_q * (reference.v[6:] - v[6:])
     return v_s, a_s
 

@@ -107,6 +107,14 @@ def build_nominal_model(
     return NominalModel(model, medium, bodies, friction, buoyancy, bodies.linear_damping, bodies.quadratic_damping)
 
 
+_I, _J = [1, 2, 0], [2, 0, 1]
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b of (n, 3) arrays (np.cross costs ~15 µs per call here)."""
+    return a[:, _I] * b[:, _J] - a[:, _J] * b[:, _I]
+
+
 def _sym_mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     m = pin.crba(model, data, q)
     return np.triu(m) + np.triu(m, 1).T
@@ -136,7 +144,7 @@ def _medium_forces(nm: NominalModel, nd: NominalData, v: np.ndarray, v_s: np.nda
     wrench = np.einsum("nji,nj->ni", b.to_hydro, (nm.linear_damping + nm.quadratic_damping * np.abs(nu_h)) * w_h)
     if nm.has_added_mass:
         acc = djac @ v_s if a_s is None else djac @ v_s + jac @ a_s
-        acc[:, :3] += np.cross(twists[:, 3:], twists[:, :3] - nu_r[:, :3])
+        acc[:, :3] += _cross_rows(twists[:, 3:], twists[:, :3] - nu_r[:, :3])
         wrench += np.einsum("nij,nj->ni", b.added_mass, acc)
         wrench += spatial_cross_dual(nu_sr, np.einsum("nij,nj->ni", b.added_mass, nu_r))  # C_A(ν_r) ν_sr
     wrench -= buoyancy_wrenches(nd.rotations, nm.buoyancy_n, b.buoyancy_centre_m)
