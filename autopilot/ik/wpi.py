@@ -37,16 +37,20 @@ class IkModel:
     damping: float  # lambda of the damped weighted pseudo-inverse
     dt_s: float
     clik_gain: float  # 1/s; 0 = open-loop WPI as in the paper (stage 2 removes the drift)
+    posture_rad: np.ndarray  # (6,) preferred arm pose for the null-space term
+    posture_gain: float  # 1/s; 0 = off (paper). > 0 pulls the arm back to `posture_rad` while the vehicle is free
 
 
 def build_ik_model(desc: VehicleDescription, dt_s: float = 0.008, *,
                    vehicle_weights: tuple[float, ...] = DEFAULT_VEHICLE_WEIGHTS, damping: float = 1e-6,
-                   clik_gain: float = 0.0) -> IkModel:
+                   clik_gain: float = 0.0, posture_rad: np.ndarray | None = None,
+                   posture_gain: float = 0.0) -> IkModel:
     model = build_model(desc, with_arm_inertia=False)
     q_min, q_max = desc.arm.limits()
     qdot_max = np.array([lk.velocity_limit_rad_s for lk in desc.arm.links])
+    posture = 0.5 * (q_min + q_max) if posture_rad is None else np.asarray(posture_rad, dtype=float)
     return IkModel(model, model.getFrameId(EE_FRAME), q_min, q_max, qdot_max,
-                   np.asarray(vehicle_weights, dtype=float), damping, dt_s, clik_gain)
+                   np.asarray(vehicle_weights, dtype=float), damping, dt_s, clik_gain, posture, posture_gain)
 
 
 @dataclass
@@ -90,7 +94,9 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
                  target: pin.SE3 | None = None) -> np.ndarray:
     """zeta_d (12) = J_W^# V (MATH.md §12.3); vehicle_free=False locks the vehicle (only the arm moves).
 
-    With `target` and clik_gain > 0 the twist gets the closed-loop term K e_pose (CLIK).
+    With `target` and clik_gain > 0 the twist gets the closed-loop term K e_pose (CLIK). With posture_gain > 0
+    and the vehicle free, the null-space term (I - J_W^# J) z, z = [0; k (q_posture - q)], keeps the arm near
+    a dexterous pose (the vehicle takes over the task motion), so it is ready for arm-only windows.
     """
     jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
     v = np.asarray(twist, dtype=float)
@@ -100,7 +106,12 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
     w_arm = joint_limit_weights(ik, ikd, q[7:])
     w_inv = np.r_[1.0 / ik.vehicle_weights if vehicle_free else np.zeros(N_VEHICLE), 1.0 / w_arm]
     jw = jac * w_inv
-    return jw.T @ np.linalg.solve(jw @ jac.T + ik.damping * np.eye(6), v)
+    gram = jw @ jac.T + ik.damping * np.eye(6)
+    zeta = jw.T @ np.linalg.solve(gram, v)
+    if vehicle_free and ik.posture_gain > 0.0:
+        z = np.r_[np.zeros(N_VEHICLE), ik.posture_gain * (ik.posture_rad - q[7:])]
+        zeta += z - jw.T @ np.linalg.solve(gram, jac @ z)
+    return zeta
 
 
 def wpi_step(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, vehicle_free: bool = True,

@@ -190,3 +190,38 @@ def test_bad_target_holds_and_unknown_method_rejected():
     assert not out.zeta_d.any()
     with pytest.raises(ValueError):
         IkSolver(IK, q0, "magic")
+
+
+def test_hover_windows_arm_only_with_posture_term():
+    """Paper water phase with the vehicle hovering in 0-5 s and 13-20 s: only the arm moves there.
+
+    The arm (reach ~0.43 m) can absorb ~0.1 m along the task from a bent-elbow pose. The null-space posture
+    term brings it back to that pose while the vehicle is free; without it the arm arrives at the second
+    window stretched out and the exact stage cannot follow.
+    """
+    q_arm = np.array([0.0, 1.0, -3.0, 0.0, 0.9, 0.0])
+    q0 = neutral_configuration(IK.model, np.array([0.0, 0.0, 1.0]), q_arm)
+    t0 = ee_pose(q0)
+    d = np.array([2.5, -0.5, -0.2])
+    fractions = [0.0, 0.04, 0.48, 0.52, 1.0]
+    traj = PoseTrajectory(SplineTrajectory([0.0, 5.0, 13.0, 20.0, 30.0], [t0.translation + f * d for f in fractions],
+                                           shape="stop"),
+                          SlerpTrajectory([0.0, 30.0], [t0.rotation, t0.rotation]))
+    dt = IK.dt_s
+
+    def hover(k):
+        return k * dt < 5.0 or 13.0 <= k * dt < 20.0
+
+    results = {}
+    for gain in (0.0, 0.5):
+        solver = IkSolver(dataclasses.replace(IK, posture_rad=q_arm, posture_gain=gain), q0)
+        results[gain] = [solver.step(traj.sample(k * dt), traj.sample((k + 1) * dt), vehicle_free=not hover(k))
+                         for k in range(int(round(30.0 / dt)))]
+    outs = results[0.5]
+    assert ee_position_errors(outs, traj).max() < 1e-11 and all(o.exact_used for o in outs)
+    base = np.array([o.xi_d[:7] for o in outs])
+    in_first = [k for k in range(len(outs)) if k * dt < 5.0]
+    in_second = [k for k in range(len(outs)) if 13.0 + dt < k * dt < 20.0]
+    for window in (in_first, in_second):
+        assert np.ptp(base[window], axis=0).max() < 1e-12  # the vehicle holds still
+    assert not all(o.exact_used for o in results[0.0])
