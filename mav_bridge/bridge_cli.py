@@ -50,7 +50,8 @@ def main(args: argparse.Namespace) -> int:
         url = links.instance_url(args.mavlink, args.instance)
         keys = KeySpace(args.namespace)
         config = zenoh_config.build_config(args.zenoh_config, args.zenoh_listen, args.zenoh_connect, mode="peer",
-                                           default_listen=[zenoh_config.default_endpoint(args.instance)])
+                                           default_listen=[zenoh_config.default_endpoint(args.instance)],
+                                           default_extra=zenoh_config.PUBLISHER_DROP_WAIT)
         if args.heartbeat_timeout <= 0 or args.status_period <= 0:
             raise ValueError("--heartbeat-timeout and --status-period must be > 0")
     except ValueError as exc:

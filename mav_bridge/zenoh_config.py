@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import zenoh
 
@@ -18,6 +18,11 @@ log = logging.getLogger(__name__)
 
 DEFAULT_PORT = 7447
 DEFAULT_HOST = "127.0.0.1"
+# How long a put with CongestionControl.DROP may wait for a free batch before dropping (Zenoh default 1000 us).
+# On a busy 2-core machine the TX thread can be descheduled for 100 ms and more: with 1 or 20 ms, a 250 Hz stream
+# then lost blocks of samples with the loopback link idle (measured). Once a drop happened Zenoh drops at once
+# until the queue drains, so a long wait costs one stall per real congestion episode, not one per sample.
+PUBLISHER_DROP_WAIT = {"transport/link/tx/queue/congestion_control/drop/wait_before_drop": "250000"}
 
 
 def default_endpoint(instance: int = 0) -> str:
@@ -27,10 +32,12 @@ def default_endpoint(instance: int = 0) -> str:
 
 def build_config(config_file: str | None = None, listen: Sequence[str] | None = None,
                  connect: Sequence[str] | None = None, *, mode: str = "peer",
-                 default_listen: Sequence[str] = (), default_connect: Sequence[str] = ()) -> zenoh.Config:
+                 default_listen: Sequence[str] = (), default_connect: Sequence[str] = (),
+                 default_extra: Mapping[str, str] | None = None) -> zenoh.Config:
     """A Zenoh config; raises ValueError naming the bad file, variable or endpoint.
 
-    `mode`, `default_listen` and `default_connect` only shape the built-in default (no file, no $ZENOH_CONFIG);
+    `mode`, `default_listen`, `default_connect` and `default_extra` (key -> JSON5 value) only shape the built-in
+    default (no file, no $ZENOH_CONFIG);
     `listen` / `connect` (from the flags) override the endpoints of any config.
     """
     try:
@@ -44,6 +51,8 @@ def build_config(config_file: str | None = None, listen: Sequence[str] | None = 
             config.insert_json5("listen/endpoints", json.dumps(list(default_listen)))
             config.insert_json5("connect/endpoints", json.dumps(list(default_connect)))
             config.insert_json5("scouting/multicast/enabled", "false")
+            for key, value in (default_extra or {}).items():
+                config.insert_json5(key, value)
     except zenoh.ZError as exc:
         source = config_file or f"$ZENOH_CONFIG={os.environ.get('ZENOH_CONFIG')}"
         raise ValueError(f"Zenoh configuration {source}: {exc}") from None
