@@ -82,7 +82,7 @@ class Allocator(Protocol):
                  wrench: np.ndarray) -> AllocationResult: ...
 
 
-# unallocated wrench below this (weighted norm, N or N m) counts as fully allocated
+# unallocated wrench below this (max over axes, relative to max(1, |tau|_inf)) counts as fully allocated
 UNALLOCATED_TOL = 1e-4
 BOUND_TOL_N = 1e-4
 
@@ -96,7 +96,7 @@ def build_result(effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max
     unallocated = wrench - achieved
     failed = (thrust_max_n - thrust_min_n) <= BOUND_TOL_N
     at_bound = ((f <= thrust_min_n + BOUND_TOL_N) | (f >= thrust_max_n - BOUND_TOL_N)) & ~failed
-    mask = int(sum(1 << i for i in np.flatnonzero(at_bound)))
+    mask = int(at_bound @ (1 << np.arange(f.size)))
     saturated = bool(np.max(np.abs(unallocated)) > UNALLOCATED_TOL * max(1.0, float(np.max(np.abs(wrench)))))
     return AllocationResult(f, unallocated, mask, saturated, status, iterations, achieved, scale)
 

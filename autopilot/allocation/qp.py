@@ -55,6 +55,12 @@ class QpAllocator:
         self._cols = np.repeat(np.arange(a.shape[1]), np.diff(a.indptr))
         self._p_diag = np.r_[np.full(n_units, self.weights.effort), self._slack, np.ones(N_GROUPS)]
         m = a.shape[0]
+        # per-call buffers: the dense A (identity blocks fixed), bounds and linear cost
+        self._a_dense = constraint_matrix(np.zeros((N_WRENCH, n_units)), np.zeros((N_WRENCH, N_GROUPS)))
+        self._lower = np.zeros(m)
+        self._upper = np.zeros(m)
+        self._upper[-N_GROUPS:] = 1.0
+        self._q = np.zeros(a.shape[1])
         self._solver = osqp.OSQP()
         self._solver.setup(sp.diags(self._p_diag, format="csc"), np.zeros(a.shape[1]), a, np.zeros(m), np.ones(m),
                            verbose=False, warm_starting=True, polishing=True, eps_abs=eps, eps_rel=eps,
@@ -86,11 +92,14 @@ class QpAllocator:
         groups = np.column_stack([np.where(mask, reachable, 0.0) for mask in self._masks])
         p_alpha = np.asarray(self.weights.reward) * np.einsum("ik,i,ik->k", groups, self._slack, groups)
         p_alpha = np.maximum(p_alpha, 1e-9)  # an empty group keeps a strictly convex alpha term
-        p_diag = np.r_[self._p_diag[: n + N_WRENCH], p_alpha]
-        self._solver.update(Px=p_diag, q=np.r_[np.zeros(n + N_WRENCH), -2.0 * p_alpha],
-                            Ax=constraint_matrix(b, groups)[self._rows, self._cols],
-                            l=np.r_[np.zeros(N_WRENCH), lo, np.zeros(N_GROUPS)],
-                            u=np.r_[np.zeros(N_WRENCH), hi, np.ones(N_GROUPS)])
+        self._p_diag[-N_GROUPS:] = p_alpha
+        self._q[-N_GROUPS:] = -2.0 * p_alpha
+        self._a_dense[:N_WRENCH, :n] = b
+        self._a_dense[:N_WRENCH, n + N_WRENCH:] = -groups
+        self._lower[N_WRENCH:N_WRENCH + n] = lo
+        self._upper[N_WRENCH:N_WRENCH + n] = hi
+        self._solver.update(Px=self._p_diag, q=self._q, Ax=self._a_dense[self._rows, self._cols],
+                            l=self._lower, u=self._upper)
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         x = res.x
