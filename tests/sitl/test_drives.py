@@ -1,0 +1,98 @@
+"""Drive units: bevel servo (rate, shortest way), motor lag, roles, medium-scaled thrust and torque."""
+
+import numpy as np
+import pytest
+
+from autopilot.vehicle.loader import load_description
+from sitl.drives import BevelServo, DriveUnits, JointMotors, MotorLag, wrap_angle
+from sitl.model import ROLE_ROTOR, ROLE_THRUSTER, ROLE_TRANSITION, ROLE_WHEEL
+
+
+@pytest.fixture(scope="module")
+def units():
+    return DriveUnits.from_description(load_description().drives)
+
+
+def test_servo_turns_the_shortest_way_at_its_rate_limit():
+    servo = BevelServo(rate_rad_s=2.0)
+    beta = np.deg2rad(np.array([170.0, 0.0, 10.0]))
+    cmd = np.deg2rad(np.array([-170.0, 90.0, 10.5]))
+    nxt = servo.step(beta, cmd, 0.01)
+    np.testing.assert_allclose(wrap_angle(nxt - beta), [0.02, 0.02, np.deg2rad(0.5)], atol=1e-12)
+    for _ in range(100):
+        beta = servo.step(beta, cmd, 0.01)
+    np.testing.assert_allclose(wrap_angle(beta - cmd), 0.0, atol=1e-12)
+    assert np.all(beta >= -np.pi) and np.all(beta < np.pi)
+
+
+def test_motor_lag_reaches_63_percent_after_one_time_constant():
+    motor = MotorLag(time_constant_s=0.02)
+    speed = np.zeros(2)
+    for _ in range(10):
+        speed = motor.step(speed, np.array([500.0, 2000.0]), np.array([1000.0, 1000.0]), 0.002)
+    np.testing.assert_allclose(speed, [500.0 * (1 - np.exp(-1)), 1000.0 * (1 - np.exp(-1))], rtol=1e-12)
+
+
+def test_roles_follow_servo_state_bevel_and_submersion(units):
+    beta = np.array([0.0, np.pi, np.pi, 1.0, 1.0, -np.pi])
+    cmd = beta.copy()
+    cmd[3] = 2.0
+    submerged = np.array([0.0, 0.0, 0.9, 0.0, 0.6, 0.1])
+    roles = units.roles(beta, cmd, submerged)
+    assert list(roles) == [ROLE_ROTOR, ROLE_WHEEL, ROLE_THRUSTER, ROLE_TRANSITION, ROLE_THRUSTER, ROLE_WHEEL]
+
+
+def test_speed_setpoints_by_role(units):
+    d = units.drives
+    roles = np.array([ROLE_ROTOR, ROLE_ROTOR, ROLE_THRUSTER, ROLE_WHEEL, ROLE_TRANSITION, ROLE_THRUSTER])
+    u = np.array([0.5, -0.5, -0.5, -0.5, 0.9, 1.0])
+    np.testing.assert_allclose(units.speed_setpoints(u, roles), [
+        0.5 * d.rotor_max_speed_rad_s, 0.0, -0.5 * d.water_max_speed_rad_s, -0.5 * d.wheel_max_speed_rad_s, 0.0,
+        d.water_max_speed_rad_s])
+
+
+def test_thrust_and_drag_torque_scale_with_the_medium(units):
+    d = units.drives
+    beta = np.zeros(6)
+    roles = np.full(6, ROLE_ROTOR)
+    speed = np.full(6, 300.0)
+    still = np.zeros(6)
+    air = units.loads(beta, speed, roles, np.zeros(6), still, np.zeros(3))
+    water = units.loads(beta, speed, roles, np.ones(6), still, np.zeros(3))
+    half = units.loads(beta, speed, roles, np.full(6, 0.5), still, np.zeros(3))
+    np.testing.assert_allclose(air.thrust_n, d.rotor_thrust_coefficient * 300.0**2)
+    np.testing.assert_allclose(water.thrust_n, d.water_thrust_coefficient * 300.0**2)
+    np.testing.assert_allclose(half.thrust_n, 0.5 * (air.thrust_n + water.thrust_n))
+    # all axes up (-z FRD): total force -6 T e_z, reaction torques cancel by alternating spin
+    np.testing.assert_allclose(air.wrench_body, [0, 0, -6 * air.thrust_n[0], 0, 0, 0], atol=1e-12)
+    one = np.zeros(6)
+    one[0] = 300.0
+    single = units.loads(beta, one, roles, np.zeros(6), still, np.zeros(3))
+    torque_z = -d.rotor_moment_constant_m * air.thrust_n[0] * units.spin[0]
+    assert single.wrench_body[5] == pytest.approx(torque_z)
+    np.testing.assert_allclose(water.shaft_power_w, d.water_thrust_coefficient * d.water_moment_constant_m * 300.0**3)
+
+
+def test_rotor_drag_opposes_the_airspeed_across_the_axis(units):
+    d = units.drives
+    loads = units.loads(np.zeros(6), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+                        np.array([2.0, 0, 0, 0, 0, 0]), np.zeros(3))
+    assert loads.wrench_body[0] == pytest.approx(-6 * 500.0 * d.rotor_drag_coefficient * 2.0)
+    windy = units.loads(np.zeros(6), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+                        np.array([2.0, 0, 0, 0, 0, 0]), np.array([2.0, 0, 0]))
+    assert windy.wrench_body[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_wheel_role_makes_no_thrust(units):
+    loads = units.loads(np.full(6, np.pi), np.full(6, 20.0), np.full(6, ROLE_WHEEL), np.zeros(6), np.zeros(6),
+                        np.zeros(3))
+    np.testing.assert_array_equal(loads.thrust_n, 0.0)
+
+
+def test_joint_motors_clamp_add_friction_and_stop_at_the_limits():
+    joints = JointMotors(np.full(2, 2.0), np.array([0.1, 0.2]), np.array([-1.0, -1.0]), np.array([1.0, 1.0]),
+                         20.0, 0.5)
+    np.testing.assert_allclose(joints.clamp(np.array([5.0, -5.0])), [2.0, -2.0])
+    np.testing.assert_allclose(joints.joint_torques(np.zeros(2), np.array([1.0, -1.0]), np.zeros(2)), [-0.1, 0.2])
+    tau = joints.joint_torques(np.array([1.1, -1.2]), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(tau, [-2.0, 4.0])
