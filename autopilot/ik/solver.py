@@ -43,6 +43,24 @@ def target_se3(sample: PoseSample) -> pin.SE3:
     return pin.SE3(np.asarray(sample.rotation, dtype=float), np.asarray(sample.position, dtype=float))
 
 
+def vehicle_reference(model: pin.Model, sample: PoseSample, q_arm: np.ndarray) -> IkOutput:
+    """Reference for land and air (arm locked, MATH.md §5): the vehicle pose trajectory gives xi_d directly.
+
+    Body-frame velocities from the world-frame sample (MATH.md §2 K1): nu_1 = R' v, nu_2 = R' omega;
+    d/dt (R' v) = R' a - nu_2 x nu_1 and nu_2_dot = R' omega_dot. The joints hold q_arm at rest.
+    """
+    r = np.asarray(sample.rotation, dtype=float)
+    xi = pin.neutral(model)
+    xi[:3] = sample.position
+    xi[3:7] = pin.Quaternion(r).coeffs()
+    xi[7:] = q_arm
+    nu1, nu2 = r.T @ sample.velocity, r.T @ sample.angular_velocity
+    zeta = np.r_[nu1, nu2, np.zeros(model.nv - 6)]
+    zeta_dot = np.r_[r.T @ sample.acceleration - np.cross(nu2, nu1), r.T @ sample.angular_acceleration,
+                     np.zeros(model.nv - 6)]
+    return IkOutput(xi, zeta, zeta_dot, 0, False)
+
+
 class IkSolver:
     """Selectable two-stage IK; owns its IkData (and the OSQP problem for the QP variants)."""
 
@@ -58,6 +76,12 @@ class IkSolver:
         if self._qp is not None:
             return self._qp.velocity(self.data, q, twist, vehicle_free=vehicle_free, target=target)
         return wpi_velocity(self.ik, self.data, q, twist, vehicle_free=vehicle_free, target=target)
+
+    def reset(self, q: np.ndarray) -> None:
+        """Restart from configuration q (e.g. the measured state after a plant restart), at rest."""
+        self.data = make_ik_data(self.ik, q)
+        if self._qp is not None:
+            self._qp = QpIk(self.ik, clik_gain=self._qp.clik_gain)
 
     def rates_allowed(self, q_k: np.ndarray, q_next: np.ndarray) -> bool:
         """The QP variants keep the joint-rate limits through stage 2 as well; WPI has no rate limits."""

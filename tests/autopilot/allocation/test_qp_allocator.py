@@ -132,3 +132,19 @@ def test_bad_input_rejected_keeps_previous(caplog):
     np.testing.assert_array_equal(bad.thrust_n, good.thrust_n)
     assert "rejected" in caplog.text
     assert alloc.allocate(b[:, :5], lim.min_n, lim.max_n, np.zeros(6)).status == "rejected_input"
+
+
+def test_rotors_unidirectional_thrusters_bidirectional():
+    """A wrench that needs negative thrust: exact with thrusters (water), saturated with rotors (air)."""
+    drives = DESC.drives
+    beta = drives.bevel_for_domain("swim")
+    tau = np.array([0.0, 0.0, 15.0, 0.0, 0.0, 0.0])  # push down (+z FRD): every unit axis points up
+    lim_w = thrust_limits(drives, "thruster")
+    water = QpAllocator().allocate(compute_effectiveness(drives, beta, drives.water_moment_constant_m),
+                                   lim_w.min_n, lim_w.max_n, tau)
+    assert not water.saturated and np.all(water.thrust_n < 0.0)
+    lim = thrust_limits(drives, "rotor")
+    air = QpAllocator().allocate(compute_effectiveness(drives, beta, drives.rotor_moment_constant_m),
+                                 lim.min_n, lim.max_n, tau)
+    assert air.saturated and np.all(air.thrust_n >= 0.0)
+    np.testing.assert_allclose(air.allocated, 0.0, atol=1e-6)  # nothing of it can be produced

@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.spatial.transform import Rotation
 
 from autopilot.ik.exact import solve_arm_exact
-from autopilot.ik.solver import IkSolver
+from autopilot.ik.solver import IkSolver, vehicle_reference
 from autopilot.ik.wpi import build_ik_model, limit_gradient, make_ik_data, wpi_velocity
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
@@ -225,3 +226,29 @@ def test_hover_windows_arm_only_with_posture_term():
     for window in (in_first, in_second):
         assert np.ptp(base[window], axis=0).max() < 1e-12  # the vehicle holds still
     assert not all(o.exact_used for o in results[0.0])
+
+
+def test_vehicle_reference_matches_finite_differences():
+    """Land/air reference: body velocities and their rates equal the differenced configuration."""
+    rots = Rotation.from_euler("zyx", [[0.0, 0.0, 0.0], [0.8, 0.1, -0.05], [1.5, -0.05, 0.1]]).as_matrix()
+    traj = PoseTrajectory(SplineTrajectory([0.0, 15.0, 30.0], [[-2, 0, -1.0], [-1.0, 0.5, -2.0], [0.0, 0.0, -1.5]]),
+                          SlerpTrajectory([0.0, 15.0, 30.0], rots))
+    q_arm = np.array(DESC.arm.stow_rad)
+    h = 1e-5
+    for t in (3.0, 11.0, 22.0):
+        ref = vehicle_reference(IK.model, traj.sample(t), q_arm)
+        plus, minus = (vehicle_reference(IK.model, traj.sample(t + s), q_arm) for s in (h, -h))
+        np.testing.assert_allclose(ref.zeta_d, pin.difference(IK.model, minus.xi_d, plus.xi_d) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(ref.zeta_dot_d, (plus.zeta_d - minus.zeta_d) / (2 * h), atol=1e-6)
+        np.testing.assert_array_equal(ref.xi_d[7:], q_arm)
+
+
+def test_reset_restarts_from_measured_state(water_runs):
+    traj, _ = water_runs
+    q0 = neutral_configuration(IK.model, np.array([0.0, 0.0, 1.0]), Q_ARM0)
+    solver = IkSolver(IK, q0, "qp+exact")
+    run(solver, traj, 1.0)
+    solver.reset(q0)
+    out = solver.step(traj.sample(0.0), traj.sample(IK.dt_s))
+    np.testing.assert_array_equal(out.xi_d, q0)
+    np.testing.assert_allclose(out.zeta_dot_d, out.zeta_d / IK.dt_s)  # starts from rest again
