@@ -29,10 +29,9 @@ def _vec(value, n: int) -> np.ndarray:
 class PidParams:
     """PID parameters; per-row vectors are 12 long ([force x3, moment x3, joints x6]) or scalars."""
 
-    # ω per row (1/s): the SMC default Λ = 4 for the vehicle; joints 8 (with 4 the plain PID hovering in air
-    # has a slow unstable mode of attitude and joint 1, linearised eigenvalue +0.08 ± 1.2j 1/s; stable with
-    # 8 or with the gravity feed-forward)
-    bandwidth_rad_s: float | tuple[float, ...] = (4.0,) * 6 + (8.0,) * 6
+    # ω per row (1/s), matched to the SMC's Λ (position 4, attitude 8, joints 8). With 4 on attitude and
+    # joints the plain PID hovering in air has a slow unstable mode (linearised eigenvalue +0.08 ± 1.2j 1/s).
+    bandwidth_rad_s: float | tuple[float, ...] = (4.0,) * 3 + (8.0,) * 9
     damping_ratio: float = 1.0  # ζ_d
     integral_ratio: float = 0.2  # k_i: K_I = k_i ω K_p
     # anti-windup: |K_I ∫e| ≤ ‖ĝ(q0)‖ (per block: force, moment; per joint) + integral_margin (N, N m)

@@ -22,7 +22,7 @@ from autopilot.control.base import (
     quat_error,
     quat_to_matrix,
 )
-from autopilot.dynamics.nominal import NominalData, NominalModel, inertia_diagonal, law_terms
+from autopilot.dynamics.nominal import NominalData, NominalModel, inertia_diagonal, law_terms, mass_and_bias
 
 log = logging.getLogger(__name__)
 
@@ -39,13 +39,15 @@ class SmcParams:
     """SMC parameters (MATH.md §6 C8 values by default; units per row: m, rad, joint rad)."""
 
     lambda_p: float | tuple[float, ...] = 4.0  # Λ_p (1/s), position error -> reference velocity
-    lambda_o: float | tuple[float, ...] = 4.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
-    lambda_q: float | tuple[float, ...] = 4.0  # Λ_q (1/s), joint error -> reference joint rate
+    lambda_o: float | tuple[float, ...] = 8.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
+    lambda_q: float | tuple[float, ...] = 8.0  # Λ_q (1/s), joint error -> reference joint rate
     k_d: float = 5.0  # K_D = k_d G (1/s)
     # switching gain K_s (N, N m) >= the disturbance bound |Δ_i| (§6 C6); water: current drag ~22 N (lesson 3)
     k_s: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)
-    phi: tuple[float, ...] | None = None  # boundary layer Φ (m/s, rad/s); None: Φ = dt K_s / (layer_ratio G)
-    layer_ratio: float = 0.8  # dt·K_s/(Φ G) when Φ is derived: the thinnest layer the sample rate allows
+    phi: tuple[float, ...] | None = None  # boundary layer Φ (m/s, rad/s); None: derived, see `boundary_layer`
+    # discrete loop gain of the boundary layer's fastest mode, dt·λ_max(M̂⁻¹(K_s/Φ + K_D)) (< 2 stable, ≤ 1 no
+    # sign alternation): the coupled form of tuning lesson 1, dt·K_s/(Φ M_ii) ≲ 1
+    layer_ratio: float = 1.0
     joint_hold_bandwidth_rad_s: float = 20.0  # "vehicle" mode: joint PD ω_n (K_P = G ω², K_D = 2 G ω)
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fluid velocity the model assumes
     dt_s: float = 0.008  # control period, for the dt·K_s/(Φ G) ≲ 1 check
@@ -94,6 +96,35 @@ def reference_velocity(reference: Reference, estimate: StateEstimate, lambda_p: 
     return v_s, a_s
 
 
+def _loop_gain(mass_inv: np.ndarray, stiffness: np.ndarray, dt: float) -> float:
+    """dt·λ_max(M⁻¹ diag(stiffness)): per-step gain of the fastest mode of M ṡ = −diag(stiffness) s."""
+    return float(dt * np.max(np.linalg.eigvals(mass_inv * stiffness[None, :]).real))
+
+
+def boundary_layer(mass: np.ndarray, k_s: np.ndarray, k_lin: np.ndarray, rows: np.ndarray, dt: float,
+                   ratio: float) -> np.ndarray:
+    """Φ (12,) of the thinnest boundary layer the sample rate allows.
+
+    Inside the layer the switching term is a stiffness K_s/Φ; with the arm the DOFs are strongly coupled
+    (λ_max(M̂⁻¹ diag M̂) ≈ 3.6 for this vehicle), so a per-row rule dt·K_s/(Φ M_ii) = 0.8 makes a fast
+    mode alternate in sign (chattering). Here K_s/Φ = α G_eff with the effective inertia each DOF sees
+    when the others are free, G_eff = 1/diag(M̂⁻¹), and α set so that the whole linear loop
+    M̂ ṡ = −(α G_eff + K_lin) s has dt·λ_max = `ratio`. `rows`: the DOFs with a switching term.
+    """
+    mass_inv = np.linalg.inv(mass)
+    g_eff = np.zeros(12)
+    g_eff[rows] = 1.0 / np.diag(mass_inv)[rows]
+    lo, hi = 0.0, 4.0 * ratio / dt
+    if _loop_gain(mass_inv, k_lin, dt) >= ratio:
+        raise ValueError("K_D alone exceeds the boundary-layer loop gain; lower k_d or raise layer_ratio")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _loop_gain(mass_inv, mid * g_eff + k_lin, dt) < ratio else (lo, mid)
+    phi = np.full(12, np.inf)
+    phi[rows] = k_s[rows] / (lo * g_eff[rows])
+    return phi
+
+
 class SmcController:
     """SMC on a nominal model; owns its NominalData (one controller per thread)."""
 
@@ -109,16 +140,26 @@ class SmcController:
         self.lambda_p, self.lambda_o, self.lambda_q = _vec(p.lambda_p, 3), _vec(p.lambda_o, 3), _vec(p.lambda_q, 6)
         self.k_d = p.k_d * self.gain_scale
         self.k_s = _vec(p.k_s, 12)
-        self.phi = p.dt_s * self.k_s / (p.layer_ratio * self.gain_scale) if p.phi is None else _vec(p.phi, 12)
         self.current = np.asarray(p.current_ned_m_s, float)
         w = p.joint_hold_bandwidth_rad_s
         self.hold_kp = self.gain_scale[6:] * w * w
         self.hold_kd = self.gain_scale[6:] * 2.0 * w
-        ratio = p.dt_s * self.k_s / (self.phi * self.gain_scale)
         rows = np.arange(6) if mode == "vehicle" else np.arange(12)
-        if np.any(ratio[rows] > 1.5):
-            log.warning("dt*K_s/(Phi*G) up to %.2f (> 1.5, rows %s): the boundary layer may chatter or diverge",
-                        ratio[rows].max(), rows[ratio[rows] > 1.5].tolist())
+        k_lin = self.k_d.copy()
+        if mode == "vehicle":
+            k_lin[6:] = self.hold_kd
+        mass, _ = mass_and_bias(nominal, self.data, np.asarray(q0, float), np.zeros(12), np.zeros(3))
+        if p.phi is None:
+            self.phi = boundary_layer(mass, self.k_s, k_lin, rows, p.dt_s, p.layer_ratio)
+        else:
+            self.phi = _vec(p.phi, 12)
+            if mode == "vehicle":
+                self.phi[6:] = np.inf
+        stiffness = k_lin + self.k_s / self.phi
+        self.loop_gain = _loop_gain(np.linalg.inv(mass), stiffness, p.dt_s)
+        if self.loop_gain > 1.5:
+            log.warning("boundary-layer loop gain dt*lambda_max(M^-1 (K_s/Phi + K_D)) = %.2f (> 1.5): expect "
+                        "chattering or divergence at dt = %.4f s", self.loop_gain, p.dt_s)
         self.terms = SmcTerms()
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 

@@ -89,8 +89,8 @@ def test_exact_water_model_tracks_to_near_zero(water):
     smc = SmcController(water, q0, smc_params_for("water"), mode="full")
     pos, att, joint = run(smc, water, lambda t: smooth_reference(t, P0, ARM_WORK), _offset(q0), np.zeros(12),
                           t_end=10.0, t_settle=6.0)
-    # m, deg, deg; measured 4e-6 m, 0.015 deg, 0.011 deg: the ZOH residual, O(dt) (halves at dt = 4 ms)
-    assert pos < 1e-4 and att < 0.05 and joint < 0.05, (pos, att, joint)
+    # m, deg, deg; measured 7e-6 m, 0.0012 deg, 0.0016 deg: the ZOH residual, vanishing with dt
+    assert pos < 1e-4 and att < 0.01 and joint < 0.01, (pos, att, joint)
 
 
 def test_exact_air_model_with_locked_arm_tracks_to_near_zero(desc):
@@ -100,7 +100,7 @@ def test_exact_air_model_with_locked_arm_tracks_to_near_zero(desc):
     smc = SmcController(air, q0, smc_params_for("air"), mode="vehicle")
     reference = lambda t: smooth_reference(t, q0[:3], stow, joint_amp=0.0)  # noqa: E731
     pos, att, joint = run(smc, air, reference, _offset(q0), np.zeros(12), t_end=10.0, t_settle=6.0)
-    assert pos < 1e-4 and att < 0.05 and joint < 0.05, (pos, att, joint)
+    assert pos < 1e-4 and att < 0.01 and joint < 0.01, (pos, att, joint)  # measured 4e-6 m, 3e-4 deg, 5e-4 deg
 
 
 def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
@@ -110,12 +110,25 @@ def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
     q0 = neutral_configuration(wrong.pin_model, P0, ARM_WORK)
     reference = lambda t: smooth_reference(t, P0, ARM_WORK)  # noqa: E731
     kwargs = dict(t_end=20.0, t_settle=10.0, current=(0.35, 0.1, 0.0))
-    smc = run(SmcController(wrong, q0, smc_params_for("water")), water, reference, q0, np.zeros(12), **kwargs)
+    forces = []
+    smc = run(SmcController(wrong, q0, smc_params_for("water")), water, reference, q0, np.zeros(12),
+              on_output=lambda out: forces.append(out.wrench_body[:3]), **kwargs)
     pid = run(PidController(wrong, q0), water, reference, q0, np.zeros(12), **kwargs)
-    print(f"\nSMC pos {smc[0]:.4f} m att {smc[1]:.3f} deg joints {smc[2]:.3f} deg; "
-          f"PID pos {pid[0]:.4f} m att {pid[1]:.3f} deg joints {pid[2]:.3f} deg")
+    chatter = float(np.mean(np.abs(np.diff(np.array(forces)[len(forces) // 2:], axis=0))))
+    print(f"\nSMC pos {smc[0]:.4f} m att {smc[1]:.3f} deg joints {smc[2]:.3f} deg, force chatter {chatter:.4f} N/step;"
+          f" PID pos {pid[0]:.4f} m att {pid[1]:.3f} deg joints {pid[2]:.3f} deg")
     assert all(s < p for s, p in zip(smc, pid)), (smc, pid)
     assert smc[0] < 0.05 and smc[1] < 2.0 and smc[2] < 2.0  # the paper's land/air and joint bounds
+    # C8: 0.029 N with sat(); a per-row layer dt·K_s/(Φ M_ii) = 0.8 on this coupled arm gave 1.2 N
+    assert chatter < 0.1, chatter
+
+
+def test_boundary_layer_meets_the_loop_gain(water):
+    q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
+    for ratio in (0.5, 1.0):
+        smc = SmcController(water, q0, smc_params_for("water", layer_ratio=ratio))
+        assert smc.loop_gain == pytest.approx(ratio, rel=1e-6)
+        assert np.all(smc.phi > 0) and np.all(np.isfinite(smc.phi))
 
 
 def test_non_finite_input_keeps_the_last_output(water):
