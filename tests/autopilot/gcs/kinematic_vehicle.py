@@ -189,8 +189,9 @@ class KinematicVehicle:
         items = self.missions.items()
         last = self.mission_last if self.mission_last >= 0 else len(items) - 1
         if self.mission_seq > last or not items:
-            self.mission_state = MissionState.COMPLETE
-            self.mode, self.target = nav.HOLD, list(self.pos)
+            self.mission_state = MissionState.COMPLETE  # stays in MISSION, holding, as PX4 does
+            self.target = list(self.pos)
+            self._move(dt)
             return
         it = items[self.mission_seq]
         done = True
