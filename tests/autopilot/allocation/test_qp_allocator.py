@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.allocation.effectiveness import compute_effectiveness, role_moment_constant, thrust_limits
+from autopilot.allocation.pinv import PseudoInverseAllocator
 from autopilot.allocation.qp import QpAllocator
 from autopilot.vehicle.loader import load_description
 
@@ -148,3 +149,14 @@ def test_rotors_unidirectional_thrusters_bidirectional():
                                  lim.min_n, lim.max_n, tau)
     assert air.saturated and np.all(air.thrust_n >= 0.0)
     np.testing.assert_allclose(air.allocated, 0.0, atol=1e-6)  # nothing of it can be produced
+
+
+def test_pseudo_inverse_baseline_agrees_when_feasible_and_clips_otherwise():
+    b, lim = setup("swim", "thruster")
+    tau = np.array([2.0, -1.0, -WEIGHT_N, 0.3, -0.2, 0.1])
+    pinv = PseudoInverseAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    np.testing.assert_allclose(pinv.thrust_n, QpAllocator().allocate(b, lim.min_n, lim.max_n, tau).thrust_n,
+                               atol=1e-9)
+    big = PseudoInverseAllocator().allocate(b, lim.min_n, lim.max_n, 3 * tau)
+    assert_within_bounds(big, lim)
+    assert big.saturated and big.saturation_mask != 0
