@@ -26,7 +26,7 @@ from sitl.world import World
 class ContactResult:
     wrench_body: np.ndarray  # (6,) on the base, FRD about the base origin
     normal_force_n: np.ndarray  # (6,)
-    wheel_torque_n_m: np.ndarray  # (6,) torque the wheel motors apply (wheel role)
+    wheel_torque_n_m: np.ndarray  # (6,) wheel motor torque in the forward rolling sense (wheel role)
     mask: int  # bit i: unit i touches the ground
 
 
@@ -43,65 +43,57 @@ class GroundContact:
                  axes_frd: np.ndarray, roles: np.ndarray, wheel_speed: np.ndarray, world: World) -> ContactResult:
         """Contact wrench on the base for base pose (R, p), base twist [v; w] (FRD) and unit axes (6, 3) FRD.
 
-        The ground is uniform in y (World), so its upward normal is n = [s, 0, -1] / sqrt(1 + s²), s = dz/dx.
+        Computed in the world frame; the ground is uniform in y (World), so its upward normal is
+        n = [s, 0, -1] / sqrt(1 + s²) with s = dz/dx.
         """
         d, k = self.drives, self.params
         r_w = d.wheel_radius_m
-        hubs = position_ned + self.positions_m @ rotation.T
-        x = hubs[:, 0]
-        pen_z = hubs[:, 2] + r_w - world.ground_height_ned(x, hubs[:, 1])
-        if not (pen_z > 0.0).any():
+        lever = self.positions_m @ rotation.T  # hub positions relative to the base origin, world
+        hubs = position_ned + lever
+        pen_z = hubs[:, 2] + r_w - world.ground_height_ned(hubs[:, 0], hubs[:, 1])
+        touching = pen_z > 0.0
+        if not touching.any():
             return NO_CONTACT
-        slope = world.ground_slope(x)
+        slope = world.ground_slope(hubs[:, 0])
         inv = 1.0 / np.sqrt(1.0 + slope * slope)
-        normal = np.zeros((6, 3))
-        normal[:, 0] = slope * inv
-        normal[:, 2] = -inv
-        depth = pen_z * inv
-        touching = depth > 0.0
-        w_skew = skew(twist_body[3:])
-        down_b = rotation[2, :]  # world +z in FRD
-        v_hub = (twist_body[:3] + self.positions_m @ w_skew.T) @ rotation.T  # world
-        v_contact = v_hub + rotation @ (w_skew @ down_b) * r_w
-        n_force = k.stiffness_n_m * depth - k.damping_n_s_m * _dot(normal, v_contact)
-        n_force = np.where(touching, np.maximum(n_force, 0.0), 0.0)
-        f_contact = normal * n_force[:, None]  # world, at the contact points
-        f_hub = None
+        normal = np.column_stack([slope * inv, np.zeros(6), -inv])
+        rot_w = rotation @ skew(twist_body[3:])  # R S(w): body lever -> world velocity
+        v_hub = rotation @ twist_body[:3] + self.positions_m @ rot_w.T
+        w_ned = rotation @ twist_body[3:]
+        v_contact = v_hub + r_w * np.array([w_ned[1], -w_ned[0], 0.0])  # + w x (r_w e_z)
+        n_force = touching * np.maximum(k.stiffness_n_m * pen_z * inv - k.damping_n_s_m * _dot(normal, v_contact), 0.0)
+        forces = normal * n_force[:, None]  # world; normal and lateral forces act at the contact point
+        at_hub = None
+        torque = NO_CONTACT.wheel_torque_n_m
         wheel = touching & (roles == ROLE_WHEEL)
-        torque = np.zeros(6)
         if wheel.any():
             e_roll = _tangent((_E_X - axes_frd[:, :1] * axes_frd) @ rotation.T, normal)  # body x off the axle
             e_lat = cross(normal, e_roll)
             v_roll = _dot(v_hub, e_roll)
-            slip = v_roll - wheel_speed * r_w
             f_long = -np.minimum(d.longitudinal_friction * n_force, d.wheel_max_torque_n_m / r_w) \
-                * np.tanh(slip / k.slip_velocity_m_s)
-            f_roll = -d.rolling_resistance * n_force * np.tanh(v_roll / k.lateral_velocity_m_s)
-            f_side = -d.lateral_friction * n_force * np.tanh(_dot(v_contact, e_lat) / k.lateral_velocity_m_s)
-            f_hub = e_roll * np.where(wheel, f_long + f_roll, 0.0)[:, None]
-            f_contact = f_contact + e_lat * np.where(wheel, f_side, 0.0)[:, None]
-            # motor torque about the axle that holds the tyre force (lever: hub -> contact = r_w down)
-            torque = np.where(wheel, -r_w * _dot(cross(_E_Z, e_roll * f_long[:, None]), axes_frd @ rotation.T), 0.0)
+                * np.tanh((v_roll - wheel_speed * r_w) / k.slip_velocity_m_s)
+            f_roll = d.rolling_resistance * n_force * np.tanh(v_roll / k.lateral_velocity_m_s)
+            f_side = d.lateral_friction * n_force * np.tanh(_dot(v_contact, e_lat) / k.lateral_velocity_m_s)
+            at_hub = e_roll * (wheel * (f_long - f_roll))[:, None]
+            forces = forces - e_lat * (wheel * f_side)[:, None]
+            torque = wheel * (r_w * f_long)  # motor torque in the forward rolling sense
         feet = touching & ~wheel
         if feet.any():
             v_t = v_contact - _dot(v_contact, normal)[:, None] * normal
             speed = np.sqrt(_dot(v_t, v_t))
             scale = d.longitudinal_friction * n_force * np.tanh(speed / k.foot_velocity_m_s) / np.maximum(speed, 1e-12)
-            f_contact = f_contact - v_t * np.where(feet, scale, 0.0)[:, None]
-        contact_b = self.positions_m + r_w * down_b
-        fc_b = f_contact @ rotation  # world -> FRD
-        force = fc_b.sum(axis=0)
-        moment = cross(contact_b, fc_b).sum(axis=0)
-        if f_hub is not None:
-            fh_b = f_hub @ rotation
-            force = force + fh_b.sum(axis=0)
-            moment = moment + cross(self.positions_m, fh_b).sum(axis=0)
-        mask = int(np.dot(n_force > 0.0, _BITS))
-        return ContactResult(np.concatenate([force, moment]), n_force, torque, mask)
+            forces = forces - v_t * (feet * scale)[:, None]
+        total = forces.sum(axis=0)
+        # moment about the base origin: contact points sit r_w below the hubs (world +z)
+        moment = cross(lever, forces).sum(axis=0) + r_w * np.array([-total[1], total[0], 0.0])
+        if at_hub is not None:
+            total = total + at_hub.sum(axis=0)
+            moment = moment + cross(lever, at_hub).sum(axis=0)
+        wrench = np.concatenate([total @ rotation, moment @ rotation])  # world -> FRD
+        return ContactResult(wrench, n_force, torque, int(np.dot(n_force > 0.0, _BITS)))
 
 
 _E_X = np.array([1.0, 0.0, 0.0])
-_E_Z = np.array([0.0, 0.0, 1.0])
 _BITS = 1 << np.arange(6)
 
 

@@ -33,15 +33,16 @@ def rk4_step(model: pin.Model, q: np.ndarray, v: np.ndarray, dt_s: float,
     return q_next, v_next, a1
 
 
-def semi_implicit_euler_step(model: pin.Model, q: np.ndarray, v: np.ndarray, dt_s: float,
-                             acceleration: AccelerationFn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Symplectic (semi-implicit) Euler: v += dt a(q, v); q = q ⊕ dt v. One evaluation per step."""
-    a = acceleration(q, v)
-    v_next = v + dt_s * a
-    return pin.integrate(model, q, dt_s * v_next), v_next, a
+def heun_step(model: pin.Model, q: np.ndarray, v: np.ndarray, dt_s: float,
+              acceleration: AccelerationFn) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Heun's method (explicit trapezoid, RK2): two evaluations; returns (q_next, v_next, a(q, v))."""
+    a1 = acceleration(q, v)
+    v2 = v + dt_s * a1
+    a2 = acceleration(pin.integrate(model, q, dt_s * v), v2)
+    return pin.integrate(model, q, (0.5 * dt_s) * (v + v2)), v + (0.5 * dt_s) * (a1 + a2), a1
 
 
 INTEGRATORS: dict[str, Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray]]] = {
     "rk4": rk4_step,
-    "semi_implicit_euler": semi_implicit_euler_step,
+    "heun": heun_step,
 }

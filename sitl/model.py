@@ -156,7 +156,7 @@ class PlantData:
     role: np.ndarray = field(default_factory=lambda: np.zeros(6, dtype=np.int64))
     unit_submerged_fraction: np.ndarray = field(default_factory=lambda: np.zeros(6))
     normal_force: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N
-    wheel_torque: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N m, wheel role
+    wheel_torque: np.ndarray = field(default_factory=lambda: np.zeros(6))  # N m, forward rolling sense (wheel role)
     contact_mask: int = 0  # bit i: unit i touches the ground
     submerged_fraction: float = 0.0  # hull, 0..1
     body_submerged_fraction: np.ndarray = field(default_factory=lambda: np.zeros(N_BODIES))

@@ -63,6 +63,8 @@ class Plant:
         self.data = PlantData()
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
+        self._capture = False
+        self._captured: tuple[FluidLoads, ContactResult] | None = None
         self.reset(domain)
 
     # ----------------------------------------------------------------------------------------- lifecycle
@@ -86,7 +88,8 @@ class Plant:
         self.data = d
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
-        self._record(q, d.v)
+        _, fluid, contact = self._loads(q, d.v)
+        self._record(fluid, contact)
 
     def _resting_z(self, x: float, y: float) -> float:
         """Base z with the contact points pressed in by their static share m g / (6 k)."""
@@ -121,20 +124,22 @@ class Plant:
         v_before = d.v
         for _ in range(self.substeps):
             q, v = d.q, d.v
-            unit_sub = self.media.water.point_submersion(self._hubs_ned(q), self._unit_extent(), self.world)
+            rot = pin.Quaternion(q[3:7]).matrix()
+            unit_sub = self.media.water.point_submersion(q[:3] + self.units.positions_m @ rot.T,
+                                                         self._unit_extent(), self.world)
             d.unit_submerged_fraction = unit_sub
             d.beta, d.motor_speed, d.role = self.units.step_servos_and_motors(
                 d.beta, d.beta_cmd, d.motor_speed, d.motor_cmd, unit_sub, self.dt_s)
-            rot = pin.Quaternion(q[3:7]).matrix()
             loads = self.units.loads(d.beta, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
             self._unit_wrench = loads.wrench_body
             d.thrust = loads.thrust_n
             v_before = v
+            self._capture = True  # keep the loads of this substep's first stage (its start state)
             d.q, d.v, _ = self._integrate(self.model.pin_model, q, v, self.dt_s, self._acceleration)
             d.t_s += self.dt_s
         d.v_dot = (d.v - v_before) / self.dt_s  # mean acceleration over the last substep
         d.step_count += 1
-        self._record(d.q, d.v, shaft_power_w=float(np.sum(loads.shaft_power_w)))
+        self._record(*self._captured, shaft_power_w=float(np.sum(loads.shaft_power_w)))
 
     def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
         d = self.data
@@ -156,6 +161,8 @@ class Plant:
     def _acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The per-stage recipe: kinematics -> media -> contact -> dynamics."""
         kin, fluid, contact = self._loads(q, v)
+        if self._capture:
+            self._captured, self._capture = (fluid, contact), False
         tau = np.zeros(self.model.pin_model.nv)
         tau[:6] = self._unit_wrench + contact.wrench_body
         tau[6:] = self.joints.joint_torques(q[7:], v[6:], self._joint_applied)
@@ -172,10 +179,12 @@ class Plant:
             contact = ContactResult(np.zeros(6), np.zeros(6), np.zeros(6), 0)
         return kin, fluid, contact
 
-    def _record(self, q: np.ndarray, v: np.ndarray, shaft_power_w: float = 0.0) -> None:
-        """Fill the outputs of PlantData that describe the state (q, v) at the end of the step."""
+    def _record(self, fluid: FluidLoads, contact: ContactResult, shaft_power_w: float = 0.0) -> None:
+        """Fill the derived outputs of PlantData. Submersion and contact come from the start of the last
+        substep (at most one physics step old, no extra evaluation); accel_body is the mean acceleration
+        of the base origin over the last substep."""
         d = self.data
-        _, fluid, contact = self._loads(q, v)
+        v = d.v
         d.body_submerged_fraction = fluid.submerged
         d.submerged_fraction = float(fluid.submerged[0])
         d.normal_force = contact.normal_force_n

@@ -73,8 +73,8 @@ class DriveUnits:
         rotor = np.clip(motor_cmd, 0.0, 1.0) * d.rotor_max_speed_rad_s
         thruster = motor_cmd * d.water_max_speed_rad_s
         wheel = motor_cmd * d.wheel_max_speed_rad_s
-        return np.select([roles == ROLE_ROTOR, roles == ROLE_THRUSTER, roles == ROLE_WHEEL],
-                         [rotor, thruster, wheel], 0.0)
+        return np.where(roles == ROLE_ROTOR, rotor, np.where(roles == ROLE_THRUSTER, thruster,
+                                                             np.where(roles == ROLE_WHEEL, wheel, 0.0)))
 
     def speed_limits(self, roles: np.ndarray, submerged: np.ndarray) -> np.ndarray:
         """(6,) attainable motor speed (rad/s): the wheel limit in wheel role, else air/water blended."""

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from sitl.dynamics import BodyKinematics
 from sitl.media.air import AirMedium
 from sitl.media.base import FluidLoads, Medium
@@ -24,7 +22,9 @@ class Media:
 
     def loads(self, kin: BodyKinematics, world: World) -> FluidLoads:
         submerged, extent = self.water.submersion(kin, world)
+        if not (submerged > 0.0).any():
+            return FluidLoads(self.air.body_wrenches(kin, submerged, world), None, submerged)
         wrenches = self.water.body_wrenches(kin, submerged, world, extent)
-        if np.any(submerged < 1.0):
+        if (submerged < 1.0).any():
             wrenches = wrenches + self.air.body_wrenches(kin, submerged, world)
         return FluidLoads(wrenches, self.water.added_mass(submerged), submerged)

@@ -25,5 +25,5 @@ class AirMedium:
             return np.zeros((len(submerged), 6))
         h = self.hydro
         nu_r = relative_twists(kin.twists, kin.rotations, world.wind_ned())
-        drag = damping_wrenches(h.to_hydro, np.zeros_like(h.air_quadratic_drag), h.air_quadratic_drag, nu_r)
-        return -(1.0 - submerged)[:, None] * drag
+        drag = damping_wrenches(h.to_hydro, 0.0, h.air_quadratic_drag, nu_r)
+        return drag * (submerged - 1.0)[:, None]

@@ -9,7 +9,7 @@ along the world vertical. Added mass and damping are scaled by f.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,26 +34,35 @@ class WaterMedium:
     buoyancy_on: bool = True
     damping_on: bool = True
     added_mass_on: bool = True
+    _clearance_m: np.ndarray = field(init=False, repr=False)
+    _dry: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_clearance_m", self.hydro.clearance_m)
+        dry = np.zeros(len(self.hydro.volume_m3))
+        dry.flags.writeable = False
+        object.__setattr__(self, "_dry", dry)
 
     def submersion(self, kin: BodyKinematics, world: World) -> tuple[np.ndarray, np.ndarray]:
         """(submerged fraction (7,), vertical extent (7,) in m) of each body."""
         h = self.hydro
-        if not world.has_water():
-            return np.zeros(len(h.volume_m3)), h.fixed_extent_m
+        if (kin.positions_ned[:, 2] + self._clearance_m < world.water_surface_z).all():
+            return self._dry, h.fixed_extent_m
         centres_z = kin.positions_ned[:, 2] + np.sum(kin.rotations[:, 2, :] * h.buoyancy_centre_m, axis=1)
         extent = vertical_extent(kin.rotations, h.axis_local, h.length_m, h.radius_m, h.fixed_extent_m)
         return submerged_fraction(centres_z - world.water_surface_z, extent, h.smooth_submersion), extent
 
     def point_submersion(self, points_ned: np.ndarray, extent_m: float, world: World) -> np.ndarray:
         """Submerged fraction (smoothstep over `extent_m`) of objects centred at `points_ned` (n, 3)."""
-        if not world.has_water():
+        z = points_ned[:, 2] - world.water_surface_z
+        if (z < -0.5 * extent_m).all():
             return np.zeros(len(points_ned))
-        return submerged_fraction(points_ned[:, 2] - world.water_surface_z, np.full(len(points_ned), extent_m),
-                                  np.ones(len(points_ned), dtype=bool))
+        s = np.clip(0.5 + z / extent_m, 0.0, 1.0)
+        return s * s * (3.0 - 2.0 * s)
 
     def added_mass(self, submerged: np.ndarray) -> np.ndarray | None:
         """Effective added mass f M_A (7, 6, 6), None when switched off or dry."""
-        if not self.added_mass_on or not np.any(submerged > 0.0):
+        if not self.added_mass_on or not (submerged > 0.0).any():
             return None
         return submerged[:, None, None] * self.hydro.added_mass
 
@@ -62,7 +71,7 @@ class WaterMedium:
         """Buoyancy − f [D(ν_r) ν_r + M_A(a + ω × Rᵀv_c) + C_A(ν_r) ν_r] (LOCAL frames)."""
         h = self.hydro
         out = np.zeros((len(submerged), 6))
-        if not np.any(submerged > 0.0):
+        if not (submerged > 0.0).any():
             return out
         current = world.current_ned()
         if self.buoyancy_on:
