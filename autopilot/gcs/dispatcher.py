@@ -42,6 +42,7 @@ class Link:
         self.name = spec.name
         self.conn = mavutil.mavlink_connection(url.mavutil_device(), source_system=sysid, source_component=compid)
         self.peers: set[tuple[int, int]] = set()
+        self._reset_length = dialect.load().HEADER_LEN_V1 + 2  # the parser's initial expected length
 
     def send(self, msg) -> None:
         try:
@@ -50,18 +51,29 @@ class Link:
             log.warning("link %s: send %s failed: %s", self.name, msg.get_type(), e)
 
     def receive(self) -> list:
+        """Messages of the datagrams pending on the socket, parsed one datagram at a time.
+
+        UDP carries whole MAVLink frames, so a partial frame left at the end of a datagram is garbage:
+        the parser state is reset after each datagram, otherwise a bogus header (length 255) would
+        swallow the next valid packets.
+        """
         out = []
+        mav = self.conn.mav
         for _ in range(MAX_MESSAGES_PER_POLL):
             try:
-                msg = self.conn.recv_msg()
-            except Exception as e:
+                data = self.conn.recv()
+            except OSError as e:
                 log.warning("link %s: receive failed: %s", self.name, e)
                 break
-            if msg is None:
+            if not data:
                 break
-            if msg.get_type() == "BAD_DATA":
-                continue
-            out.append(msg)
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception as e:  # pymavlink raises on some malformed input even with robust parsing
+                log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
+                msgs = []
+            mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
+            out.extend(m for m in msgs if m.get_type() != "BAD_DATA")
         return out
 
     def close(self) -> None:
