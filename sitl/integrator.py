@@ -1,11 +1,12 @@
 """Fixed-step integrators for (q, v) on the configuration manifold; they know only an acceleration function.
 
-RK4 is the plant's default: the stiff-ish parts (ground springs ~45 rad/s, tyre friction ~400 1/s, joint
-end stops) stay well inside its stability region at 500 Hz (|λ dt| < 1 vs. 2.8), it conserves the
-energy of a torque-free tumbling vehicle with added mass to ~1e-9 over 10 s, where symplectic Euler
-at the same step oscillates at ~1e-4, and it costs four force evaluations per step.
-Configurations are advanced with `pin.integrate` (SE(3) x R^n, no Euler-angle singularity); the stage
-velocities are body-frame tangents, the usual Lie-group RK4 without the dexp⁻¹ correction.
+Default: Heun's method (explicit trapezoid, 2nd order, two force evaluations per step). At 500 Hz it
+keeps the energy of the torque-free tumbling vehicle + arm with added mass to ~1e-7 over 10 s (RK4:
+~1e-13; semi-implicit Euler: ~1e-2), its real-axis stability bound |λ dt| <= 2 covers the stiffest modes
+(tyre friction ~600 1/s -> 1.2, yaw friction ~0.8, ground spring ω dt ~0.1, heavily damped), and it costs
+half of RK4, which is what keeps one 8 ms control period near a millisecond. Classical RK4 is selectable
+for reference runs. Configurations advance with `pin.integrate` (SE(3) x R^n, no Euler-angle
+singularity); stage velocities are body-frame tangents (Lie-group RK without the dexp⁻¹ correction).
 """
 
 from __future__ import annotations

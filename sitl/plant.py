@@ -34,7 +34,7 @@ class Plant:
     """The vehicle in its world, advanced one control period per `step`."""
 
     def __init__(self, model: PlantModel, world: World, *, domain: str = "drive", control_period_s: float = 0.008,
-                 physics_rate_hz: float = 500.0, integrator: str = "rk4"):
+                 physics_rate_hz: float = 500.0, integrator: str = "heun"):
         substeps = physics_rate_hz * control_period_s
         if control_period_s <= 0 or substeps < 1 - 1e-9 or abs(substeps - round(substeps)) > 1e-6:
             raise ValueError(f"physics rate {physics_rate_hz} Hz must be an integer multiple of the control rate "

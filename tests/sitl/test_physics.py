@@ -50,10 +50,12 @@ def run(plant: Plant, cmd: ActuatorCommand, seconds: float) -> None:
         plant.step(cmd)
 
 
-def test_kinetic_energy_is_conserved_without_gravity_buoyancy_and_damping(desc):
+@pytest.mark.parametrize("integrator", ["heun", "rk4"])
+def test_kinetic_energy_is_conserved_without_gravity_buoyancy_and_damping(desc, integrator):
     """Torque-free tumbling vehicle + arm, fully submerged (added mass on): ½ζᵀM_totζ constant (MATH.md §3 D3)."""
     off = PhysicsSwitches(gravity=False, buoyancy=False, damping=False, contact=False, joint_limits=False)
-    plant = Plant(PlantModel.from_description(desc, perturb=False, switches=off), make_world("pool"), domain="swim")
+    plant = Plant(PlantModel.from_description(desc, perturb=False, switches=off), make_world("pool"), domain="swim",
+                  integrator=integrator)
     plant.data.q[2] = 5.0
     plant.data.v = np.array([0.3, -0.2, 0.1, 0.5, -0.4, 0.3, 0.3, -0.2, 0.4, 0.5, -0.6, 0.7])
     plant.data.motor_speed[:] = 0.0
