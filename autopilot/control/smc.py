@@ -2,8 +2,9 @@
 
 τ_c = M̂ ζ̇_s + Ĉ ζ_s + D̂ ζ_s + ĝ + K_D s + K_s sat(s/Φ), s = ζ_s − ζ, with the nominal model of
 `autopilot.dynamics.nominal` for the medium. Gains scale with the inertia: K_D = k_d G, G = diag(M̂(q0))
-(tuning lesson 1). Modes: "full" (12 DOF, water) and "vehicle" (6 vehicle DOFs; the arm is held at the
-reference's joint angles by a stiff PD on top of the nominal feed-forward — land/air with the arm locked).
+(tuning lesson 1); Φ is the thinnest layer the control period allows for the coupled inertia.
+Modes: "full" (12 DOF, water) and "vehicle" (6 vehicle DOFs; the arm is held at the reference's joint
+angles by a stiff PD on top of the nominal feed-forward — land/air with the arm locked).
 """
 
 from __future__ import annotations
@@ -30,13 +31,14 @@ SMC_MODES = ("full", "vehicle")
 
 
 def _vec(value, n: int) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-    return arr
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
 
 
 @dataclass(frozen=True)
 class SmcParams:
-    """SMC parameters (MATH.md §6 C8 values by default; units per row: m, rad, joint rad)."""
+    """SMC parameters. K_s and K_D as in MATH.md §6 C8 (joint K_s raised to the measured |Δ| bounds); Λ and Φ
+    differ from C8: Λ = (4, 8, 8) 1/s and Φ derived from the sample rate (`boundary_layer`). Rows: 3 force,
+    3 moment, 6 joints."""
 
     lambda_p: float | tuple[float, ...] = 4.0  # Λ_p (1/s), position error -> reference velocity
     lambda_o: float | tuple[float, ...] = 8.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
@@ -50,7 +52,7 @@ class SmcParams:
     layer_ratio: float = 1.0
     joint_hold_bandwidth_rad_s: float = 20.0  # "vehicle" mode: joint PD ω_n (K_P = G ω², K_D = 2 G ω)
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fluid velocity the model assumes
-    dt_s: float = 0.008  # control period, for the dt·K_s/(Φ G) ≲ 1 check
+    dt_s: float = 0.008  # control period (s), for the boundary layer
 
 
 AIR_K_S = (12.0, 12.0, 12.0, 1.0, 1.0, 1.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)  # 20 % weight mismatch ~9 N
