@@ -24,7 +24,7 @@ from autopilot.allocation.qp import QpAllocator
 from autopilot.control.base import Controller, ControlOutput, Reference
 from autopilot.control.land import LandController
 from autopilot.control.pid import PidController, PidParams
-from autopilot.control.smc import SmcController, SmcParams
+from autopilot.control.smc import SmcController, smc_params_for
 from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
@@ -53,20 +53,19 @@ class ControlStack:
     """Owns one controller per domain (built once) and the allocator; `step` is the hot path."""
 
     def __init__(self, desc: VehicleDescription, *, controller: str = "smc", dt_s: float = 0.008,
-                 smc: SmcParams | None = None, pid: PidParams | None = None):
+                 pid: PidParams | None = None):
         if controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
         self.desc = desc
         self.kind = controller
         self.failed = np.zeros(6, dtype=bool)
         q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
-        smc = smc or SmcParams(dt_s=dt_s)
         air, water = build_nominal_model(desc, "air"), build_nominal_model(desc, "water")
         land = LandController(build_nominal_model(desc, "land"), desc.drives, q0)
         self.controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
         if controller == "smc":
-            self.controllers[Domain.FLY] = SmcController(air, q0, smc, mode="vehicle")
-            self.controllers[Domain.SWIM] = SmcController(water, q0, smc, mode="full")
+            self.controllers[Domain.FLY] = SmcController(air, q0, smc_params_for("air", dt_s=dt_s), mode="vehicle")
+            self.controllers[Domain.SWIM] = SmcController(water, q0, smc_params_for("water", dt_s=dt_s), mode="full")
         else:
             self.controllers[Domain.FLY] = PidController(air, q0, pid)
             self.controllers[Domain.SWIM] = PidController(water, q0, pid)

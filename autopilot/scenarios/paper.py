@@ -75,7 +75,8 @@ class PaperPlan:
     submerge_s: float = 8.0
     work_depth_m: float = 1.2  # CG depth below the surface for the water phase
     deploy_s: float = 5.0
-    q_work: tuple = (0.0, 1.0, -2.5, 0.0, 1.0, 0.0)
+    q_work: tuple = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)  # wrist under the hull, 0.43 rad from every limit
+    posture_gain: float = 0.5  # IK null-space pull towards q_work (1/s)
     swim_submerged_fraction: float = 0.6
 
 
@@ -167,7 +168,7 @@ class PaperScript:
 
     def _start_water(self, t: float, q0: np.ndarray, cmd: Commander) -> None:
         plan = self.plan
-        ik = build_ik_model(self.desc, self.dt_s)
+        ik = build_ik_model(self.desc, self.dt_s, posture_rad=plan.q_work, posture_gain=plan.posture_gain)
         ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
         rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
         points = ee0[:3] + np.asarray(plan.ee_offsets_m, dtype=float)
