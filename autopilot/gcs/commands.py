@@ -17,9 +17,11 @@ from dataclasses import dataclass
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.vehicle_api import (
     GeoPoint,
+    LandedState,
     Outcome,
     RepositionTarget,
     Result,
+    TransitionState,
     VehicleCommander,
     VehicleSnapshot,
     geo_to_ned,
@@ -227,8 +229,9 @@ def _set_mode_to(ctx: HandlerContext, mode: nav.NavMode, domain: nav.Domain | No
     if mode == nav.OFFBOARD and not ctx.offboard_ready(snap.time_s):
         return Outcome.denied("OFFBOARD needs a recent setpoint first")
     if domain is not None and domain != snap.domain:
-        situation = DomainSituation(snap.domain, snap.transition is not None and snap.transition.state == 1,
-                                    snap.ground_contact, snap.landed_state == 1, snap.submerged_fraction)
+        busy = snap.transition is not None and snap.transition.state == TransitionState.IN_PROGRESS
+        situation = DomainSituation(snap.domain, busy, snap.ground_contact, snap.landed_state == LandedState.ON_GROUND,
+                                    snap.submerged_fraction)
         guard = check_transition(domain, situation, ctx.params.get("DOM_SWIM_SUBM"))
         if not guard.allowed:
             return Outcome(Result.TEMPORARILY_REJECTED if guard.temporary else Result.DENIED, guard.reason)

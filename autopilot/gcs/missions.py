@@ -14,7 +14,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot.gcs.vehicle_api import VehicleCommander, VehicleSnapshot
+from autopilot.gcs.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MAX_ITEMS, MissionItem, MissionResult, MissionStore, validate_item, xy_scale
 from mav_bridge import dialect
 
@@ -165,7 +165,7 @@ class MissionService:
             self._statustext(4, f"MISSION_SET_CURRENT: seq {msg.seq} beyond the {n} items")
         else:
             outcome = self.commander.set_mission_current(msg.seq)
-            if outcome.result != 0:
+            if outcome.result != Result.ACCEPTED:
                 self._statustext(4, f"MISSION_SET_CURRENT: {outcome.reason}")
             else:
                 self._send(link, dialect.load().MAVLink_mission_current_message(msg.seq, n, int(snap.mission_state), 0))

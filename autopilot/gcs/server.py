@@ -19,7 +19,7 @@ from autopilot.gcs.missions import MissionService
 from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
-from autopilot.gcs.vehicle_api import VehicleCommander, VehicleSnapshot
+from autopilot.gcs.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MissionStore
 from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
 from autopilot.modes.navigation import HOLD, Domain, MainMode
@@ -59,6 +59,8 @@ class GcsServer:
         self._snap: VehicleSnapshot | None = None
         self._wall_s = 0.0
         self._domain: Domain | None = None
+        self._last_mode_key: tuple | None = None
+        self._last_home = None
         self._statustext_id = 0
         self._register()
 
@@ -121,7 +123,8 @@ class GcsServer:
     def step(self, snap: VehicleSnapshot) -> None:
         """One control step: receive, advance, failsafes, send."""
         self._snap, self._wall_s = snap, self._wall()
-        if self._domain is not None and snap.domain != self._domain:
+        domain_changed = self._domain is not None and snap.domain != self._domain
+        if domain_changed:
             self.streams.context.modes_seq += 1
         self._domain = snap.domain
         self.streams.mission_total = self.missions.count()
@@ -133,6 +136,7 @@ class GcsServer:
         self.param_service.step()
         for event in self.failsafe.update(self._failsafe_inputs(snap), failsafe_settings(self.params)):
             self._apply_failsafe(event, snap)
+        self._send_events(snap, domain_changed)
         self._send_due(snap)
 
     def close(self) -> None:
@@ -161,8 +165,21 @@ class GcsServer:
             outcome = c.land()
         else:  # HOLD, or LAND outside FLY: stop where we are
             outcome = c.set_mode(HOLD, None)
-        if outcome.result not in (0, 5):
+        if outcome.result not in (Result.ACCEPTED, Result.IN_PROGRESS):
             self.statustext(SEVERITY_CRITICAL, f"Failsafe action {event.action.name} refused: {outcome.reason}")
+
+    def _send_events(self, snap: VehicleSnapshot, domain_changed: bool) -> None:
+        """Messages sent on change as well as periodically: CURRENT_MODE, the modes monitor, HOME_POSITION."""
+        mode_key = (snap.nav_mode, snap.domain, snap.intended_nav_mode)
+        if self._last_mode_key is not None and mode_key != self._last_mode_key:
+            for msgid in (436, 437) if domain_changed else (436,):
+                for msg in self.streams.build(msgid, snap) or []:
+                    self.dispatcher.broadcast(msg)
+        self._last_mode_key = mode_key
+        if self._last_home is not None and snap.home != self._last_home:
+            for msg in self.streams.build(242, snap) or []:
+                self.dispatcher.broadcast(msg)
+        self._last_home = snap.home
 
     def _send_due(self, snap: VehicleSnapshot) -> None:
         hb, broadcast, hb_links = self.heartbeat.due(snap, self._wall_s, bool(self.failsafe.active))

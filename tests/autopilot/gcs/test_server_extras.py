@@ -96,3 +96,13 @@ def test_garbage_datagrams_do_not_break_the_server(harness):
     time.sleep(0.1)
     ack, _ = harness.command(400, 1, 0)  # a bogus length-255 header must not swallow the next packets
     assert ack is not None and ack.result == 0 and harness.thread.is_alive()
+
+
+def test_current_mode_sent_on_change(harness):
+    from autopilot.modes.navigation import decode_custom_mode
+    harness.wait("CURRENT_MODE", timeout=3.0)  # just after a periodic one (0.5 Hz)
+    harness.drain()
+    t0 = time.monotonic()
+    harness.mav.command_long_send(1, 1, 176, 0, 1, 4, 5, math.nan, math.nan, math.nan, math.nan)
+    cm = harness.wait("CURRENT_MODE", lambda m: decode_custom_mode(m.custom_mode)[:2] == (4, 5), 2.0)
+    assert cm is not None and time.monotonic() - t0 < 0.5 and cm.standard_mode == 5  # SAFE_RECOVERY
