@@ -56,7 +56,9 @@ class GroundContact:
             return NO_CONTACT
         slope = world.ground_slope(hubs[:, 0])
         inv = 1.0 / np.sqrt(1.0 + slope * slope)
-        normal = np.column_stack([slope * inv, np.zeros(6), -inv])
+        normal = np.zeros((6, 3))
+        normal[:, 0] = slope * inv
+        normal[:, 2] = -inv
         rot_w = rotation @ skew(twist_body[3:])  # R S(w): body lever -> world velocity
         v_hub = rotation @ twist_body[:3] + self.positions_m @ rot_w.T
         w_ned = rotation @ twist_body[3:]
@@ -99,7 +101,7 @@ _BITS = 1 << np.arange(6)
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise dot products of (n, 3) arrays."""
-    return np.einsum("ij,ij->i", a, b)
+    return (a * b).sum(axis=1)
 
 
 def _tangent(direction: np.ndarray, normal: np.ndarray) -> np.ndarray:

@@ -64,6 +64,7 @@ class Plant:
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
         self._capture = False
+        self._axes = np.zeros((6, 3))
         self._captured: tuple[FluidLoads, ContactResult] | None = None
         self.reset(domain)
 
@@ -86,6 +87,7 @@ class Plant:
         d.role = self.units.roles(beta, beta, self.media.water.point_submersion(self._hubs_ned(q), self._unit_extent(),
                                                                                  self.world))
         self.data = d
+        self._axes = self.units.axes_frd(beta)
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
         _, fluid, contact = self._loads(q, d.v)
@@ -130,7 +132,8 @@ class Plant:
             d.unit_submerged_fraction = unit_sub
             d.beta, d.motor_speed, d.role = self.units.step_servos_and_motors(
                 d.beta, d.beta_cmd, d.motor_speed, d.motor_cmd, unit_sub, self.dt_s)
-            loads = self.units.loads(d.beta, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
+            self._axes = self.units.axes_frd(d.beta)
+            loads = self.units.loads(self._axes, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
             self._unit_wrench = loads.wrench_body
             d.thrust = loads.thrust_n
             v_before = v
@@ -173,7 +176,7 @@ class Plant:
         fluid = self.media.loads(kin, self.world)
         if self.model.switches.contact:
             contact = self.contact.evaluate(kin.base_rotation, kin.base_position_ned, v[:6],
-                                            self.units.axes_frd(self.data.beta), self.data.role,
+                                            self._axes, self.data.role,
                                             self.data.motor_speed, self.world)
         else:
             contact = ContactResult(np.zeros(6), np.zeros(6), np.zeros(6), 0)

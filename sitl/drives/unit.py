@@ -82,15 +82,15 @@ class DriveUnits:
         prop = (1.0 - submerged) * d.rotor_max_speed_rad_s + submerged * d.water_max_speed_rad_s
         return np.where(roles == ROLE_WHEEL, d.wheel_max_speed_rad_s, prop)
 
-    def loads(self, beta_rad: np.ndarray, speed: np.ndarray, roles: np.ndarray, submerged: np.ndarray,
+    def loads(self, axes: np.ndarray, speed: np.ndarray, roles: np.ndarray, submerged: np.ndarray,
               twist_body: np.ndarray, air_velocity_body: np.ndarray) -> UnitLoads:
         """Propeller/rotor thrust, drag torque and rotor drag of all units on the body.
 
-        `twist_body` = base [v; w] (FRD), `air_velocity_body` = wind in FRD (m/s). Wheel-role units make no
+        `axes` = unit axes (6, 3) FRD (`axes_frd`), `twist_body` = base [v; w] (FRD), `air_velocity_body` = wind
+        in FRD (m/s). Wheel-role units make no
         thrust (their motor turns the wheel; see contact.py for the tyre forces).
         """
         d = self.drives
-        axes = self.axes_frd(beta_rad)
         dry = 1.0 - submerged
         w2 = np.where(roles == ROLE_WHEEL, 0.0, speed * np.abs(speed))
         thrust = (dry * d.rotor_thrust_coefficient + submerged * d.water_thrust_coefficient) * w2

@@ -57,9 +57,9 @@ def test_thrust_and_drag_torque_scale_with_the_medium(units):
     roles = np.full(6, ROLE_ROTOR)
     speed = np.full(6, 300.0)
     still = np.zeros(6)
-    air = units.loads(beta, speed, roles, np.zeros(6), still, np.zeros(3))
-    water = units.loads(beta, speed, roles, np.ones(6), still, np.zeros(3))
-    half = units.loads(beta, speed, roles, np.full(6, 0.5), still, np.zeros(3))
+    air = units.loads(units.axes_frd(beta), speed, roles, np.zeros(6), still, np.zeros(3))
+    water = units.loads(units.axes_frd(beta), speed, roles, np.ones(6), still, np.zeros(3))
+    half = units.loads(units.axes_frd(beta), speed, roles, np.full(6, 0.5), still, np.zeros(3))
     np.testing.assert_allclose(air.thrust_n, d.rotor_thrust_coefficient * 300.0**2)
     np.testing.assert_allclose(water.thrust_n, d.water_thrust_coefficient * 300.0**2)
     np.testing.assert_allclose(half.thrust_n, 0.5 * (air.thrust_n + water.thrust_n))
@@ -67,7 +67,7 @@ def test_thrust_and_drag_torque_scale_with_the_medium(units):
     np.testing.assert_allclose(air.wrench_body, [0, 0, -6 * air.thrust_n[0], 0, 0, 0], atol=1e-12)
     one = np.zeros(6)
     one[0] = 300.0
-    single = units.loads(beta, one, roles, np.zeros(6), still, np.zeros(3))
+    single = units.loads(units.axes_frd(beta), one, roles, np.zeros(6), still, np.zeros(3))
     torque_z = -d.rotor_moment_constant_m * air.thrust_n[0] * units.spin[0]
     assert single.wrench_body[5] == pytest.approx(torque_z)
     np.testing.assert_allclose(water.shaft_power_w, d.water_thrust_coefficient * d.water_moment_constant_m * 300.0**3)
@@ -75,17 +75,17 @@ def test_thrust_and_drag_torque_scale_with_the_medium(units):
 
 def test_rotor_drag_opposes_the_airspeed_across_the_axis(units):
     d = units.drives
-    loads = units.loads(np.zeros(6), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+    loads = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
                         np.array([2.0, 0, 0, 0, 0, 0]), np.zeros(3))
     assert loads.wrench_body[0] == pytest.approx(-6 * 500.0 * d.rotor_drag_coefficient * 2.0)
-    windy = units.loads(np.zeros(6), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+    windy = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
                         np.array([2.0, 0, 0, 0, 0, 0]), np.array([2.0, 0, 0]))
     assert windy.wrench_body[0] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_wheel_role_makes_no_thrust(units):
-    loads = units.loads(np.full(6, np.pi), np.full(6, 20.0), np.full(6, ROLE_WHEEL), np.zeros(6), np.zeros(6),
-                        np.zeros(3))
+    axes = units.axes_frd(np.full(6, np.pi))
+    loads = units.loads(axes, np.full(6, 20.0), np.full(6, ROLE_WHEEL), np.zeros(6), np.zeros(6), np.zeros(3))
     np.testing.assert_array_equal(loads.thrust_n, 0.0)
 
 

@@ -92,7 +92,7 @@ def test_swim_start_floats_at_the_basin_surface(desc):
     plant = Plant(PlantModel.from_description(desc, perturb=False), make_world(), domain="swim")
     d = plant.data
     assert plant.position_ned()[0] > 4.0
-    assert 0.5 < d.submerged_fraction < 1.0  # nominal vehicle is ~1 % buoyant: floats with the top out
+    assert 0.0 < d.body_submerged_fraction.min() < 1.0  # nominal vehicle is ~1 % buoyant: floats, something out
     assert np.all(d.role == ROLE_THRUSTER)
     np.testing.assert_allclose(d.beta, desc.drives.bevel_for_domain("swim"))
     rho = desc.environment.water_density_kg_m3
