@@ -97,7 +97,7 @@ class CommandService:
         req = request_from_message(msg, link)
         key = (req.command, req.source)
         if key in self._pending:  # a retransmission while the action runs
-            self._ack(req, Result.IN_PROGRESS, self._progress(req, snap))
+            self._ack(req, Result.IN_PROGRESS, self._progress(snap))
             return
         spec = HANDLERS.get(req.command)
         if spec is None:
@@ -115,8 +115,11 @@ class CommandService:
         except Exception:
             log.exception("command %s failed", spec.name)
             outcome, after = Outcome(Result.FAILED, f"{spec.name}: internal error"), []
+        if outcome.result == Result.IN_PROGRESS and outcome.poll is None:
+            log.error("command %s: IN_PROGRESS without a poll function, reported ACCEPTED", spec.name)
+            outcome = Outcome(Result.ACCEPTED, outcome.reason)
         self._finish(req, spec.name, outcome)
-        if outcome.result == Result.IN_PROGRESS and outcome.poll is not None:
+        if outcome.result == Result.IN_PROGRESS:
             self._pending[key] = _Pending(req, outcome.poll, snap.time_s, wall_s)
         for m in after:
             self._send(req.link, m)
@@ -133,7 +136,7 @@ class CommandService:
                 self._finish(pend.request, name, final)
             elif wall_s - pend.last_progress_wall_s >= PROGRESS_RESEND_S:
                 pend.last_progress_wall_s = wall_s
-                self._ack(pend.request, Result.IN_PROGRESS, self._progress(pend.request, snap))
+                self._ack(pend.request, Result.IN_PROGRESS, self._progress(snap))
 
     def _finish(self, req: CommandRequest, name: str, outcome: Outcome) -> None:
         self._ack(req, outcome.result)  # the ACK first: the client's 0.5 s timer is running
@@ -141,8 +144,9 @@ class CommandService:
             self._statustext(4, outcome.reason if name in outcome.reason else f"{name}: {outcome.reason}")
 
     @staticmethod
-    def _progress(req: CommandRequest, snap: VehicleSnapshot | None) -> int:
-        if snap is None or snap.transition is None:
+    def _progress(snap: VehicleSnapshot) -> int:
+        """COMMAND_ACK.progress (0..100) of a running action: the domain transition's, the only long one."""
+        if snap.transition is None:
             return 0
         return max(0, min(100, int(snap.transition.progress * 100)))
 

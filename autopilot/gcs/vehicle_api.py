@@ -245,7 +245,16 @@ class RepositionTarget:
 
 
 class VehicleCommander(Protocol):
-    """What the GCS services ask of the vehicle; each call returns at once with an `Outcome`."""
+    """What the GCS services ask of the vehicle; each call returns at once with an `Outcome`.
+
+    A call that starts a long action (a domain change) returns `Outcome(Result.IN_PROGRESS, poll=f)`;
+    the GCS then calls `f(snapshot)` every step until it returns the final Outcome (ACCEPTED/FAILED...).
+    Reasons of refusals are user-facing text (sent as STATUSTEXT). The GCS layer has already checked
+    parameter ranges, the mode's availability in the domain and the domain-transition guards.
+    `set_mode(mode, domain)`: `domain` None keeps the current one. `takeoff(altitude_m)`: metres above
+    home. `set_home(None)`: the current position. Failsafe actions arrive as `set_mode(HOLD)`, `rtl()`,
+    `land()`.
+    """
 
     def arm(self, force: bool) -> Outcome: ...
     def disarm(self, force: bool) -> Outcome: ...
