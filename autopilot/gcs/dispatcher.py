@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pymavlink import mavutil
 
 from mav_bridge import dialect
-from mav_bridge.links import parse_url
+from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse_url
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +28,21 @@ class LinkSpec:
     name: str
     url: str
     stream_rates_hz: dict[str, float] | None = None
+
+
+# The bridge republishes pose, joints and the end effector on Zenoh (DESIGN.md §5): faster streams on its link.
+BRIDGE_RATES_HZ = {"ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 50.0, "AVVMS_JOINT_STATE": 50.0,
+                   "AVVMS_END_EFFECTOR": 50.0, "AVVMS_DRIVE_STATE": 20.0, "AVVMS_DOMAIN_STATUS": 5.0}
+
+
+def default_link_specs(gcs: str = DEFAULT_GCS, api: str = DEFAULT_API, bridge: str = DEFAULT_BRIDGE_OUT,
+                       extra: tuple[str, ...] = (), instance: int = 0) -> list[LinkSpec]:
+    """The autopilot's endpoints from the `--gcs/--api/--bridge-out/--mavlink-out` flags, +instance on every port."""
+    def url(u: str) -> str:
+        return str(parse_url(u).with_port_offset(instance))
+    specs = [LinkSpec("gcs", url(gcs)), LinkSpec("api", url(api)), LinkSpec("bridge", url(bridge), BRIDGE_RATES_HZ)]
+    specs += [LinkSpec(f"out{i}", url(u)) for i, u in enumerate(extra)]
+    return specs
 
 
 class Link:
