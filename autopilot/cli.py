@@ -19,6 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
     parser.add_argument("--control-rate", type=float, default=125.0, help="control loop rate (Hz); the plant "
                         "sets the step, this must match its --control-rate")
+    parser.add_argument("--ik", choices=("wpi+exact", "wpi", "qp+exact", "qp"), default="wpi+exact",
+                        help="inverse kinematics: weighted pseudo-inverse or OSQP QP, with or without the exact stage")
     parser.add_argument("--script", choices=SCRIPTS, default=None, help="run a scripted scenario sequence")
     parser.add_argument("--record", default=None, metavar="CSV", help="write the per-step time series here")
     parser.add_argument("--exit-when-done", action="store_true", help="exit when the script has finished")
@@ -48,7 +50,7 @@ def main(args: argparse.Namespace) -> int:
     if args.script == "paper":
         from autopilot.scenarios.paper import PaperScript
 
-        script = PaperScript(desc)
+        script = PaperScript(desc, ik_method=args.ik, dt_s=1.0 / args.control_rate)
     config = AutopilotConfig(
         hil_url=str(instance_url(args.hil, args.instance)), sysid=args.sysid + args.instance,
         domain=Domain[args.domain.upper()], controller=args.controller, control_period_s=1.0 / args.control_rate,

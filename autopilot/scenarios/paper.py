@@ -83,10 +83,12 @@ class PaperPlan:
 class PaperScript:
     """Drives the commander through the phases; `phase` labels each recorded step."""
 
-    def __init__(self, desc: VehicleDescription, plan: PaperPlan | None = None, dt_s: float = 0.008):
+    def __init__(self, desc: VehicleDescription, plan: PaperPlan | None = None, dt_s: float = 0.008,
+                 ik_method: str = "wpi+exact"):
         self.desc = desc
         self.plan = plan or PaperPlan()
         self.dt_s = dt_s
+        self.ik_method = ik_method
         self.phase = "start"
         self.finished = False
         self._t0 = 0.0
@@ -175,7 +177,8 @@ class PaperScript:
         times = np.asarray(plan.ee_times_s, dtype=float)
         traj = PoseTrajectory(SplineTrajectory(times, points),
                               SlerpTrajectory(times[[0, -1]], np.stack([rot0, rot0])))
-        self._ee_task = EndEffectorTask(traj, IkSolver(ik, q0), t, self.dt_s, plan.hover_windows_s, "water")
+        solver = IkSolver(ik, q0, self.ik_method)
+        self._ee_task = EndEffectorTask(traj, solver, t, self.dt_s, plan.hover_windows_s, "water")
         cmd.start_task(self._ee_task)
         self._enter("water", t)
 
