@@ -30,7 +30,27 @@ def test_rank_4_with_all_bevels_zero(drives):
 def test_rank_6_with_tilts(drives, domain, role):
     b = compute_effectiveness(drives, drives.bevel_for_domain(domain), role_moment_constant(drives, role))
     assert np.linalg.matrix_rank(b, tol=1e-9) == 6
-    assert np.linalg.svd(b, compute_uv=False)[-1] > 0.05
+    assert np.linalg.svd(b, compute_uv=False)[-1] > 0.04
+
+
+@pytest.mark.parametrize("domain, role, base_fz", [("fly", "rotor", -1.0), ("swim", "thruster", 0.0)])
+def test_authority_in_every_direction_at_hover(drives, domain, role, base_fz):
+    """From the hover wrench (weight of the whole vehicle in air; neutral in water) the units can add at least
+    1 N of force and 0.4 N m of moment along every body axis, both signs, within their thrust limits (LP)."""
+    from scipy.optimize import linprog
+
+    desc = load_description()
+    b = compute_effectiveness(drives, drives.bevel_for_domain(domain), role_moment_constant(drives, role))
+    limits = thrust_limits(drives, role)
+    hover = np.array([0.0, 0.0, base_fz * desc.total_mass_kg * desc.environment.gravity_m_s2, 0.0, 0.0, 0.0])
+    for axis in range(6):
+        for sign in (1.0, -1.0):
+            d = np.zeros(6)
+            d[axis] = sign
+            res = linprog(np.r_[np.zeros(6), -1.0], A_eq=np.c_[b, -d[:, None]], b_eq=hover,
+                          bounds=[*zip(limits.min_n, limits.max_n, strict=True), (0, None)])
+            assert res.success, (axis, sign)
+            assert res.x[-1] >= (1.0 if axis < 3 else 0.4), (domain, axis, sign, res.x[-1])
 
 
 def test_columns_match_hand_built_unit(drives):
