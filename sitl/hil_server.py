@@ -112,10 +112,10 @@ class HilServer:
             readable, writable, _ = select.select(rlist, wlist, [], max(0.0, deadline - now))
         except InterruptedError:
             return
+        if c is not None and c.sock in readable:  # before accepting: a client that left frees the slot
+            self._receive(c)
         if self._listener in readable:
             self._accept()
-        if c is not None and c is self._client and c.sock in readable:
-            self._receive(c)
         if c is not None and c is self._client and c.sock in writable:
             self._flush(c)
         self._maybe_step()
@@ -126,6 +126,9 @@ class HilServer:
             sock, peer = self._listener.accept()
         except OSError:
             return
+        for _ in range(16):  # drain the current client: if it has just left, the newcomer takes its place
+            if self._client is None or not self._receive(self._client):
+                break
         if self._client is not None:
             log.warning("refused a second client %s: %s (serving %s)", peer, BUSY_TEXT, self._client.peer)
             try:
@@ -158,25 +161,27 @@ class HilServer:
         except OSError:
             pass
 
-    def _receive(self, c: _Connection) -> None:
+    def _receive(self, c: _Connection) -> bool:
+        """Read and handle what the client sent; False when nothing was there or the client left."""
         try:
             data = c.sock.recv(_RECV_BYTES)
         except (BlockingIOError, InterruptedError):
-            return
+            return False
         except OSError as exc:
             self._drop_client(f"receive error: {exc}")
-            return
+            return False
         if not data:
             self._drop_client("closed by the client")
-            return
+            return False
         try:
             messages = c.codec.parse(data)
         except Exception as exc:  # pymavlink in robust mode should not raise; never let it crash the plant
             self._once(c, "parser", f"MAVLink parser error {exc!r}: bytes dropped")
             c.codec = HilCodec()
-            return
+            return True
         for msg in messages:
             self._handle(c, msg)
+        return True
 
     def _flush(self, c: _Connection) -> None:
         try:
@@ -290,6 +295,9 @@ class HilServer:
                 self._queue_frame(c)
         elif c is not None and self._frame_queued and now >= c.resend_at and not c.out:
             log.debug("re-sending step t=%d us (no answer yet)", self.stepper.time_usec)
+            if c.controls is not None and c.torque_lockstep and c.torque is None:
+                self._once(c, "waiting-torque", "HIL_ACTUATOR_CONTROLS received but no AVVMS_JOINT_TORQUE_COMMAND "
+                                                "for this step: waiting (this client sends torques in lockstep)")
             self._anchor = None
             self._queue_frame(c)
 

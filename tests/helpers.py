@@ -147,7 +147,10 @@ class LockstepClient:
 
     def current(self) -> SensorFrame:
         """The frame of the step the plant waits on (re-sends of answered steps get the cached answer)."""
+        deadline = time.monotonic() + self.timeout_s
         while self._pending is None:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the plant did not step past t={self._last_time} us (only re-sends)")
             frame, raw = self.next_frame()
             if self._last_time is not None and frame.time_usec <= self._last_time:
                 if frame.time_usec == self._last_time:
