@@ -7,6 +7,7 @@ Prints one line `sitl: listening on tcp://HOST:PORT` on stdout when ready; logs 
 from __future__ import annotations
 
 import argparse
+import copy
 import logging
 import signal
 import sys
@@ -58,13 +59,28 @@ class PlantStepper:
         """Sim time of the current step (us): step index x control period, exact."""
         return self.step_index * self.period_us
 
-    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> None:
+    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> bool:
+        """One control period; False (state restored, nothing stepped) if the physics raised or diverged."""
         from sitl.model import ActuatorCommand
 
-        self.plant.step(ActuatorCommand(motor=np.array(motor, dtype=float), bevel_rad=np.array(bevel_rad, dtype=float),
-                                        joint_torque=np.array(joint_torque, dtype=float)))
+        before = copy.deepcopy(self.plant.data)
+        try:
+            self.plant.step(ActuatorCommand(motor=np.array(motor, dtype=float),
+                                            bevel_rad=np.array(bevel_rad, dtype=float),
+                                            joint_torque=np.array(joint_torque, dtype=float)))
+            finite = bool(np.all(np.isfinite(self.plant.data.q)) and np.all(np.isfinite(self.plant.data.v)))
+        except Exception:
+            log.exception("plant step at t=%.3f s failed: state restored, step not taken", self.time_usec / 1e6)
+            self.plant.data = before
+            return False
+        if not finite:
+            log.error("plant state diverged (non-finite) at t=%.3f s with motor %s bevel %s torque %s: state restored, "
+                      "step not taken", self.time_usec / 1e6, motor.tolist(), bevel_rad.tolist(), joint_torque.tolist())
+            self.plant.data = before
+            return False
         self.step_index += 1
         self.frame_bytes = self._encode()
+        return True
 
     def _encode(self) -> bytes:
         frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6)

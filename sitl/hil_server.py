@@ -36,7 +36,8 @@ class Stepper(Protocol):
     time_usec: int
     frame_bytes: bytes
 
-    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> None: ...
+    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> bool:
+        """Step one control period; False if the step was not taken (state kept)."""
 
 
 @dataclass(frozen=True)
@@ -269,8 +270,8 @@ class HilServer:
         motor = np.clip(c.controls.motor, -1.0, 1.0)
         bevel = np.clip(c.controls.bevel_rad, -math.pi, math.pi)
         c.controls, c.torque = None, None
-        self.stepper.advance(motor, bevel, self._held_torque)
-        self._schedule_send()
+        if self.stepper.advance(motor, bevel, self._held_torque):
+            self._schedule_send()
 
     def _schedule_send(self) -> None:
         """Pace the next frame at `speed` x real time (free-run when speed is 0)."""

@@ -68,12 +68,14 @@ class SitlProcess:
 
 
 def start_sitl(args: Sequence[str], log_dir: Path, timeout_s: float = 60.0, attempts: int = 3) -> SitlProcess:
-    """Start `python -m avvms sitl --hil tcp://127.0.0.1:<free> <args>` and wait for its ready line."""
+    """Start `python -m avvms sitl --hil tcp://127.0.0.1:<free> <args>` (or with the `--hil` in `args`) and
+    wait for its ready line; `port` and `url` are the ones it prints."""
     log_dir.mkdir(parents=True, exist_ok=True)
     for _attempt in range(attempts):
         port = free_port()
         out, err = open(log_dir / "stdout.txt", "w"), open(log_dir / "stderr.txt", "w")
-        cmd = [sys.executable, "-m", "avvms", "sitl", "--hil", f"tcp://127.0.0.1:{port}", *args]
+        hil = [] if "--hil" in args else ["--hil", f"tcp://127.0.0.1:{port}"]
+        cmd = [sys.executable, "-m", "avvms", "sitl", *hil, *args]
         proc = subprocess.Popen(cmd, stdout=out, stderr=err, env=subprocess_env(), cwd=REPO_ROOT)
         out.close()
         err.close()
@@ -83,6 +85,7 @@ def start_sitl(args: Sequence[str], log_dir: Path, timeout_s: float = 60.0, atte
             text = (log_dir / "stdout.txt").read_text()
             if READY_PREFIX in text:
                 sitl.url = text.split(READY_PREFIX, 1)[1].split()[0]
+                sitl.port = int(sitl.url.rsplit(":", 1)[1])
                 return sitl
             time.sleep(0.05)
         sitl.stop()

@@ -9,7 +9,7 @@ import numpy as np
 
 from autopilot.vehicle.loader import load_description
 from mav_bridge.hil import HilCodec
-from tests.helpers import LockstepClient
+from tests.helpers import LockstepClient, free_port
 
 DESC = load_description()
 DRIVE = DESC.drives.bevel_for_domain("drive")
@@ -79,3 +79,15 @@ def test_one_seed_one_byte_stream_even_across_a_reconnect(sitl):
     assert len(c.step_bytes) == len(a.step_bytes) and c.step_bytes[0] != a.step_bytes[0]
     parsed = HilCodec().parse(stream_a)
     assert not [m for m in parsed if m.get_type() == "BAD_DATA"]
+
+
+def test_instance_offsets_the_port_and_logs_go_to_the_log_dir(sitl, tmp_path):
+    port = free_port()
+    proc = sitl("--hil", f"tcp://127.0.0.1:{port - 3}", "--instance", "3", "--log-dir", str(tmp_path / "logs"))
+    assert proc.url == f"tcp://127.0.0.1:{port}"
+    client = LockstepClient(proc.port)
+    client.run(2, policy)
+    client.close()
+    proc.stop()
+    log = (tmp_path / "logs" / "sitl.log").read_text()
+    assert "plant ready" in log and "connected" in log and "stopped at t=0.016 s after 2 steps" in log

@@ -1,0 +1,129 @@
+"""Plant benchmark: `python -m sitl.bench [--steps N] [--hil-steps N]`.
+
+1. Plant cost per control period (µs, median and p99) per domain: `Plant.step` alone, and the sensor
+   sampling + MAVLink encoding of the step (what the HIL server adds).
+2. Free-run throughput of the HIL loop: `avvms sitl --speed 0` as a subprocess and a minimal pymavlink
+   lockstep client (answers every HIL_SENSOR with HIL_ACTUATOR_CONTROLS) over real TCP; steps per second
+   and the real-time factor.
+Prints the figures with the machine and library versions. A script, not a test: nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+COMMANDS = {"drive": 0.5, "fly": 0.75, "swim": 0.2}  # a representative motor command per domain
+
+
+def _stats_us(samples_s: list[float]) -> str:
+    us = np.asarray(samples_s) * 1e6
+    return f"median {np.median(us):8.0f} us   p99 {np.percentile(us, 99):8.0f} us"
+
+
+def bench_plant(steps: int, seed: int) -> None:
+    from autopilot.vehicle.loader import load_description
+    from mav_bridge.hil import GeodeticOrigin, HilCodec
+    from sitl.model import ActuatorCommand, PlantModel
+    from sitl.plant import Plant
+    from sitl.sensors import SensorParams, SensorSuite
+    from sitl.world import make_world
+
+    desc = load_description()
+    env = desc.environment
+    for domain, u in COMMANDS.items():
+        plant_rng, sensor_rng = np.random.default_rng(seed).spawn(2)
+        world = make_world("amphibious")
+        plant = Plant(PlantModel.from_description(desc, plant_rng), world, domain=domain)
+        suite = SensorSuite(SensorParams.for_world(GeodeticOrigin(47.397742, 8.545594, 488.0), world.water_surface_z,
+                                                   env.gravity_m_s2, env.water_density_kg_m3), world, sensor_rng)
+        codec = HilCodec()
+        cmd = ActuatorCommand(motor=np.full(6, u), bevel_rad=desc.drives.bevel_for_domain(domain))
+        step_s, sense_s = [], []
+        for k in range(steps + 10):
+            t0 = time.perf_counter()
+            plant.step(cmd)
+            t1 = time.perf_counter()
+            codec.pack_sensor_frame(suite.read(plant.data, k, k * 8000, 0.008))
+            t2 = time.perf_counter()
+            if k >= 10:  # warm-up excluded
+                step_s.append(t1 - t0)
+                sense_s.append(t2 - t1)
+        print(f"  {domain:5s}  Plant.step         {_stats_us(step_s)}")
+        print(f"  {domain:5s}  sensors + encode   {_stats_us(sense_s)}")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bench_hil(steps: int, domain: str) -> None:
+    import math
+
+    from mav_bridge.hil import ActuatorControls, HilCodec
+
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [sys.executable, "-m", "avvms", "sitl", "--speed", "0", "--domain", domain, "--log-level", "warning",
+           "--hil", f"tcp://127.0.0.1:{port}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
+    try:
+        line = proc.stdout.readline()
+        if "listening" not in line:
+            raise RuntimeError(f"avvms sitl did not start: {line!r}")
+        sock = socket.create_connection(("127.0.0.1", port), timeout=30)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        codec = HilCodec(src_system=1, src_component=1)
+        motor, bevel = np.full(6, COMMANDS[domain]), np.full(6, math.pi)
+        answered, last_t, start = 0, -1, 0.0
+        while answered < steps:
+            for msg in codec.parse(sock.recv(65536)):
+                if msg.get_type() == "HIL_SENSOR" and msg.time_usec > last_t:
+                    last_t = msg.time_usec
+                    sock.sendall(codec.pack_actuator_controls(ActuatorControls(last_t, motor, bevel, True)))
+                    answered += 1
+                    if answered == 1:
+                        start = time.perf_counter()
+        elapsed = time.perf_counter() - start
+        sock.close()
+        rate = (steps - 1) / elapsed
+        print(f"  {domain:5s}  {steps} lockstep steps: {rate:7.1f} steps/s, real-time factor {rate * 0.008:5.2f}"
+              f" (control period 8 ms)")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sitl.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=300, help="plant steps timed per domain")
+    parser.add_argument("--hil-steps", type=int, default=500, help="lockstep steps over the HIL link")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args(argv)
+    import pinocchio
+    import pymavlink
+
+    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, pinocchio {pinocchio.__version__}, "
+          f"pymavlink {pymavlink.__version__}")
+    print("plant cost per control period (8 ms control period, 500 Hz physics, default integrator):")
+    bench_plant(args.steps, args.seed)
+    print("HIL loop free-run (avvms sitl --speed 0 + minimal pymavlink lockstep client over TCP):")
+    bench_hil(args.hil_steps, "drive")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
