@@ -55,6 +55,7 @@ class KinematicVehicle:
         self.last_transition: DomainTransition | None = None
         self.mission_seq, self.mission_reached, self.mission_last = 0, -1, -1
         self.mission_state = MissionState.NO_MISSION
+        self._mission_version = missions.version
         self.loiter_until: float | None = None
         self.calls: list[tuple] = []
         self.setpoint = None
@@ -207,6 +208,8 @@ class KinematicVehicle:
             done = self.transition is None
         elif it.command == Cmd.DO_CHANGE_SPEED and it.param2 > 0:
             self.speed = it.param2
+        elif it.command == Cmd.AVVMS_EE_POSE:
+            self.ee_target = ((it.x / 1e4, it.y / 1e4, it.z), (it.param1, it.param2, it.param3))
         if done:
             self.loiter_until = None
             self.mission_reached = self.mission_seq
@@ -214,6 +217,10 @@ class KinematicVehicle:
 
     def step(self, dt: float) -> VehicleSnapshot:
         self.t += dt
+        if self.missions.version != self._mission_version:  # a new mission starts from its first item
+            self._mission_version = self.missions.version
+            self.mission_seq, self.mission_reached, self.mission_last = 0, -1, -1
+            self.mission_state = MissionState.NOT_STARTED
         if self.transition is not None and self.t - self.transition[1] >= TRANSITION_S:
             self.domain, self.transition = self.transition[0], None
             self.last_transition = DomainTransition(self.domain, TransitionState.DONE, 1.0)

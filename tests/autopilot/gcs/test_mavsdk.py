@@ -161,3 +161,48 @@ def test_flight_mode_decoded_by_mavsdk(link, main, sub, name):
     ack, _ = h.command(176, 1, main, sub)
     assert ack.result == 0
     assert _until(lambda: Telemetry(system).flight_mode().name == name, 3.0)
+
+
+def drive_fly_swim_items() -> list[MissionItem]:
+    """Drive 5 m north, switch to FLY, take off, fly 10 m, land, switch to SWIM, dive, move the arm.
+
+    Positions in GLOBAL_RELATIVE_ALT_INT (degE7, m above home); the arm target in LOCAL_NED (x, y in m × 1e4).
+    """
+    lat, lon = 473977420, 85455940
+    dlat = 449  # ≈ 5 m
+    return [
+        MissionItem(0, 6, 16, param4=math.nan, x=lat + dlat, y=lon, z=0.0),
+        MissionItem(1, 2, 176, param1=1, param2=4, param3=4, param4=2),
+        MissionItem(2, 6, 22, param4=math.nan, x=lat + dlat, y=lon, z=3.0),
+        MissionItem(3, 6, 16, param4=math.nan, x=lat + 3 * dlat, y=lon, z=3.0),
+        MissionItem(4, 6, 21, param4=math.nan, x=lat + 3 * dlat, y=lon, z=0.0),
+        MissionItem(5, 2, 176, param1=1, param2=4, param3=4, param4=3),
+        MissionItem(6, 6, 16, param4=math.nan, x=lat + 3 * dlat, y=lon, z=-1.0),
+        MissionItem(7, 1, 46100, param1=0.0, param2=0.3, param3=0.0, param4=2.0, x=3 * 4490, y=0, z=1.3),
+    ]
+
+
+def test_drive_fly_swim_mission_to_the_end(link):
+    h, system = link
+    with h.lock:
+        h.vehicle.domain = Domain.DRIVE
+        h.vehicle.pos = [0.0, 0.0, 0.0]
+        h.vehicle.speed = 4.0
+    items = [RawItem(it.seq, it.frame, it.command, int(it.seq == 0), it.autocontinue, it.param1, it.param2,
+                     it.param3, it.param4, it.x, it.y, it.z, 0) for it in drive_fly_swim_items()]
+    mr = MissionRaw(system)
+    mr.upload_mission(items)
+    Action(system).arm()
+    h.drain()
+    mr.start_mission()
+    types = []
+
+    def finished() -> bool:
+        while (m := h.client.recv_match(type="HEARTBEAT", blocking=False)) is not None:
+            if not types or types[-1] != m.type:
+                types.append(m.type)
+        return mr.is_mission_finished()
+    assert _until(finished, 20.0)
+    assert mr.mission_progress().current == mr.mission_progress().total == 8
+    assert types[-3:] == [10, 13, 12]  # GROUND_ROVER → HEXAROTOR → SUBMARINE
+    assert h.vehicle.ee_target is not None and h.vehicle.domain == Domain.SWIM
