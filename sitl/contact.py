@@ -8,6 +8,10 @@ Contact point of unit i: its centre plus one wheel radius straight down (world +
   lateral −μ_l N tanh(v_lat / ε); longitudinal forces act at the hub (the wheel's reaction torque on the
   body cancels their moment about the axle), lateral and normal forces at the contact point;
 - any other role (feet): isotropic smooth Coulomb −μ_x N tanh(|v_t| / ε) v_t / |v_t| at the contact point.
+
+The contact frames [n, e_roll, e_lat] (world) are geometric and change slowly: `frames` computes them once
+per physics substep; `evaluate` (every integrator stage) uses them with the stage's pose and velocity.
+The ground is uniform in y (World), so n = [s, 0, -1] / sqrt(1 + s²) with the slope s = dz/dx.
 """
 
 from __future__ import annotations
@@ -17,9 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.vehicle.description import DrivesDescription
-from autopilot.vehicle.hydrodynamics import cross, skew
+from autopilot.vehicle.hydrodynamics import cross
 from sitl.model import ROLE_WHEEL, ContactParameters
 from sitl.world import World
+
+_E_X = np.array([1.0, 0.0, 0.0])
+_BITS = 1 << np.arange(6)
 
 
 @dataclass(frozen=True)
@@ -34,77 +41,72 @@ NO_CONTACT = ContactResult(np.zeros(6), np.zeros(6), np.zeros(6), 0)
 
 
 @dataclass(frozen=True)
+class ContactFrames:
+    """Per-substep contact geometry of the six units (world frame)."""
+
+    axes: np.ndarray  # (6, 3, 3) rows n (up), e_roll, e_lat
+    cos_slope: np.ndarray  # (6,) 1 / sqrt(1 + s²): vertical penetration -> normal depth
+    wheel: np.ndarray  # (6,) bool: wheel role
+
+
+@dataclass(frozen=True)
 class GroundContact:
     drives: DrivesDescription
     params: ContactParameters
     positions_m: np.ndarray  # (6, 3) FRD unit centres
 
-    def evaluate(self, rotation: np.ndarray, position_ned: np.ndarray, twist_body: np.ndarray,
-                 axes_frd: np.ndarray, roles: np.ndarray, wheel_speed: np.ndarray, world: World) -> ContactResult:
-        """Contact wrench on the base for base pose (R, p), base twist [v; w] (FRD) and unit axes (6, 3) FRD.
+    def frames(self, rotation: np.ndarray, position_ned: np.ndarray, unit_axes_frd: np.ndarray,
+               roles: np.ndarray, world: World) -> ContactFrames:
+        """Contact frames under the units: e_roll = body x without its component along the unit axis (wheel:
+        the rolling direction), projected onto the ground plane; e_lat = n x e_roll."""
+        x = position_ned[0] + self.positions_m @ rotation[0]
+        slope = world.ground_slope(x)
+        inv = 1.0 / np.sqrt(1.0 + slope * slope)
+        normal = np.zeros((6, 3))
+        normal[:, 0] = slope * inv
+        normal[:, 2] = -inv
+        wheel = roles == ROLE_WHEEL
+        forward = np.where(wheel[:, None], _E_X - unit_axes_frd[:, :1] * unit_axes_frd, _E_X) @ rotation.T
+        forward = forward - (forward * normal).sum(axis=1)[:, None] * normal
+        norm = np.sqrt((forward * forward).sum(axis=1))
+        forward = np.where((norm > 1e-6)[:, None], forward / np.maximum(norm, 1e-6)[:, None], _E_X)  # nose down
+        return ContactFrames(np.stack([normal, forward, cross(normal, forward)], axis=1), inv, wheel)
 
-        Computed in the world frame; the ground is uniform in y (World), so its upward normal is
-        n = [s, 0, -1] / sqrt(1 + s²) with s = dz/dx.
-        """
+    def evaluate(self, frames: ContactFrames, rotation: np.ndarray, position_ned: np.ndarray,
+                 twist_body: np.ndarray, wheel_speed: np.ndarray, world: World) -> ContactResult:
+        """Contact wrench on the base for base pose (R, p) and base twist [v; w] (FRD)."""
         d, k = self.drives, self.params
         r_w = d.wheel_radius_m
-        lever = self.positions_m @ rotation.T  # hub positions relative to the base origin, world
+        lever = self.positions_m @ rotation.T  # hubs relative to the base origin, world
         hubs = position_ned + lever
         pen_z = hubs[:, 2] + r_w - world.ground_height_ned(hubs[:, 0], hubs[:, 1])
         touching = pen_z > 0.0
         if not touching.any():
             return NO_CONTACT
-        slope = world.ground_slope(hubs[:, 0])
-        inv = 1.0 / np.sqrt(1.0 + slope * slope)
-        normal = np.zeros((6, 3))
-        normal[:, 0] = slope * inv
-        normal[:, 2] = -inv
-        rot_w = rotation @ skew(twist_body[3:])  # R S(w): body lever -> world velocity
-        v_hub = rotation @ twist_body[:3] + self.positions_m @ rot_w.T
         w_ned = rotation @ twist_body[3:]
+        v_hub = rotation @ twist_body[:3] + cross(w_ned, lever)
         v_contact = v_hub + r_w * np.array([w_ned[1], -w_ned[0], 0.0])  # + w x (r_w e_z)
-        n_force = touching * np.maximum(k.stiffness_n_m * pen_z * inv - k.damping_n_s_m * _dot(normal, v_contact), 0.0)
-        forces = normal * n_force[:, None]  # world; normal and lateral forces act at the contact point
-        at_hub = None
-        torque = NO_CONTACT.wheel_torque_n_m
-        wheel = touching & (roles == ROLE_WHEEL)
-        if wheel.any():
-            e_roll = _tangent((_E_X - axes_frd[:, :1] * axes_frd) @ rotation.T, normal)  # body x off the axle
-            e_lat = cross(normal, e_roll)
-            v_roll = _dot(v_hub, e_roll)
-            f_long = -np.minimum(d.longitudinal_friction * n_force, d.wheel_max_torque_n_m / r_w) \
-                * np.tanh((v_roll - wheel_speed * r_w) / k.slip_velocity_m_s)
-            f_roll = d.rolling_resistance * n_force * np.tanh(v_roll / k.lateral_velocity_m_s)
-            f_side = d.lateral_friction * n_force * np.tanh(_dot(v_contact, e_lat) / k.lateral_velocity_m_s)
-            at_hub = e_roll * (wheel * (f_long - f_roll))[:, None]
-            forces = forces - e_lat * (wheel * f_side)[:, None]
-            torque = wheel * (r_w * f_long)  # motor torque in the forward rolling sense
-        feet = touching & ~wheel
-        if feet.any():
-            v_t = v_contact - _dot(v_contact, normal)[:, None] * normal
-            speed = np.sqrt(_dot(v_t, v_t))
-            scale = d.longitudinal_friction * n_force * np.tanh(speed / k.foot_velocity_m_s) / np.maximum(speed, 1e-12)
-            forces = forces - v_t * (feet * scale)[:, None]
+        local = (frames.axes @ v_contact[:, :, None])[:, :, 0]  # [v_n, v_roll, v_lat] at the contact point
+        n_force = touching * np.maximum(k.stiffness_n_m * pen_z * frames.cos_slope - k.damping_n_s_m * local[:, 0],
+                                        0.0)
+        wheel = frames.wheel
+        v_roll = (frames.axes[:, 1, :] * v_hub).sum(axis=1)
+        speed_t = np.sqrt(local[:, 1] ** 2 + local[:, 2] ** 2)
+        foot = d.longitudinal_friction * n_force * np.tanh(speed_t / k.foot_velocity_m_s) / np.maximum(speed_t, 1e-12)
+        side = d.lateral_friction * n_force * np.tanh(local[:, 2] / k.lateral_velocity_m_s)
+        f_long = -np.minimum(d.longitudinal_friction * n_force, d.wheel_max_torque_n_m / r_w) \
+            * np.tanh((v_roll - wheel_speed * r_w) / k.slip_velocity_m_s)
+        f_roll = d.rolling_resistance * n_force * np.tanh(v_roll / k.lateral_velocity_m_s)
+        # forces in the contact frames: at the contact points [N, roll, lat], at the hubs along e_roll
+        at_contact = np.column_stack([n_force, np.where(wheel, 0.0, -foot * local[:, 1]),
+                                      np.where(wheel, -side, -foot * local[:, 2])])
+        hub_roll = np.where(wheel, f_long - f_roll, 0.0)
+        forces = (at_contact[:, None, :] @ frames.axes)[:, 0, :]  # world
+        total_c = forces.sum(axis=0)
+        forces += frames.axes[:, 1, :] * hub_roll[:, None]
         total = forces.sum(axis=0)
-        # moment about the base origin: contact points sit r_w below the hubs (world +z)
-        moment = cross(lever, forces).sum(axis=0) + r_w * np.array([-total[1], total[0], 0.0])
-        if at_hub is not None:
-            total = total + at_hub.sum(axis=0)
-            moment = moment + cross(lever, at_hub).sum(axis=0)
+        # moment about the base origin; contact points sit r_w below the hubs (world +z)
+        moment = cross(lever, forces).sum(axis=0) + r_w * np.array([-total_c[1], total_c[0], 0.0])
         wrench = np.concatenate([total @ rotation, moment @ rotation])  # world -> FRD
+        torque = np.where(wheel & touching, r_w * f_long, 0.0)  # motor torque in the forward rolling sense
         return ContactResult(wrench, n_force, torque, int(np.dot(n_force > 0.0, _BITS)))
-
-
-_E_X = np.array([1.0, 0.0, 0.0])
-_BITS = 1 << np.arange(6)
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of (n, 3) arrays."""
-    return (a * b).sum(axis=1)
-
-
-def _tangent(direction: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Unit vectors of `direction` (n, 3) projected onto the planes with unit normals `normal` (n, 3)."""
-    t = direction - _dot(direction, normal)[:, None] * normal
-    return t / np.maximum(np.sqrt(_dot(t, t)), 1e-12)[:, None]

@@ -10,7 +10,8 @@ mass the same equation is solved by pinocchio's ABA (faster).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -27,8 +28,19 @@ class BodyKinematics:
     rotations: np.ndarray  # (7, 3, 3) joint frame -> world
     positions_ned: np.ndarray  # (7, 3) joint origins, world NED (m)
     twists: np.ndarray  # (7, 6) LOCAL [v; w]
-    bias_accelerations: np.ndarray  # (7, 6) LOCAL J̇_j ζ (data.a with zero ζ̇)
     jacobians: np.ndarray  # (7, 6, nv) LOCAL joint Jacobians
+    _bias_source: Callable[[], np.ndarray] = field(repr=False)
+    _bias: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def bias_accelerations(self) -> np.ndarray:
+        """(7, 6) LOCAL J̇_j ζ (pinocchio data.a with zero ζ̇), read on first use: only the water needs it.
+
+        Valid until the next pinocchio algorithm runs on the same Data (the plant reads it in the media
+        stage, before the dynamics stage)."""
+        if self._bias is None:
+            self._bias = self._bias_source()
+        return self._bias
 
     @property
     def base_rotation(self) -> np.ndarray:
@@ -51,19 +63,20 @@ class RigidBodyDynamics:
         self.data = model.createData()
         self.joint_ids = tuple(range(1, model.njoints))
         self._zero_v = np.zeros(model.nv)
-        self._zero_bias = np.zeros((len(self.joint_ids), 6))
         self._lower = np.tril_indices(model.nv, -1)
 
-    def kinematics(self, q: np.ndarray, v: np.ndarray, with_bias: bool = True) -> BodyKinematics:
-        """Positions, rotations, LOCAL twists, Jacobians and (if `with_bias`, else zeros) bias accelerations."""
+    def kinematics(self, q: np.ndarray, v: np.ndarray) -> BodyKinematics:
+        """Positions, rotations, LOCAL twists, Jacobians and (lazily) bias accelerations of every body."""
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self._zero_v)
         pin.computeJointJacobians(model, data)
         ids = self.joint_ids
         placements = np.array([data.oMi[j].homogeneous for j in ids])
         jacobians = np.array([pin.getJointJacobian(model, data, j, LOCAL) for j in ids])
-        bias = np.array([data.a[j].vector for j in ids]) if with_bias else self._zero_bias
-        return BodyKinematics(placements[:, :3, :3], placements[:, :3, 3], jacobians @ v, bias, jacobians)
+        return BodyKinematics(placements[:, :3, :3], placements[:, :3, 3], jacobians @ v, jacobians, self._bias)
+
+    def _bias(self) -> np.ndarray:
+        return np.array([self.data.a[j].vector for j in self.joint_ids])
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, kin: BodyKinematics, tau: np.ndarray,
                      body_wrenches: np.ndarray, added_mass: np.ndarray | None) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
-from sitl.contact import ContactResult, GroundContact
+from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
 from sitl.drives import DriveUnits, JointMotors, wrap_angle
 from sitl.dynamics import BodyKinematics, RigidBodyDynamics
 from sitl.integrator import INTEGRATORS
@@ -58,13 +58,14 @@ class Plant:
         self.media = Media(WaterMedium(model.hydro, env.water_density_kg_m3, env.gravity_m_s2, sw.buoyancy,
                                        sw.damping, sw.added_mass), AirMedium(model.hydro, sw.damping))
         self.contact = GroundContact(desc.drives, model.contact, self.units.positions_m)
-        self._reach_m = 1.0 + float(np.linalg.norm(desc.arm.mount_xyz_m)) + sum(
-            abs(lk.a_m) + abs(lk.d_m) + lk.length_m for lk in desc.arm.links)  # bound on any body's distance
         self.data = PlantData()
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
         self._capture = False
         self._axes = np.zeros((6, 3))
+        self._axes_beta = np.full(6, np.nan)
+        self._frames: ContactFrames | None = None
+        self._targets: tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
         self._captured: tuple[FluidLoads, ContactResult] | None = None
         self.reset(domain)
 
@@ -87,9 +88,11 @@ class Plant:
         d.role = self.units.roles(beta, beta, self.media.water.point_submersion(self._hubs_ned(q), self._unit_extent(),
                                                                                  self.world))
         self.data = d
-        self._axes = self.units.axes_frd(beta)
+        self._targets = None
+        self._axes, self._axes_beta = self.units.axes_frd(beta), beta.copy()
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
+        self._frames = self.contact.frames(pin.Quaternion(q[3:7]).matrix(), q[:3], self._axes, d.role, self.world)
         _, fluid, contact = self._loads(q, d.v)
         self._record(fluid, contact)
 
@@ -130,12 +133,15 @@ class Plant:
             unit_sub = self.media.water.point_submersion(q[:3] + self.units.positions_m @ rot.T,
                                                          self._unit_extent(), self.world)
             d.unit_submerged_fraction = unit_sub
-            d.beta, d.motor_speed, d.role = self.units.step_servos_and_motors(
-                d.beta, d.beta_cmd, d.motor_speed, d.motor_cmd, unit_sub, self.dt_s)
-            self._axes = self.units.axes_frd(d.beta)
+            d.beta = self.units.servo.step(d.beta, d.beta_cmd, self.dt_s)
+            d.role, setpoint, limit = self._drive_targets(unit_sub)
+            d.motor_speed = self.units.motor.step(d.motor_speed, setpoint, limit, self.dt_s)
+            if not np.array_equal(d.beta, self._axes_beta):  # the servos moved
+                self._axes, self._axes_beta = self.units.axes_frd(d.beta), d.beta.copy()
             loads = self.units.loads(self._axes, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
             self._unit_wrench = loads.wrench_body
             d.thrust = loads.thrust_n
+            self._frames = self.contact.frames(rot, q[:3], self._axes, d.role, self.world)
             v_before = v
             self._capture = True  # keep the loads of this substep's first stage (its start state)
             d.q, d.v, _ = self._integrate(self.model.pin_model, q, v, self.dt_s, self._acceleration)
@@ -143,6 +149,14 @@ class Plant:
         d.v_dot = (d.v - v_before) / self.dt_s  # mean acceleration over the last substep
         d.step_count += 1
         self._record(*self._captured, shaft_power_w=float(np.sum(loads.shaft_power_w)))
+
+    def _drive_targets(self, unit_sub: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unit roles, speed setpoints and limits; recomputed only when bevels, command or medium changed."""
+        d = self.data
+        key = np.concatenate([d.beta, d.beta_cmd, d.motor_cmd, unit_sub])
+        if self._targets is None or not np.array_equal(key, self._targets[0]):
+            self._targets = (key, self.units.targets(d.beta, d.beta_cmd, d.motor_cmd, unit_sub))
+        return self._targets[1]
 
     def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
         d = self.data
@@ -172,14 +186,13 @@ class Plant:
         return self.dynamics.acceleration(q, v, kin, tau, fluid.wrenches, fluid.added_mass)
 
     def _loads(self, q: np.ndarray, v: np.ndarray) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
-        kin = self.dynamics.kinematics(q, v, with_bias=self._may_be_wet(q))
+        kin = self.dynamics.kinematics(q, v)
         fluid = self.media.loads(kin, self.world)
         if self.model.switches.contact:
-            contact = self.contact.evaluate(kin.base_rotation, kin.base_position_ned, v[:6],
-                                            self._axes, self.data.role,
+            contact = self.contact.evaluate(self._frames, kin.base_rotation, kin.base_position_ned, v[:6],
                                             self.data.motor_speed, self.world)
         else:
-            contact = ContactResult(np.zeros(6), np.zeros(6), np.zeros(6), 0)
+            contact = NO_CONTACT
         return kin, fluid, contact
 
     def _record(self, fluid: FluidLoads, contact: ContactResult, shaft_power_w: float = 0.0) -> None:
@@ -199,11 +212,6 @@ class Plant:
         d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / 0.7
 
     # ----------------------------------------------------------------------------------------- helpers
-    def _may_be_wet(self, q: np.ndarray) -> bool:
-        """Whether any body can touch the water (added-mass bias terms are needed only then)."""
-        return (self.model.switches.added_mass and self.world.has_water()
-                and q[2] > self.world.water_surface_z - self._reach_m)
-
     def _hubs_ned(self, q: np.ndarray) -> np.ndarray:
         return q[:3] + self.units.positions_m @ pin.Quaternion(q[3:7]).matrix().T
 

@@ -106,12 +106,8 @@ class DriveUnits:
         wrench = np.concatenate([force.sum(axis=0), moment.sum(axis=0)])
         return UnitLoads(thrust, wrench, np.abs(torque * speed))
 
-    def step_servos_and_motors(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, speed: np.ndarray,
-                               motor_cmd: np.ndarray, submerged: np.ndarray,
-                               dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance servos and motors by dt: returns (beta, motor speed, role)."""
-        beta = self.servo.step(beta_rad, beta_cmd_rad, dt_s)
-        roles = self.roles(beta, beta_cmd_rad, submerged)
-        speed = self.motor.step(speed, self.speed_setpoints(motor_cmd, roles), self.speed_limits(roles, submerged),
-                                dt_s)
-        return beta, speed, roles
+    def targets(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, motor_cmd: np.ndarray,
+                submerged: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(role, motor speed setpoint, motor speed limit) per unit for the current bevels and medium."""
+        roles = self.roles(beta_rad, beta_cmd_rad, submerged)
+        return roles, self.speed_setpoints(motor_cmd, roles), self.speed_limits(roles, submerged)
