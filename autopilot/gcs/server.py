@@ -38,7 +38,8 @@ class GcsServer:
 
     def __init__(self, commander: VehicleCommander, links: list[LinkSpec], params: ParamStore | None = None,
                  missions: MissionStore | None = None, sysid: int = 1,
-                 wall_clock: Callable[[], float] = time.monotonic) -> None:
+                 wall_clock: Callable[[], float] = time.monotonic,
+                 on_param_change: Callable[[str, float], None] | None = None) -> None:
         self.sysid = sysid
         self.commander = commander
         self.params = params if params is not None else ParamStore(default_specs())
@@ -51,7 +52,8 @@ class GcsServer:
         self.manual = ManualService(sysid, commander)
         ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready)
         self.commands = CommandService(sysid, ctx, self._send_to, self.statustext)
-        self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext)
+        self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext,
+                                          on_param_change)
         self.mission_service = MissionService(sysid, self.missions, commander, self._send_to,
                                               self.dispatcher.broadcast, self.statustext)
         self.failsafe = FailsafeMonitor()

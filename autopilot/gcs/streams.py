@@ -7,13 +7,17 @@ changed by SET_MESSAGE_INTERVAL on that link) and answers REQUEST_MESSAGE for an
 
 from __future__ import annotations
 
+import logging
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.gcs.vehicle_api import VehicleSnapshot
 from autopilot.modes import navigation as nav
 from mav_bridge import dialect
+
+log = logging.getLogger(__name__)
 
 # MAV_SYS_STATUS_SENSOR bits
 GYRO, ACCEL, MAG, BARO, GPS, VISION = 0x1, 0x2, 0x4, 0x8, 0x20, 0x80
@@ -247,6 +251,7 @@ class StreamService:
         self._next: dict[str, dict[int, float]] = {name: {} for name in link_names}
         self.context = StreamContext()
         self.mission_total = 0
+        self._warned: set[str] = set()
 
     def rate_hz(self, link: str, msgid: int) -> float:
         return self._rates[link].get(msgid, 0.0)
@@ -271,12 +276,18 @@ class StreamService:
         entry = MESSAGES.get(msgid)
         if entry is None:
             return None
-        builder = entry[1]
-        if msgid == 435:
-            return available_modes(snap, self.context, index)
-        if msgid == 42:
-            return [mission_current(snap, self.context, self.mission_total)]
-        out = builder(snap, self.context)
+        name, builder, _hz = entry
+        try:
+            if msgid == 435:
+                return available_modes(snap, self.context, index)
+            if msgid == 42:
+                return [mission_current(snap, self.context, self.mission_total)]
+            out = builder(snap, self.context)
+        except (ValueError, OverflowError, TypeError, struct.error) as e:  # NaN/inf or out-of-range state
+            if name not in self._warned:
+                self._warned.add(name)
+                log.warning("%s not sent: snapshot value cannot be encoded (%s)", name, e)
+            return []
         return out if isinstance(out, list) else [out]
 
     def due(self, link: str, snap: VehicleSnapshot, cache: dict[int, list]) -> list:

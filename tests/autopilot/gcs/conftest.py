@@ -28,7 +28,7 @@ class Harness:
     """Server + vehicle stepping at `wall_dt` with vehicle step `wall_dt * speed`; a GCS client on the link."""
 
     def __init__(self, tmp_path, speed: float = 1.0, wall_dt: float = 0.005, params_path=None, mission_path=None,
-                 second_link: bool = False):
+                 second_link: bool = False, **server_kwargs):
         dialect.use_in_mavutil()
         self.port = free_udp_port()
         self.second_port = free_udp_port() if second_link else None  # for another client (MAVSDK, MAVProxy)
@@ -40,7 +40,7 @@ class Harness:
         links = [LinkSpec("gcs", f"udpout://127.0.0.1:{self.port}")]
         if self.second_port is not None:
             links.append(LinkSpec("api", f"udpout://127.0.0.1:{self.second_port}"))
-        self.server = GcsServer(self.vehicle, links, self.params, self.missions)
+        self.server = GcsServer(self.vehicle, links, self.params, self.missions, **server_kwargs)
         self.speed, self.wall_dt = speed, wall_dt
         self.lock = threading.Lock()
         self._stop = threading.Event()

@@ -96,3 +96,17 @@ def test_persistence_round_trip(tmp_path):
     assert json.loads(path.read_text())["RTL_RETURN_ALT"] == 25.0
     assert not list(tmp_path.glob("*.tmp"))
     assert ParamStore(default_specs(), path).get("RTL_RETURN_ALT") == 25.0
+
+
+def test_on_param_change_called_for_accepted_sets_only(tmp_path):
+    changes = []
+    h = Harness(tmp_path, on_param_change=lambda name, value: changes.append((name, value)))
+    try:
+        h.drain()
+        h.mav.param_set_send(1, 1, b"SMC_KS_F", 40.0, 9)
+        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_KS_F") is not None
+        h.mav.param_set_send(1, 1, b"SMC_KS_F", -1.0, 9)  # out of range
+        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_KS_F") is not None
+    finally:
+        h.close()
+    assert changes == [("SMC_KS_F", 40.0)]

@@ -106,3 +106,22 @@ def test_current_mode_sent_on_change(harness):
     harness.mav.command_long_send(1, 1, 176, 0, 1, 4, 5, math.nan, math.nan, math.nan, math.nan)
     cm = harness.wait("CURRENT_MODE", lambda m: decode_custom_mode(m.custom_mode)[:2] == (4, 5), 2.0)
     assert cm is not None and time.monotonic() - t0 < 0.5 and cm.standard_mode == 5  # SAFE_RECOVERY
+
+
+def test_non_finite_snapshot_does_not_crash_step(caplog):
+    from dataclasses import replace
+
+    from autopilot.gcs.dispatcher import LinkSpec
+    from autopilot.gcs.server import GcsServer
+    from autopilot.mission.store import MissionStore
+    from autopilot.params.store import ParamStore, default_specs
+    from tests.autopilot.gcs.conftest import free_udp_port
+    from tests.autopilot.gcs.kinematic_vehicle import KinematicVehicle
+
+    params, missions = ParamStore(default_specs()), MissionStore()
+    vehicle = KinematicVehicle(params, missions)
+    with GcsServer(vehicle, [LinkSpec("a", f"udpout://127.0.0.1:{free_udp_port()}")], params, missions) as server:
+        for _ in range(300):  # 3 s of vehicle time: every stream comes due
+            snap = replace(vehicle.step(0.01), position_ned_m=(math.nan, 0.0, math.inf), q_wxyz=(math.nan,) * 4)
+            server.step(snap)
+    assert "GLOBAL_POSITION_INT not sent" in caplog.text
