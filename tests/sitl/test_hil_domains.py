@@ -35,18 +35,16 @@ def rotation_wxyz(q: np.ndarray) -> np.ndarray:
 
 
 def hover_motor_command() -> np.ndarray:
-    """Motor commands whose thrusts carry the weight at the stowed arm's centre of mass (description values,
-    fly bevel tilts, T = k_f (u w_max)^2). Fz, roll and pitch are matched; lateral force and yaw moment are
-    left over (this bevel layout cannot null them within the rotor limits with the arm's CoM offset)."""
+    """Motor commands whose thrusts carry the weight at the stowed arm's centre of mass with zero net moment
+    and no lateral force (description values, fly bevel tilts, T = k_f (u w_max)^2, MATH.md §4.1)."""
     model = build_model(DESC)
     com = pin.centerOfMass(model, model.createData(), neutral_configuration(model, np.zeros(3), STOW))
     weight = DESC.total_mass_kg * G
     b = compute_effectiveness(DRIVES, DRIVES.bevel_for_domain("fly"), DRIVES.rotor_moment_constant_m)
     wrench = np.r_[0.0, 0.0, -weight, -np.cross(com, [0.0, 0.0, weight])]
-    weights = np.array([0.05, 0.05, 1.0, 10.0, 10.0, 0.05])
     t_max = DRIVES.rotor_thrust_coefficient * DRIVES.rotor_max_speed_rad_s**2
-    thrust = lsq_linear(weights[:, None] * b, weights * wrench, bounds=(0.0, t_max)).x
-    assert abs((b @ thrust)[2] + weight) < 1e-3 * weight
+    thrust = lsq_linear(b, wrench, bounds=(0.0, t_max)).x
+    np.testing.assert_allclose(b @ thrust, wrench, atol=1e-6 * weight)  # feasible within the rotor limits
     return np.sqrt(thrust / DRIVES.rotor_thrust_coefficient) / DRIVES.rotor_max_speed_rad_s
 
 
@@ -63,23 +61,26 @@ def imu_vertical_accel(frames) -> float:
 
 
 def test_fly_hover_thrust_cancels_gravity(sitl):
-    """In free air (world "sky"): motors off = free fall at g; hover thrust = weight: vertical accel ~ 0."""
+    """In free air (world "sky"): hover thrust = weight gives vertical accel ~ 0; motors off = free fall at g.
+
+    Hovering starts at once, so the vehicle barely sinks while the motors spin up (rotor drag, which opposes
+    the velocity across the tilted rotors, stays small)."""
     proc = sitl("--domain", "fly", "--world", "sky", "--no-perturb")
     client = LockstepClient(proc.port)
     fly = DRIVES.bevel_for_domain("fly")
     hover = hover_motor_command()
-    client.run(15, lambda f: (np.zeros(6), fly, hold_arm(f)))
     client.run(60, lambda f: (hover, fly, hold_arm(f)))
+    client.run(25, lambda f: (np.zeros(6), fly, hold_arm(f)))
     client.close()
-    falling, hovering = client.steps[2:15], client.steps[30:75]
-    assert abs(vertical_accel_fit(falling) - G) < 0.05 * G
-    assert abs(imu_vertical_accel(falling) - G) < 0.05 * G  # accelerometer reads ~0 in free fall
-    assert all(f.contact.contact_mask == 0 for f in hovering)
-    assert min(f.drives.motor_speed_rad_s.max() for f in hovering) > 0.9 * hover.max() * DRIVES.rotor_max_speed_rad_s
-    assert abs(vertical_accel_fit(hovering)) < 0.3
-    assert abs(imu_vertical_accel(hovering)) < 0.3
+    hovering, falling = client.steps[15:61], client.steps[72:86]
+    assert all(f.contact.contact_mask == 0 for f in client.steps)
+    assert min(f.drives.motor_speed_rad_s.min() for f in hovering) > 0.95 * hover.min() * DRIVES.rotor_max_speed_rad_s
+    assert abs(vertical_accel_fit(hovering)) < 0.15
+    assert abs(imu_vertical_accel(hovering)) < 0.15
     tilt = [np.degrees(np.arccos(rotation_wxyz(f.truth.quat_wxyz)[2, 2])) for f in hovering]
-    assert max(tilt) < 15.0
+    assert max(tilt) < 5.0
+    assert abs(vertical_accel_fit(falling) - G) < 0.05 * G
+    assert abs(imu_vertical_accel(falling) - G) < 0.05 * G  # the accelerometer reads ~0 in free fall
 
 
 def test_drive_wheels_move_the_vehicle(sitl):
@@ -107,8 +108,8 @@ def test_drive_wheels_move_the_vehicle(sitl):
 def test_swim_thrusters_hold_depth(sitl):
     """A depth PD on the barometer (hydrostatic depth) dives 0.3 m below the floating start and holds it.
 
-    The client also levels the vehicle (roll/pitch PD on the attitude and gyro): with the arm stowed forward
-    the hull is not upright-stable in water, and tilted thrusters would not push vertically."""
+    The client also levels the vehicle (roll/pitch PD on the attitude and gyro), so that the thrusters push
+    vertically whatever trim the perturbed hull and the arm would take on their own."""
     proc = sitl("--domain", "swim")
     client = LockstepClient(proc.port)
     swim = DRIVES.bevel_for_domain("swim")
