@@ -17,17 +17,22 @@ import pinocchio as pin
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
 from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
 from sitl.drives import DriveUnits, JointMotors, wrap_angle
+from sitl.drives.unit import MOTOR_EFFICIENCY
 from sitl.dynamics import BodyKinematics, RigidBodyDynamics
 from sitl.integrator import INTEGRATORS
 from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
 from sitl.model import ActuatorCommand, PlantData, PlantModel
 from sitl.world import NO_GROUND_Z, World
 
-__all__ = ["ActuatorCommand", "Plant", "PlantData", "PlantModel", "DOMAINS"]
+__all__ = ["ActuatorCommand", "DOMAINS", "PhysicsError", "Plant", "PlantData", "PlantModel"]
 
 log = logging.getLogger(__name__)
 
 DOMAINS = ("drive", "fly", "swim")
+
+
+class PhysicsError(RuntimeError):
+    """The integration produced a non-finite state; the plant keeps the state from before the step."""
 
 
 class Plant:
@@ -126,6 +131,7 @@ class Plant:
     def step(self, cmd: ActuatorCommand) -> None:
         """Integrate exactly one control period with `cmd` held."""
         d = self._apply_command(cmd)
+        start = (d.q, d.v, d.beta, d.motor_speed, d.t_s)
         v_before = d.v
         for _ in range(self.substeps):
             q, v = d.q, d.v
@@ -146,6 +152,10 @@ class Plant:
             self._capture = True  # keep the loads of this substep's first stage (its start state)
             d.q, d.v, _ = self._integrate(self.model.pin_model, q, v, self.dt_s, self._acceleration)
             d.t_s += self.dt_s
+        if not (np.isfinite(d.q).all() and np.isfinite(d.v).all()):
+            d.q, d.v, d.beta, d.motor_speed, d.t_s = start
+            log.error("physics diverged at t = %.3f s: state restored to the start of the step", d.t_s)
+            raise PhysicsError(f"non-finite state after the step at t = {d.t_s:.3f} s")
         d.v_dot = (d.v - v_before) / self.dt_s  # mean acceleration over the last substep
         d.step_count += 1
         self._record(*self._captured, shaft_power_w=float(np.sum(loads.shaft_power_w)))
@@ -209,7 +219,7 @@ class Plant:
         d.accel_body = d.v_dot[:3] + np.cross(v[3:6], v[:3])
         wheel_power = float(np.sum(np.abs(contact.wheel_torque_n_m * d.motor_speed)))
         joint_power = float(np.sum(np.abs(d.joint_effort * v[6:])))
-        d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / 0.7
+        d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / MOTOR_EFFICIENCY
 
     # ----------------------------------------------------------------------------------------- helpers
     def _hubs_ned(self, q: np.ndarray) -> np.ndarray:

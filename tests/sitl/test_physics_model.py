@@ -11,7 +11,7 @@ import pytest
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import EE_FRAME, build_model
 from sitl.model import ROLE_THRUSTER, ROLE_WHEEL, ActuatorCommand, PlantModel
-from sitl.plant import Plant
+from sitl.plant import PhysicsError, Plant
 from sitl.world import make_world
 
 G = 9.81
@@ -147,3 +147,17 @@ def test_end_effector_pose_follows_the_pinocchio_frame(desc):
     expected = data.oMf[model.getFrameId(EE_FRAME)]
     assert plant.ee_pose().isApprox(expected, 1e-12)
     np.testing.assert_allclose(plant.quaternion_wxyz(), [1.0, 0.0, 0.0, 0.0])
+
+
+def test_a_diverging_step_raises_and_keeps_the_previous_state(desc, caplog):
+    world = make_world("pool")
+    plant = Plant(PlantModel.from_description(desc, perturb=False), world, domain="swim")
+    run_idle(plant, 0.1)
+    q, v, t = plant.data.q.copy(), plant.data.v.copy(), plant.data.t_s
+    world.current_velocity_ned = np.array([np.nan, 0.0, 0.0])  # bypasses set_current's validation
+    with caplog.at_level(logging.ERROR, logger="sitl.plant"), pytest.raises(PhysicsError, match="non-finite"):
+        plant.step(ActuatorCommand(np.zeros(6), plant.data.beta.copy(), np.zeros(6)))
+    assert "diverged" in caplog.text
+    np.testing.assert_array_equal(plant.data.q, q)
+    np.testing.assert_array_equal(plant.data.v, v)
+    assert plant.data.t_s == t
