@@ -138,3 +138,17 @@ def test_mission_persisted(tmp_path):
         h.close()
     again = MissionStore(path)
     assert again.count() == 3 and math.isnan(again.items()[0].param4)
+
+
+def test_float_mission_item_accepted_and_request_answered_with_float(harness):
+    harness.drain()
+    harness.mav.mission_count_send(1, 1, 1, 0)
+    assert harness.wait("MISSION_REQUEST_INT").seq == 0
+    harness.mav.mission_item_send(1, 1, 0, 3, 16, 0, 1, 0, 0, 0, NAN, 47.3979, 8.5457, 4.0, 0)
+    assert harness.wait("MISSION_ACK").type == 0
+    it = harness.missions.items()[0]
+    # float32 degrees resolve ~4e-6° (0.4 m): the reason MISSION_ITEM_INT exists
+    assert abs(it.x - 473979000) < 50 and abs(it.y - 85457000) < 50 and it.z == 4.0
+    harness.mav.mission_request_send(1, 1, 0, 0)  # legacy request → float item
+    m = harness.wait("MISSION_ITEM")
+    assert abs(m.x - 47.3979) < 1e-6 and abs(m.y - 8.5457) < 1e-6
