@@ -10,6 +10,7 @@ clock, no global randomness (the only randomness is the PlantModel's seeded pert
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -111,21 +112,24 @@ class Plant:
         return ground - desc.drives.wheel_radius_m - desc.drives.unit_z_m + sag
 
     def _floating_z(self, x: float, y: float, q_arm: np.ndarray) -> float:
-        """Base z where buoyancy balances weight (bisection); fully submerged if the vehicle is heavy."""
-        surface = self.world.water_surface_z
+        """Base z where buoyancy balances weight (bisection); a heavy vehicle starts just fully submerged."""
         desc = self.model.description
-        weight = desc.total_mass_kg * desc.environment.gravity_m_s2
-        lo, hi = surface - 0.5, surface + 0.5  # base above / below the surface
+        weight = desc.total_mass_kg / desc.environment.water_density_kg_m3  # as displaced volume (m³)
         v0 = np.zeros(self.model.pin_model.nv)
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            q = neutral_configuration(self.model.pin_model, np.array([x, y, mid]), q_arm)
-            kin = self.dynamics.kinematics(q, v0)
-            sub, _ = self.media.water.submersion(kin, self.world)
-            buoyancy = desc.environment.water_density_kg_m3 * desc.environment.gravity_m_s2 * np.dot(
-                self.model.hydro.volume_m3, sub)
-            lo, hi = (mid, hi) if buoyancy < weight else (lo, mid)
-        return 0.5 * (lo + hi)
+
+        def submerged(z: float) -> np.ndarray:
+            q = neutral_configuration(self.model.pin_model, np.array([x, y, z]), q_arm)
+            return self.media.water.submersion(self.dynamics.kinematics(q, v0), self.world)[0]
+
+        def bisect(lo: float, hi: float, below: Callable[[float], bool]) -> float:
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if below(mid) else (lo, mid)
+            return hi
+
+        surface = self.world.water_surface_z
+        full = bisect(surface - 1.0, surface + 1.0, lambda z: submerged(z).min() < 1.0)
+        return bisect(surface - 1.0, full, lambda z: float(np.dot(self.model.hydro.volume_m3, submerged(z))) < weight)
 
     # ----------------------------------------------------------------------------------------- stepping
     def step(self, cmd: ActuatorCommand) -> None:
