@@ -5,7 +5,7 @@ Both ends import this module; it holds no sockets and no physics.
 Plant side (sitl): build a `SensorFrame` per lockstep step and `HilCodec.pack_sensor_frame` it; decode the
 autopilot's replies with `actuator_controls_from_msg` / `joint_torque_from_msg`.
 Autopilot side: feed received messages to `SensorFrameAssembler.add`, which returns a `SensorFrame` when
-the step is complete; answer with `HilCodec.pack_joint_torque` (optional) then `pack_actuator_controls`.
+the step is complete; answer with `HilCodec.pack_step_answer` (joint torques, optional, then actuators).
 
 Per step the plant sends, in this order (HIL_SENSOR last: it closes the step):
 HIL_STATE_QUATERNION (ground truth), AVVMS_JOINT_STATE, AVVMS_DRIVE_STATE, AVVMS_CONTACT_STATE,
@@ -270,6 +270,16 @@ class HilCodec:
     def pack_joint_torque(self, cmd: JointTorqueCommand) -> bytes:
         return self._pack(self.mavlink.MAVLink_avvms_joint_torque_command_message(
             cmd.time_usec, _floats(cmd.torque_n_m, N_JOINTS), LOCKSTEP_FLAG if cmd.lockstep else 0))
+
+    def pack_step_answer(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray,
+                         joint_torque_n_m: np.ndarray | None = None) -> bytes:
+        """The autopilot's lockstep answer to the sensor step `time_usec`: AVVMS_JOINT_TORQUE_COMMAND (if torques
+        are given; once sent, the plant waits for one every step) then HIL_ACTUATOR_CONTROLS, both flagged."""
+        data = b""
+        if joint_torque_n_m is not None:
+            data = self.pack_joint_torque(JointTorqueCommand(time_usec, np.asarray(joint_torque_n_m, float), True))
+        return data + self.pack_actuator_controls(ActuatorControls(time_usec, np.asarray(motor, float),
+                                                                   np.asarray(bevel_rad, float), True))
 
     def pack_statustext(self, text: str, severity: int = 3) -> bytes:
         """STATUSTEXT (default severity 3 = MAV_SEVERITY_ERROR), text cut to 50 characters."""

@@ -130,7 +130,7 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--hil {args.hil}: the plant is a TCP server (tcp://HOST:PORT)")
         stepper, desc = build_stepper(args)
     except (ValueError, KeyError, OSError) as exc:
-        log.error("cannot start: %s", exc)
+        log.error("cannot start: %s", exc.args[0] if isinstance(exc, KeyError) else exc)
         return 2
     server = HilServer(stepper, ServerConfig(host=url.host, port=url.port, speed=args.speed,
                                              torque_limits_n_m=tuple(desc.arm.torque_limits())))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mav_bridge.hil import ActuatorControls, HilCodec, JointTorqueCommand, SensorFrame, SensorFrameAssembler
+from mav_bridge.hil import HilCodec, SensorFrame, SensorFrameAssembler
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 READY_PREFIX = "sitl: listening on "
@@ -167,11 +167,7 @@ class LockstepClient:
     def pack_answer(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray,
                     torque: np.ndarray | None = None) -> bytes:
         """Joint torques (if given, lockstep flag set) then HIL_ACTUATOR_CONTROLS (lockstep) for `time_usec`."""
-        data = b""
-        if torque is not None:
-            data += self.codec.pack_joint_torque(JointTorqueCommand(time_usec, np.asarray(torque, float), True))
-        return data + self.codec.pack_actuator_controls(ActuatorControls(time_usec, np.asarray(motor, float),
-                                                                         np.asarray(bevel_rad, float), True))
+        return self.codec.pack_step_answer(time_usec, motor, bevel_rad, torque)
 
     def answer(self, motor: np.ndarray, bevel_rad: np.ndarray, torque: np.ndarray | None = None) -> None:
         """Answer the current step."""
