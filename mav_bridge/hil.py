@@ -202,10 +202,13 @@ class HilCodec:
         self.mav = self.mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
         self.mav.robust_parsing = True  # garbage, bad CRC and unknown ids come back as MAVLink_bad_data
 
-    def _pack(self, msg: Any) -> bytes:
+    def pack(self, msg: Any) -> bytes:
+        """Bytes of any pymavlink message of the dialect (e.g. a HEARTBEAT), advancing the sequence number."""
         data = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         return bytes(data)
+
+    _pack = pack
 
     def parse(self, data: bytes) -> list[Any]:
         """Messages (and `MAVLink_bad_data` items for what could not be decoded) found in `data`."""
