@@ -103,10 +103,10 @@ class HilServer:
         now = time.monotonic()
         c = self._client
         deadline = now + max_wait_s
-        if c is not None:
-            deadline = min(deadline, c.resend_at)
-        if not self._frame_queued:
+        if not self._frame_queued:  # pacing: the next frame is due at _send_at
             deadline = min(deadline, self._send_at)
+        elif c is not None:  # waiting for the answer: re-send at resend_at
+            deadline = min(deadline, c.resend_at)
         rlist = [self._listener] + ([c.sock] if c is not None else [])
         wlist = [c.sock] if c is not None and c.out else []
         try:
