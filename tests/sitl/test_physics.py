@@ -50,23 +50,39 @@ def run(plant: Plant, cmd: ActuatorCommand, seconds: float) -> None:
         plant.step(cmd)
 
 
+def world_momentum(plant: Plant) -> np.ndarray:
+    """Total spatial momentum (world frame, about the world origin) of the bodies plus their fluid impulse
+    (Kirchhoff: the added mass of a fully submerged body times its twist)."""
+    kin = plant.dynamics.kinematics(plant.data.q, plant.data.v)
+    total = np.zeros(6)
+    for k in range(7):
+        nu = kin.twists[k]
+        h = (plant.model.pin_model.inertias[k + 1] * pin.Motion(nu)).vector + plant.model.hydro.added_mass[k] @ nu
+        linear = kin.rotations[k] @ h[:3]
+        total += np.r_[linear, kin.rotations[k] @ h[3:] + np.cross(kin.positions_ned[k], linear)]
+    return total
+
+
 @pytest.mark.parametrize("integrator", ["heun", "rk4"])
 def test_kinetic_energy_is_conserved_without_gravity_buoyancy_and_damping(desc, integrator):
-    """Torque-free tumbling vehicle + arm, fully submerged (added mass on): ½ζᵀM_totζ constant (MATH.md §3 D3)."""
+    """Torque-free tumbling vehicle + arm, fully submerged (added mass on): ½ζᵀM_totζ constant (MATH.md §3 D3);
+    the momentum of bodies + fluid is conserved too, which checks the added-mass Coriolis term C_A."""
     off = PhysicsSwitches(gravity=False, buoyancy=False, damping=False, contact=False, joint_limits=False)
     plant = Plant(PlantModel.from_description(desc, perturb=False, switches=off), make_world("pool"), domain="swim",
                   integrator=integrator)
     plant.data.q[2] = 5.0
     plant.data.v = np.array([0.3, -0.2, 0.1, 0.5, -0.4, 0.3, 0.3, -0.2, 0.4, 0.5, -0.6, 0.7])
     plant.data.motor_speed[:] = 0.0
-    e0 = plant.kinetic_energy()
+    e0, h0 = plant.kinetic_energy(), world_momentum(plant)
     cmd = hold(plant)
-    energies = []
+    energies, momenta = [], []
     for _ in range(10):
         run(plant, cmd, 1.0)
         assert plant.data.body_submerged_fraction.min() == 1.0
         energies.append(plant.kinetic_energy())
+        momenta.append(world_momentum(plant))
     assert np.max(np.abs(np.array(energies) / e0 - 1.0)) < 1e-6
+    assert np.max(np.linalg.norm(np.array(momenta) - h0, axis=1)) < 1e-5 * np.linalg.norm(h0)
     assert np.linalg.norm(plant.data.q[7:] - desc.arm.stow_rad) > 1.0  # the arm really moved
 
 
