@@ -181,3 +181,24 @@ def test_equal_wheel_speeds_drive_straight_at_wheel_speed_times_radius(desc):
     yaw = pin.rpy.matrixToRpy(plant.rotation())[2]
     assert abs(yaw) < np.deg2rad(0.5)
     assert plant.data.normal_force.sum() == pytest.approx(plant.model.description.total_mass_kg * G, rel=0.01)
+
+
+def test_faster_right_wheels_turn_the_vehicle_left(desc):
+    plant = Plant(PlantModel.from_description(desc, perturb=False), make_world("flat"), domain="drive")
+    right = plant.units.positions_m[:, 1] > 0.0
+    run(plant, hold(plant, motor=np.where(right, 0.5, 0.2)), 2.0)
+    assert plant.data.v[0] > 0.3  # forward
+    assert plant.data.v[5] < -0.1  # yaw rate (FRD z down): negative = turning left
+
+
+def test_hull_floats_at_its_analytic_draft(desc):
+    """Box hull, massless arm: submerged fraction f = m / (ρ V), centre of buoyancy (f − ½) H below the surface."""
+    body = hull_only(desc)
+    plant = Plant(PlantModel.from_description(body, perturb=False), make_world("pool"), domain="swim")
+    f = body.body.mass_kg / (body.environment.water_density_kg_m3 * body.body.volume_m3)
+    assert 0.0 < f < 1.0
+    run(plant, hold(plant), 3.0)
+    cb_depth = plant.position_ned()[2] + body.body.centre_of_buoyancy_m[2] - plant.world.water_surface_z
+    assert plant.data.submerged_fraction == pytest.approx(f, abs=1e-4)
+    assert cb_depth == pytest.approx((f - 0.5) * body.body.height_m, abs=1e-4)
+    assert np.linalg.norm(plant.data.v) < 1e-3
