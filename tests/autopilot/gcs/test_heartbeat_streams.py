@@ -45,10 +45,16 @@ def test_streams_present_with_consistent_values(harness):
     assert gpi.lat > 473977420  # north of home
     lpn = harness.wait("LOCAL_POSITION_NED")
     assert (round(lpn.x, 3), round(lpn.y, 3), round(lpn.z, 3)) == (3.0, -2.0, -5.0)
-    for kind in ("ATTITUDE", "ATTITUDE_QUATERNION", "SYS_STATUS", "BATTERY_STATUS", "EXTENDED_SYS_STATE",
-                 "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "MISSION_CURRENT", "CURRENT_MODE",
-                 "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE", "AVVMS_END_EFFECTOR", "AVVMS_DOMAIN_STATUS"):
-        assert harness.wait(kind, timeout=3.0) is not None, kind
+    wanted = {"ATTITUDE", "ATTITUDE_QUATERNION", "SYS_STATUS", "BATTERY_STATUS", "EXTENDED_SYS_STATE",
+              "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "MISSION_CURRENT", "CURRENT_MODE",
+              "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE", "AVVMS_END_EFFECTOR", "AVVMS_DOMAIN_STATUS"}
+    seen: set[str] = set()
+    deadline = time.monotonic() + 3.0  # the slowest default streams run at 0.5 Hz
+    while not wanted <= seen and time.monotonic() < deadline:
+        m = harness.client.recv_match(blocking=True, timeout=0.1)
+        if m is not None:
+            seen.add(m.get_type())
+    assert wanted <= seen, wanted - seen
     ss = harness.wait("SYS_STATUS")
     assert ss.onboard_control_sensors_health & 0x10000000  # PREARM_CHECK healthy
     assert ss.onboard_control_sensors_health & 0x20  # GPS healthy in the air
