@@ -104,8 +104,7 @@ def test_request_message_ack_then_message(harness):
     assert ack.result == 0
     modes = [harness.wait("AVAILABLE_MODES") for _ in range(8)]
     assert all(m is not None for m in modes)
-    assert {m.mode_name.rstrip("\x00") if isinstance(m.mode_name, str) else m.mode_name for m in modes} >= {
-        "Hold", "Mission", "Takeoff"}
+    assert {m.mode_name for m in modes} >= {"Hold", "Mission", "Takeoff", "Land", "Return", "Offboard"}
     assert modes[0].number_modes == 8
     ack, _ = harness.command(410)
     assert ack.result == 0 and harness.wait("HOME_POSITION", timeout=1.0) is not None
