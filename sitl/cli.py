@@ -52,6 +52,7 @@ class PlantStepper:
     def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int):
         self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
         self.step_index = 0
+        self.failures = 0  # plant steps that raised or diverged (not taken)
         self.frame_bytes = self._encode()
 
     @property
@@ -69,18 +70,25 @@ class PlantStepper:
                                             bevel_rad=np.array(bevel_rad, dtype=float),
                                             joint_torque=np.array(joint_torque, dtype=float)))
             finite = bool(np.all(np.isfinite(self.plant.data.q)) and np.all(np.isfinite(self.plant.data.v)))
-        except Exception:
-            log.exception("plant step at t=%.3f s failed: state restored, step not taken", self.time_usec / 1e6)
-            self.plant.data = before
+        except Exception as exc:  # PhysicsError or a bug: never crash the plant, never take the step
+            self._failed(f"plant step at t={self.time_usec / 1e6:.3f} s failed ({exc!r})", before, traceback=True)
             return False
         if not finite:
-            log.error("plant state diverged (non-finite) at t=%.3f s with motor %s bevel %s torque %s: state restored, "
-                      "step not taken", self.time_usec / 1e6, motor.tolist(), bevel_rad.tolist(), joint_torque.tolist())
-            self.plant.data = before
+            self._failed(f"plant state diverged (non-finite) at t={self.time_usec / 1e6:.3f} s with motor "
+                         f"{motor.tolist()} bevel {bevel_rad.tolist()} torque {joint_torque.tolist()}", before, False)
             return False
         self.step_index += 1
         self.frame_bytes = self._encode()
         return True
+
+    def _failed(self, what: str, before: Any, traceback: bool) -> None:
+        """Restore the state from before the step; log the first failure with its traceback, later ones briefly."""
+        self.plant.data = before
+        self.failures += 1
+        if self.failures == 1:
+            log.error("%s: state restored, step not taken", what, exc_info=traceback)
+        else:
+            log.debug("%s: state restored, step not taken (failure %d)", what, self.failures)
 
     def _encode(self) -> bytes:
         frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6)
