@@ -3,7 +3,8 @@
 The default "amphibious" world fits the paper's phases (MATH.md §0):
 
 - land plateau: ground at z = 0 for x <= 0 (the land phase runs at x = -6 ... -2 m);
-- shore: a straight ramp from z = 0 at x = 0 down to the basin floor z = +3 m at x = 4 m (flight over it);
+- shore: a straight ramp from z = 0 at x = 0 down to the basin floor z = +3 m at x = 4 m (slope 0.75, 36.9°:
+  steep for the wheels (μ = 0.8), the paper flies over it);
 - water basin: floor at z = +3 m for x >= 4 m; the water surface is at z = +0.5 m everywhere (half a
   metre below the plateau, so the plateau is dry and the water meets the ramp at x = 0.667 m);
 - current and wind: constant, uniform fields, zero unless set (the paper's current is [0.35, 0.1, 0] m/s).
