@@ -11,7 +11,7 @@ import pytest
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.geometry import unit_axes_frd
 from autopilot.vehicle.loader import load_description
-from sitl.model import ROLE_ROTOR, ROLE_WHEEL, ActuatorCommand, PhysicsSwitches, PlantModel
+from sitl.model import ROLE_ROTOR, ROLE_THRUSTER, ROLE_WHEEL, ActuatorCommand, PhysicsSwitches, PlantModel
 from sitl.plant import Plant
 from sitl.world import make_world
 
@@ -202,3 +202,14 @@ def test_hull_floats_at_its_analytic_draft(desc):
     assert plant.data.submerged_fraction == pytest.approx(f, abs=1e-4)
     assert cb_depth == pytest.approx((f - 0.5) * body.body.height_m, abs=1e-4)
     assert np.linalg.norm(plant.data.v) < 1e-3
+
+
+def test_driving_down_the_shore_ends_afloat_with_the_units_as_thrusters(desc):
+    """Land -> water through the partial-submersion range: finite, rolls down the ramp, floats."""
+    plant = Plant(PlantModel.from_description(desc, np.random.default_rng(4)), make_world(), domain="drive")
+    plant.data.q[0] = -0.5
+    run(plant, hold(plant, motor=np.full(6, 0.3)), 3.5)
+    assert np.all(np.isfinite(plant.data.q)) and np.all(np.isfinite(plant.data.v))
+    assert plant.position_ned()[0] > 0.667  # past the waterline on the ramp
+    assert plant.data.submerged_fraction > 0.5
+    assert np.any(plant.data.role == ROLE_THRUSTER)
