@@ -5,7 +5,9 @@ numbers depend on the machine and its load. Stage inputs are real: sensor frames
 HIL bytes, the paper's water trajectory (IK), references and perturbed states along the paper's air and
 water paths (controllers, the ones `ControlStack` builds), the SMC's wrenches at noisy measured bevels
 (allocation). The whole step is `AutopilotLoop.step` in the paper script, run in process against the SITL
-stepper (no sockets, as /tmp/dbg/run.py); the HIL figure runs the real `avvms sitl` + `avvms autopilot`.
+stepper (no sockets, the lead's debug-harness way), with the stages inside the loop timed by wrapping the
+loop's own objects; the HIL figure runs the real `avvms sitl` + `avvms autopilot` through the scenario
+runner (its wall time includes the autopilot's start-up).
 """
 
 from __future__ import annotations
