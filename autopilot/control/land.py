@@ -1,13 +1,16 @@
-"""Drive (land) mode: x, y, ψ tracking with skid-steer wheel speed set-points (MATH.md §4.3).
+"""Drive (land) mode: planar (x, y, ψ) errors, the skid-steer wheel realisation and the kinematic law (MATH.md §4.3).
 
-The wheels are speed-controlled (the plant's wheel channel is a forward rolling speed set-point
-u·wheel_max_speed, positive = rolling towards body +x), so the land controller works at the velocity
-level: a Kanayama-type tracking law (Kanayama et al. 1990) turns the planar pose error into a body
-forward speed v and yaw rate r, and rigid planar kinematics give each wheel's rolling speed
-v_i = v − χ r y_i (χ ≥ 1: effective track widening of a skid-steer turn). z, roll and pitch are held by
-the ground; the arm is locked at the reference's joint angles by a joint PD with the nominal gravity
-feed-forward. The reported planar wrench is the effort the commanded velocity change asks of the planar
-model M_p = diag(m, m, I_z) (for logging and allocation checks; the wheels take the speeds).
+Shared by the land SMC (`land_smc`) and the land PID (`land_pid`):
+- `planar_errors`: the Kanayama errors (e_x, e_y, e_ψ) in the current body frame (Kanayama et al. 1990) plus the
+  reference's forward speed/acceleration along its heading and its yaw rate;
+- `kanayama_velocity`: the tracking law's body forward speed and yaw rate and their analytic time derivatives
+  (measured v, r only); the kinematic `LandController` sends it straight to the wheels, the SMC uses it as
+  its virtual reference velocity;
+- `WheelRealisation`: the plant's wheels are speed-controlled (wheel channel = forward rolling speed set-point
+  u·wheel_max_speed, positive = rolling towards body +x), so a dynamic law's desired body acceleration α and
+  planar wrench [F_x, M_z] become wheel speeds (see its docstring);
+- `ArmHold`: the arm locked at the reference's joint angles (joint PD + nominal gravity feed-forward).
+Wheels: unit i at (x_i, y_i) in FRD (units 0-2 at y > 0), rolling speed of its hub v_i = v − r y_i.
 """
 
 from __future__ import annotations
@@ -31,8 +34,146 @@ def wrap_angle(angle: float) -> float:
 
 
 @dataclass(frozen=True)
+class PlanarErrors:
+    """Body-frame pose errors and the reference's planar rates (m, rad, m/s, rad/s, m/s², rad/s²)."""
+
+    e_x: float
+    e_y: float
+    e_psi: float
+    v_ref: float  # reference speed along its heading
+    a_ref: float  # its time derivative (tangential acceleration)
+    r_ref: float  # reference yaw rate (about world down)
+    r_ref_dot: float
+    v: float  # measured forward speed
+    v_lat: float  # measured lateral speed
+    r: float  # measured yaw rate
+
+
+def planar_errors(reference: Reference, estimate: StateEstimate) -> PlanarErrors:
+    rot = quat_to_matrix(estimate.q[3:7])
+    rot_d, pd_dot, pd_ddot = reference.world_translation()
+    psi, psi_d = yaw_of(rot), yaw_of(rot_d)
+    c, s = np.cos(psi), np.sin(psi)
+    dx, dy = reference.q[0] - estimate.q[0], reference.q[1] - estimate.q[1]
+    cd, sd = np.cos(psi_d), np.sin(psi_d)
+    v_world = rot @ estimate.v[:3]
+    w_world = rot @ estimate.v[3:6]
+    return PlanarErrors(
+        e_x=float(c * dx + s * dy), e_y=float(-s * dx + c * dy), e_psi=wrap_angle(psi_d - psi),
+        v_ref=float(cd * pd_dot[0] + sd * pd_dot[1]), a_ref=float(cd * pd_ddot[0] + sd * pd_ddot[1]),
+        r_ref=float((rot_d @ reference.v[3:6])[2]), r_ref_dot=float((rot_d @ reference.a[3:6])[2]),
+        v=float(c * v_world[0] + s * v_world[1]), v_lat=float(-s * v_world[0] + c * v_world[1]), r=float(w_world[2]))
+
+
+def kanayama_velocity(e: PlanarErrors, k_x: float, k_y: float, k_psi: float) -> tuple[np.ndarray, np.ndarray]:
+    """([v_s, r_s], [v̇_s, ṙ_s]): v_s = v_ref cos e_ψ + k_x e_x, r_s = r_ref + v_ref k_y e_y + k_ψ sin e_ψ.
+
+    Derivatives from the error kinematics ė_x = r e_y − v + v_ref cos e_ψ, ė_y = −r e_x + v_ref sin e_ψ,
+    ė_ψ = r_ref − r (measured v, r; Kanayama et al. 1990, eq. 5).
+    """
+    ce, se = np.cos(e.e_psi), np.sin(e.e_psi)
+    de_x = e.r * e.e_y - e.v + e.v_ref * ce
+    de_y = -e.r * e.e_x + e.v_ref * se
+    de_psi = e.r_ref - e.r
+    rates = np.array([e.v_ref * ce + k_x * e.e_x, e.r_ref + e.v_ref * k_y * e.e_y + k_psi * se])
+    accel = np.array([e.a_ref * ce - e.v_ref * se * de_psi + k_x * de_x,
+                      e.r_ref_dot + k_y * (e.a_ref * e.e_y + e.v_ref * de_y) + k_psi * ce * de_psi])
+    return rates, accel
+
+
+@dataclass(frozen=True)
+class TyreParams:
+    """Nominal tyre model of the realisation (MATH.md §4.3, §11.4; the slip scales are [assume] values)."""
+
+    slip_velocity_m_s: float = 0.05  # longitudinal: F = μ_x N tanh(slip / v_sl)
+    lateral_velocity_m_s: float = 0.03  # lateral: F = −μ_l N tanh(v_lat / ε_l)
+    max_friction_use: float = 0.9  # |F_i| ≤ this · μ_x N_i in the slip inverse
+    model_speed_margin_m_s: float = 0.2  # anti-windup: |v_c − v| ≤ margin (m/s), |r_c − r| ≤ margin / track
+
+
+class WheelRealisation:
+    """Desired body acceleration α = [v̇, ṙ] and planar wrench τ = [F_x, M_z] -> six forward wheel speeds.
+
+    The wheels are a stiff speed loop (tyre slip stiffness μ_x N / v_sl ≈ 550 N/(m/s) against a 4.6 kg body),
+    so the body velocity follows the wheels' rolling speed and the wheel set-point is:
+    1. the nominal planar model's velocity (v_c, r_c) = ∫ α dt (M_p α = the inertial part of τ), kept within
+       `model_speed_margin` of the measured velocity (anti-windup when the plant cannot follow);
+    2. plus the slip that transmits τ: τ split over the wheels by the least-norm F_i with Σ F_i = F_x,
+       −Σ y_i F_i = M_z, plus the rolling resistance f_r N_i; slip_i = v_sl atanh(F_i / (μ_x N_i)), N_i = m g / 6;
+    3. plus a lead T (α_v − α_r y_i) for the motor lag, the tyre lag v_sl / (μ_x g) and half a ZOH period.
+    Speeds are scaled together to ±wheel_max_speed (keeps the turn radius); `saturated` reports it.
+    """
+
+    def __init__(self, drives: DrivesDescription, mass_kg: float, gravity_m_s2: float, dt_s: float,
+                 tyre: TyreParams | None = None):
+        self.tyre = tyre or TyreParams()
+        pos = drives.unit_positions_m()
+        self.wheel_x_m, self.wheel_y_m = pos[:, 0], pos[:, 1]
+        self.radius_m = drives.wheel_radius_m
+        self.max_speed_rad_s = drives.wheel_max_speed_rad_s
+        self.normal_n = mass_kg * gravity_m_s2 / 6.0
+        self.mu_x, self.mu_l = drives.longitudinal_friction, drives.lateral_friction
+        self.f_r = drives.rolling_resistance
+        self.lead_s = drives.motor_time_constant_s + self.tyre.slip_velocity_m_s / (self.mu_x * gravity_m_s2) + dt_s / 2
+        b = np.vstack([np.ones(6), -self.wheel_y_m])
+        self.split = b.T @ np.linalg.inv(b @ b.T)  # (6, 2): least-norm wheel forces of [F_x, M_z]
+        self.track_m = float(np.max(np.abs(self.wheel_y_m)))
+        self.model_rates: np.ndarray | None = None  # (v_c, r_c)
+        self.saturated = False
+
+    def reset(self) -> None:
+        self.model_rates, self.saturated = None, False
+
+    def scrub_moment(self, r: float) -> float:
+        """Yaw moment (N m) the lateral tyres oppose to a pure turn at rate r (rad/s): Σ x_i μ_l N tanh(x_i r/ε)."""
+        x = self.wheel_x_m
+        return float(np.sum(x * self.mu_l * self.normal_n * np.tanh(x * r / self.tyre.lateral_velocity_m_s)))
+
+    def wheel_speeds(self, accel: np.ndarray, wrench: np.ndarray, measured: np.ndarray, dt: float) -> np.ndarray:
+        """(6,) rolling speeds (rad/s). accel = [v̇, ṙ], wrench = [F_x, M_z], measured = [v, r]; dt = elapsed s."""
+        t = self.tyre
+        if self.model_rates is None or dt <= 0.0:
+            self.model_rates = measured.copy()
+        else:
+            margin = np.array([t.model_speed_margin_m_s, t.model_speed_margin_m_s / self.track_m])
+            self.model_rates = np.clip(self.model_rates + accel * dt, measured - margin, measured + margin)
+        v_c, r_c = self.model_rates
+        hub = v_c - r_c * self.wheel_y_m
+        force = self.split @ wrench + self.f_r * self.normal_n * np.tanh(hub / t.lateral_velocity_m_s)
+        use = np.clip(force / (self.mu_x * self.normal_n), -t.max_friction_use, t.max_friction_use)
+        rolling = hub + t.slip_velocity_m_s * np.arctanh(use) + self.lead_s * (accel[0] - accel[1] * self.wheel_y_m)
+        speed = rolling / self.radius_m
+        peak = float(np.max(np.abs(speed)))
+        self.saturated = peak > self.max_speed_rad_s
+        if self.saturated:
+            speed *= self.max_speed_rad_s / peak
+        return speed
+
+
+class ArmHold:
+    """Arm locked at the reference's joint angles: nominal gravity + PD with K_P = G ω², K_D = 2 G ω."""
+
+    def __init__(self, nominal: NominalModel, gains: np.ndarray, bandwidth_rad_s: float):
+        self.nominal, self.data = nominal, nominal.create_data()
+        self.kp, self.kd = gains[6:] * bandwidth_rad_s**2, gains[6:] * 2.0 * bandwidth_rad_s
+
+    def torque(self, reference: Reference, estimate: StateEstimate) -> np.ndarray:
+        zero = np.zeros(12)
+        hold = law_terms(self.nominal, self.data, estimate.q, zero, zero, zero, np.zeros(3))[6:]
+        return hold + self.kp * (reference.q[7:] - estimate.q[7:]) + self.kd * (reference.v[6:] - estimate.v[6:])
+
+
+def elapsed_s(last_t: float | None, t: float, dt_nominal: float) -> float:
+    """Control period from the estimate's time stamps (0 on the first call; nominal when they jump)."""
+    if last_t is None:
+        return 0.0
+    step = t - last_t
+    return step if 0.0 < step <= 5.0 * dt_nominal else dt_nominal
+
+
+@dataclass(frozen=True)
 class LandParams:
-    """Tracking gains (Kanayama form) and skid-steer constants."""
+    """Kinematic law: Kanayama gains and the skid-steer constant."""
 
     k_x: float = 2.0  # 1/s: along-track error -> forward speed
     k_y: float = 16.0  # 1/m^2: cross-track error -> yaw rate (times the reference speed)
@@ -43,20 +184,17 @@ class LandParams:
 
 
 class LandController:
-    """Skid-steer tracking of (x, y, ψ); outputs per-unit forward wheel speeds (rad/s)."""
+    """Kinematic skid-steer tracking (velocity level): the Kanayama rates straight to the wheels, v_i = v − χ r y_i."""
 
     def __init__(self, nominal: NominalModel, drives: DrivesDescription, q0: np.ndarray,
                  params: LandParams | None = None):
-        self.nominal = nominal
         self.params = params or LandParams()
         self.wheel_y_m = drives.unit_positions_m()[:, 1]
         self.wheel_radius_m = drives.wheel_radius_m
         self.wheel_max_speed_rad_s = drives.wheel_max_speed_rad_s
         gains = inertia_diagonal(nominal, np.asarray(q0, float))
         self.planar_inertia = gains[[0, 1, 5]]  # m, m, I_z (kg, kg m^2)
-        w = self.params.joint_hold_bandwidth_rad_s
-        self.hold_kp, self.hold_kd = gains[6:] * w * w, gains[6:] * 2.0 * w
-        self._nominal_data = nominal.create_data()
+        self.arm = ArmHold(nominal, gains, self.params.joint_hold_bandwidth_rad_s)
         self._last = ControlOutput(np.zeros(6), np.zeros(6), np.zeros(6))
 
     def reset(self) -> None:
@@ -65,18 +203,8 @@ class LandController:
     def body_rates(self, reference: Reference, estimate: StateEstimate) -> tuple[float, float]:
         """Commanded forward speed v (m/s) and yaw rate r (rad/s) from the planar tracking law."""
         p = self.params
-        rot = quat_to_matrix(estimate.q[3:7])
-        rot_d, pd_dot, _ = reference.world_translation()
-        psi, psi_d = yaw_of(rot), yaw_of(rot_d)
-        c, s = np.cos(psi), np.sin(psi)
-        dx, dy = reference.q[0] - estimate.q[0], reference.q[1] - estimate.q[1]
-        e_x, e_y = c * dx + s * dy, -s * dx + c * dy
-        e_psi = wrap_angle(psi_d - psi)
-        v_ref = float(np.cos(psi_d) * pd_dot[0] + np.sin(psi_d) * pd_dot[1])  # along the desired heading
-        r_ref = float((rot_d @ reference.v[3:6])[2])  # yaw rate about world down
-        v = v_ref * np.cos(e_psi) + p.k_x * e_x
-        r = r_ref + v_ref * p.k_y * e_y + p.k_psi * np.sin(e_psi)
-        return float(v), float(r)
+        rates, _ = kanayama_velocity(planar_errors(reference, estimate), p.k_x, p.k_y, p.k_psi)
+        return float(rates[0]), float(rates[1])
 
     def wheel_speeds(self, v: float, r: float) -> np.ndarray:
         """Forward rolling speeds (rad/s) of the six units, clamped to ±wheel_max_speed, scaled together."""
@@ -95,8 +223,5 @@ class LandController:
         wrench = np.zeros(6)
         wrench[0] = self.planar_inertia[0] * k * (v - estimate.v[0])
         wrench[5] = self.planar_inertia[2] * k * (r - estimate.v[5])
-        zero = np.zeros(12)
-        hold = law_terms(self.nominal, self._nominal_data, estimate.q, zero, zero, zero, np.zeros(3))[6:]
-        hold += self.hold_kp * (reference.q[7:] - estimate.q[7:]) + self.hold_kd * (reference.v[6:] - estimate.v[6:])
-        self._last = ControlOutput(wrench, hold, wheels)
+        self._last = ControlOutput(wrench, self.arm.torque(reference, estimate), wheels)
         return self._last
