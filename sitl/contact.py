@@ -25,6 +25,7 @@ from autopilot.vehicle.hydrodynamics import cross
 from sitl.model import ROLE_WHEEL, ContactParameters
 from sitl.world import World
 
+CLEARANCE_M = 0.2  # contact points higher than this above the ground cannot touch it within a substep
 _E_X = np.array([1.0, 0.0, 0.0])
 _BITS = 1 << np.arange(6)
 
@@ -56,10 +57,15 @@ class GroundContact:
     positions_m: np.ndarray  # (6, 3) FRD unit centres
 
     def frames(self, rotation: np.ndarray, position_ned: np.ndarray, unit_axes_frd: np.ndarray,
-               roles: np.ndarray, world: World) -> ContactFrames:
+               roles: np.ndarray, world: World) -> ContactFrames | None:
         """Contact frames under the units: e_roll = body x without its component along the unit axis (wheel:
-        the rolling direction), projected onto the ground plane; e_lat = n x e_roll."""
-        x = position_ned[0] + self.positions_m @ rotation[0]
+        the rolling direction), projected onto the ground plane; e_lat = n x e_roll. None when every contact
+        point is more than CLEARANCE_M above the ground (no contact within a substep)."""
+        hubs = position_ned + self.positions_m @ rotation.T
+        x = hubs[:, 0]
+        gap = world.ground_height_ned(x, hubs[:, 1]) - hubs[:, 2] - self.drives.wheel_radius_m
+        if (gap > CLEARANCE_M).all():
+            return None
         slope = world.ground_slope(x)
         inv = 1.0 / np.sqrt(1.0 + slope * slope)
         normal = np.zeros((6, 3))
@@ -72,9 +78,11 @@ class GroundContact:
         forward = np.where((norm > 1e-6)[:, None], forward / np.maximum(norm, 1e-6)[:, None], _E_X)  # nose down
         return ContactFrames(np.stack([normal, forward, cross(normal, forward)], axis=1), inv, wheel)
 
-    def evaluate(self, frames: ContactFrames, rotation: np.ndarray, position_ned: np.ndarray,
+    def evaluate(self, frames: ContactFrames | None, rotation: np.ndarray, position_ned: np.ndarray,
                  twist_body: np.ndarray, wheel_speed: np.ndarray, world: World) -> ContactResult:
         """Contact wrench on the base for base pose (R, p) and base twist [v; w] (FRD)."""
+        if frames is None:
+            return NO_CONTACT
         d, k = self.drives, self.params
         r_w = d.wheel_radius_m
         lever = self.positions_m @ rotation.T  # hubs relative to the base origin, world

@@ -98,10 +98,10 @@ class DriveUnits:
                   + submerged * d.water_thrust_coefficient * d.water_moment_constant_m) * w2
         force = axes * thrust[:, None]
         # RotorS rotor drag on the airspeed perpendicular to the axis (MATH.md §4.1)
-        v_hub = twist_body[:3] + cross(twist_body[3:], self.positions_m) - air_velocity_body
-        v_perp = v_hub - np.sum(v_hub * axes, axis=1)[:, None] * axes
-        spinning = np.where(roles == ROLE_WHEEL, 0.0, np.abs(speed))
-        force = force - (d.rotor_drag_coefficient * dry * spinning)[:, None] * v_perp
+        drag = np.where(roles == ROLE_WHEEL, 0.0, d.rotor_drag_coefficient * dry * np.abs(speed))
+        if drag.any():
+            v_hub = twist_body[:3] + cross(twist_body[3:], self.positions_m) - air_velocity_body
+            force = force - drag[:, None] * (v_hub - (v_hub * axes).sum(axis=1)[:, None] * axes)
         moment = cross(self.positions_m, force) + (self.spin * torque)[:, None] * axes
         wrench = np.concatenate([force.sum(axis=0), moment.sum(axis=0)])
         return UnitLoads(thrust, wrench, np.abs(torque * speed))
