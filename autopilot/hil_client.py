@@ -53,7 +53,7 @@ class HilClient:
             self._assembler = SensorFrameAssembler()
             mav = self.codec.mavlink
             # PX4 sends a HEARTBEAT first to start the simulator's sensor stream (HIL_AND_BRIDGE_ANCHORS §1.1).
-            sock.sendall(self.codec._pack(mav.MAVLink_heartbeat_message(
+            sock.sendall(self.codec.pack(mav.MAVLink_heartbeat_message(
                 mav.MAV_TYPE_GENERIC, mav.MAV_AUTOPILOT_PX4, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 0, 3)))
             log.info("HIL link connected to %s", self.url)
             return True
