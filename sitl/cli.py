@@ -33,6 +33,18 @@ def _positive(text: str) -> float:
     return value
 
 
+def _vector3(text: str) -> tuple[float, float, float]:
+    """`N,E,D` (m/s, world NED): three finite numbers separated by commas."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(part) for part in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected N,E,D (three numbers, m/s)") from None
+    if len(values) != 3 or not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected N,E,D (three finite numbers, m/s)")
+    return values  # type: ignore[return-value]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flags(parser, "hil", "seed", "speed", "domain", "world", "vehicle", "home", "instance", "log-dir")
     parser.add_argument("--control-rate", type=_positive, default=125.0, metavar="HZ",
@@ -41,6 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fixed physics integration rate, a multiple of the control rate (default 500 Hz)")
     parser.add_argument("--gps-rate", type=_positive, default=25.0, metavar="HZ",
                         help="HIL_GPS rate, every round(control/gps)-th step (default 25 Hz)")
+    parser.add_argument("--current", type=_vector3, default=(0.0, 0.0, 0.0), metavar="N,E,D",
+                        help="uniform water current (m/s, world NED; default 0,0,0; =-0.2,0,0 for a leading minus)")
+    parser.add_argument("--wind", type=_vector3, default=(0.0, 0.0, 0.0), metavar="N,E,D",
+                        help="uniform wind (m/s, world NED; default 0,0,0; =-2,0,0 for a leading minus)")
     parser.add_argument("--no-perturb", action="store_true",
                         help="true parameters = the description (no seeded perturbation)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
@@ -117,6 +133,8 @@ def build_stepper(args: argparse.Namespace) -> tuple[PlantStepper, Any]:
     plant_rng, sensor_rng = np.random.default_rng(args.seed).spawn(2)
     model = PlantModel.from_description(desc, plant_rng, perturb=not args.no_perturb)
     world = make_world(args.world)
+    world.set_current(np.array(args.current, dtype=float))
+    world.set_wind(np.array(args.wind, dtype=float))
     period_us = int(round(1e6 / args.control_rate))
     plant = Plant(model, world, domain=args.domain, control_period_s=period_us / 1e6, physics_rate_hz=args.physics_rate)
     origin = GeodeticOrigin(*args.home)
@@ -154,8 +172,9 @@ def main(args: argparse.Namespace) -> int:
     except OSError as exc:
         log.error("cannot listen on %s: %s", url, exc)
         return 2
-    log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s",
-             args.domain, args.world, args.seed, args.control_rate, args.physics_rate, args.speed, not args.no_perturb)
+    log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s, "
+             "current %s m/s, wind %s m/s NED", args.domain, args.world, args.seed, args.control_rate,
+             args.physics_rate, args.speed, not args.no_perturb, list(args.current), list(args.wind))
     print(READY_PREFIX + listening, flush=True)
     try:
         server.serve_forever()
