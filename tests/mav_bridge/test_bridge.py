@@ -45,7 +45,8 @@ def test_every_stream_arrives_with_its_content(bridge, sender, session):
     send_heartbeat(mav, custom_mode=3 << 24 | 4 << 16 | 2 << 8, armed=True)  # AUTO.LOITER
     assert c.wait_for(lambda: all(c.of(f"avvms/1/{s}") for s in ("pose", "joints", "ee", "drives", "statustext"))
                       and any(p.get("landed_state") and p.get("mission") and p["nav_mode"]["sub"] == 3
-                              and p.get("domain_status") for p in c.of("avvms/1/status")))
+                              and p.get("domain_status") for p in c.of("avvms/1/status"))
+                      and any(p["fields"]["custom_mode"] >> 24 == 3 for p in c.of("avvms/1/mavlink/HEARTBEAT")))
     pose = c.of("avvms/1/pose")[-1]
     assert pose["t"] == 1.004 and pose["position_ned"] == [1.0, 2.0, -3.0]
     assert np.allclose(pose["velocity_ned"], [0.5, -0.5, 0.25]) and np.allclose(pose["q"], [S45, 0, 0, S45])
@@ -195,8 +196,10 @@ def test_garbage_truncated_and_unknown_ids_do_not_crash_it(bridge, sender, sessi
     nan_pose = [p for p in c.of("avvms/1/pose") if p["t"] == 0.002]
     assert nan_pose[0]["q"][0] is None and nan_pose[0]["rpy"] == [None, None, None]
     assert nan_pose[0]["angular_velocity_frd"][0] is None
+    # mavlink/* has a lower priority than pose: it may arrive after the later pose
+    assert c.wait_for(lambda: bool(c.of("avvms/1/mavlink/UNKNOWN_45999")))
     unknown = c.of("avvms/1/mavlink/UNKNOWN_45999")
-    assert unknown and unknown[0]["msgid"] == 45_999 and unknown[0]["fields"]["payload_hex"].startswith("fd03")
+    assert unknown[0]["msgid"] == 45_999 and unknown[0]["fields"]["payload_hex"].startswith("fd03")
     code, err = bridge.stop()
     assert code == 0, err
     summary = [line for line in err.splitlines() if "stopped:" in line][-1]
@@ -214,6 +217,7 @@ def test_two_sysids_on_one_link_keep_their_namespaces(bridge, sender, session):
     assert c.wait_for(lambda: len(c.of("avvms/1/pose")) == 5 and len(c.of("avvms/7/pose")) == 5)
     assert {p["position_ned"][0] for p in c.of("avvms/1/pose")} == {1.0}
     assert {p["position_ned"][0] for p in c.of("avvms/7/pose")} == {7.0}
+    assert c.wait_for(lambda: len(c.of("avvms/7/mavlink/LOCAL_POSITION_NED")) == 5)
     assert {p["sysid"] for p in c.of("avvms/7/mavlink/LOCAL_POSITION_NED")} == {7}
     assert alive_keys(session, "avvms/*/alive", 2) == ["avvms/1/alive", "avvms/7/alive"]
 
