@@ -113,8 +113,10 @@ class VehicleStreams:
         """The status payload if it changed, or (unless `changed_only`) if the period elapsed; else None."""
         if "armed" not in self.status:  # nothing to say before the first vehicle heartbeat
             return None
+        transition = self.status.get("domain_status", {})
         signature = (tuple(repr(self.status.get(k)) for k in _STATUS_SIGNATURE),
-                     repr(self.status.get("health", {}).get("unhealthy")))
+                     repr(self.status.get("health", {}).get("unhealthy")),
+                     repr((transition.get("target"), transition.get("state"))))
         period_due = self.last_status_publish is None or now - self.last_status_publish >= self.status_period_s
         if signature == self.status_signature and (changed_only or not period_due):
             return None
@@ -243,6 +245,5 @@ class VehicleStreams:
 
 _STATUS_MESSAGES = frozenset({"HEARTBEAT", "SYS_STATUS", "BATTERY_STATUS", "EXTENDED_SYS_STATE", "MISSION_CURRENT",
                               "AVVMS_DOMAIN_STATUS"})
-# Discrete status fields whose change triggers an immediate publish (battery voltage and load do not).
-_STATUS_SIGNATURE = ("armed", "nav_mode", "domain", "domain_status", "landed_state", "system_status", "mission",
-                     "vehicle_type")
+# Discrete status fields whose change triggers an immediate publish (battery, load, transition progress do not).
+_STATUS_SIGNATURE = ("armed", "nav_mode", "domain", "landed_state", "system_status", "mission", "vehicle_type")

@@ -84,6 +84,10 @@ def test_status_published_on_change_and_periodically():
     assert v.status_due(0.6)["nav_mode"]["name"] == "POSCTL"
     landed = parse(M.MAVLink_extended_sys_state_message(0, 1))
     assert [p["landed_state"]["name"] for _, p in v.ingest(landed, 0.7)] == ["ON_GROUND"]
+    progress = [parse(M.MAVLink_avvms_domain_status_message(0, 2, 3, 1, f)) for f in (0.1, 0.2, 0.3)]
+    assert [s for s, _ in v.ingest(progress[0], 0.8)] == ["status"]  # transition started
+    assert v.ingest(progress[1], 0.81) == [] and v.ingest(progress[2], 0.82) == []  # progress alone: periodic only
+    assert v.status_due(1.4)["domain_status"]["progress"] > 0.29
     gcs = parse(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), sysid=255)
     assert VehicleStreams(255, M.enums).ingest(gcs, 0.0) == []  # a GCS heartbeat is not a vehicle
 
