@@ -64,7 +64,7 @@ class GroundContact:
         hubs = position_ned + self.positions_m @ rotation.T
         x = hubs[:, 0]
         gap = world.ground_height_ned(x, hubs[:, 1]) - hubs[:, 2] - self.drives.wheel_radius_m
-        if (gap > CLEARANCE_M).all():
+        if np.count_nonzero(gap <= CLEARANCE_M) == 0:
             return None
         slope = world.ground_slope(x)
         inv = 1.0 / np.sqrt(1.0 + slope * slope)
@@ -76,7 +76,9 @@ class GroundContact:
         forward = forward - (forward * normal).sum(axis=1)[:, None] * normal
         norm = np.sqrt((forward * forward).sum(axis=1))
         forward = np.where((norm > 1e-6)[:, None], forward / np.maximum(norm, 1e-6)[:, None], _E_X)  # nose down
-        return ContactFrames(np.stack([normal, forward, cross(normal, forward)], axis=1), inv, wheel)
+        axes = np.empty((6, 3, 3))
+        axes[:, 0], axes[:, 1], axes[:, 2] = normal, forward, cross(normal, forward)
+        return ContactFrames(axes, inv, wheel)
 
     def evaluate(self, frames: ContactFrames | None, rotation: np.ndarray, position_ned: np.ndarray,
                  twist_body: np.ndarray, wheel_speed: np.ndarray, world: World) -> ContactResult:
@@ -89,7 +91,7 @@ class GroundContact:
         hubs = position_ned + lever
         pen_z = hubs[:, 2] + r_w - world.ground_height_ned(hubs[:, 0], hubs[:, 1])
         touching = pen_z > 0.0
-        if not touching.any():
+        if np.count_nonzero(touching) == 0:
             return NO_CONTACT
         w_ned = rotation @ twist_body[3:]
         v_hub = rotation @ twist_body[:3] + cross(w_ned, lever)
@@ -106,8 +108,10 @@ class GroundContact:
             * np.tanh((v_roll - wheel_speed * r_w) / k.slip_velocity_m_s)
         f_roll = d.rolling_resistance * n_force * np.tanh(v_roll / k.lateral_velocity_m_s)
         # forces in the contact frames: at the contact points [N, roll, lat], at the hubs along e_roll
-        at_contact = np.column_stack([n_force, np.where(wheel, 0.0, -foot * local[:, 1]),
-                                      np.where(wheel, -side, -foot * local[:, 2])])
+        at_contact = np.empty((6, 3))
+        at_contact[:, 0] = n_force
+        at_contact[:, 1] = np.where(wheel, 0.0, -foot * local[:, 1])
+        at_contact[:, 2] = np.where(wheel, -side, -foot * local[:, 2])
         hub_roll = np.where(wheel, f_long - f_roll, 0.0)
         forces = (at_contact[:, None, :] @ frames.axes)[:, 0, :]  # world
         total_c = forces.sum(axis=0)

@@ -146,7 +146,7 @@ class Plant:
             d.beta = self.units.servo.step(d.beta, d.beta_cmd, self.dt_s)
             d.role, setpoint, limit = self._drive_targets(unit_sub)
             d.motor_speed = self.units.motor.step(d.motor_speed, setpoint, limit, self.dt_s)
-            if not np.array_equal(d.beta, self._axes_beta):  # the servos moved
+            if np.count_nonzero(d.beta != self._axes_beta):  # the servos moved
                 self._axes, self._axes_beta = self.units.axes_frd(d.beta), d.beta.copy()
             loads = self.units.loads(self._axes, d.motor_speed, d.role, unit_sub, v[:6], rot.T @ self.world.wind_ned())
             self._unit_wrench = loads.wrench_body
@@ -168,7 +168,7 @@ class Plant:
         """Unit roles, speed setpoints and limits; recomputed only when bevels, command or medium changed."""
         d = self.data
         key = np.concatenate([d.beta, d.beta_cmd, d.motor_cmd, unit_sub])
-        if self._targets is None or not np.array_equal(key, self._targets[0]):
+        if self._targets is None or np.count_nonzero(key != self._targets[0]):
             self._targets = (key, self.units.targets(d.beta, d.beta_cmd, d.motor_cmd, unit_sub))
         return self._targets[1]
 

@@ -20,7 +20,7 @@ class BevelServo:
 
     def step(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, dt_s: float) -> np.ndarray:
         """Bevel angles after dt (rad, wrapped): move by at most rate * dt towards the command."""
-        if np.array_equal(beta_rad, beta_cmd_rad):
+        if np.count_nonzero(beta_rad != beta_cmd_rad) == 0:
             return beta_rad  # settled
         error = wrap_angle(beta_cmd_rad - beta_rad)
         max_step = self.rate_rad_s * dt_s

@@ -58,7 +58,9 @@ class DriveUnits:
         cb, sb = np.cos(beta_rad), np.sin(beta_rad)
         lx, ly, lz = (1.0 - cb) * cg * sg, -sb * sg, cb + (1.0 - cb) * cg * cg
         ca, sa = np.cos(self.bevel_azimuth_rad), np.sin(self.bevel_azimuth_rad)
-        return np.column_stack([ca * lx - sa * ly, sa * lx + ca * ly, -lz])
+        out = np.empty((len(beta_rad), 3))
+        out[:, 0], out[:, 1], out[:, 2] = ca * lx - sa * ly, sa * lx + ca * ly, -lz
+        return out
 
     def roles(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, submerged: np.ndarray) -> np.ndarray:
         """(6,) role per unit (ROLE_* ints)."""
@@ -99,7 +101,7 @@ class DriveUnits:
         force = axes * thrust[:, None]
         # RotorS rotor drag on the airspeed perpendicular to the axis (MATH.md §4.1)
         drag = np.where(roles == ROLE_WHEEL, 0.0, d.rotor_drag_coefficient * dry * np.abs(speed))
-        if drag.any():
+        if np.count_nonzero(drag):
             v_hub = twist_body[:3] + cross(twist_body[3:], self.positions_m) - air_velocity_body
             force = force - drag[:, None] * (v_hub - (v_hub * axes).sum(axis=1)[:, None] * axes)
         moment = cross(self.positions_m, force) + (self.spin * torque)[:, None] * axes

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from sitl.dynamics import BodyKinematics
 from sitl.media.air import AirMedium
 from sitl.media.base import FluidLoads, Medium
@@ -22,9 +24,9 @@ class Media:
 
     def loads(self, kin: BodyKinematics, world: World) -> FluidLoads:
         submerged, extent = self.water.submersion(kin, world)
-        if not (submerged > 0.0).any():
+        if np.count_nonzero(submerged) == 0:
             return FluidLoads(self.air.body_wrenches(kin, submerged, world), None, submerged)
         wrenches = self.water.body_wrenches(kin, submerged, world, extent)
-        if (submerged < 1.0).any():
+        if np.count_nonzero(submerged < 1.0):
             wrenches = wrenches + self.air.body_wrenches(kin, submerged, world)
         return FluidLoads(wrenches, self.water.added_mass(submerged), submerged)

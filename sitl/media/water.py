@@ -46,7 +46,7 @@ class WaterMedium:
     def submersion(self, kin: BodyKinematics, world: World) -> tuple[np.ndarray, np.ndarray]:
         """(submerged fraction (7,), vertical extent (7,) in m) of each body."""
         h = self.hydro
-        if (kin.positions_ned[:, 2] + self._clearance_m < world.water_surface_z).all():
+        if np.count_nonzero(kin.positions_ned[:, 2] + self._clearance_m >= world.water_surface_z) == 0:
             return self._dry, h.fixed_extent_m
         centres_z = kin.positions_ned[:, 2] + np.sum(kin.rotations[:, 2, :] * h.buoyancy_centre_m, axis=1)
         extent = vertical_extent(kin.rotations, h.axis_local, h.length_m, h.radius_m, h.fixed_extent_m)
@@ -55,14 +55,14 @@ class WaterMedium:
     def point_submersion(self, points_ned: np.ndarray, extent_m: float, world: World) -> np.ndarray:
         """Submerged fraction (smoothstep over `extent_m`) of objects centred at `points_ned` (n, 3)."""
         z = points_ned[:, 2] - world.water_surface_z
-        if (z < -0.5 * extent_m).all():
+        if np.count_nonzero(z >= -0.5 * extent_m) == 0:
             return np.zeros(len(points_ned))
         s = np.clip(0.5 + z / extent_m, 0.0, 1.0)
         return s * s * (3.0 - 2.0 * s)
 
     def added_mass(self, submerged: np.ndarray) -> np.ndarray | None:
         """Effective added mass f M_A (7, 6, 6), None when switched off or dry."""
-        if not self.added_mass_on or not (submerged > 0.0).any():
+        if not self.added_mass_on or np.count_nonzero(submerged) == 0:
             return None
         return submerged[:, None, None] * self.hydro.added_mass
 
@@ -71,7 +71,7 @@ class WaterMedium:
         """Buoyancy − f [D(ν_r) ν_r + M_A(a + ω × Rᵀv_c) + C_A(ν_r) ν_r] (LOCAL frames)."""
         h = self.hydro
         out = np.zeros((len(submerged), 6))
-        if not (submerged > 0.0).any():
+        if np.count_nonzero(submerged) == 0:
             return out
         current = world.current_ned()
         if self.buoyancy_on:
