@@ -164,11 +164,12 @@ class ArmHold:
 
 
 def elapsed_s(last_t: float | None, t: float, dt_nominal: float) -> float:
-    """Control period from the estimate's time stamps (0 on the first call; nominal when they jump)."""
+    """Control period from the estimate's time stamps; 0 (restart from the measurement) on the first call and
+    after a gap or a backward jump (the domain was left and re-entered, or the plant restarted)."""
     if last_t is None:
         return 0.0
     step = t - last_t
-    return step if 0.0 < step <= 5.0 * dt_nominal else dt_nominal
+    return step if 0.0 < step <= 5.0 * dt_nominal else 0.0
 
 
 @dataclass(frozen=True)

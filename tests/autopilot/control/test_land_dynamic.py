@@ -233,3 +233,17 @@ def test_realisation_adds_the_rolling_resistance_slip_and_turns_starboard_back(s
     y = d.unit_positions_m()[:, 1]
     assert np.all(turn[y > 0] < 0) and np.all(turn[y < 0] > 0)
     assert not wheels.saturated
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_model_velocity_restarts_from_the_measurement_after_a_gap(setup, kind):
+    """Leaving DRIVE and coming back (a time jump): the realisation's model velocity restarts at the measured one."""
+    desc, nm, q0 = setup
+    ctrl = CONTROLLERS[kind](nm, desc.drives, q0)
+    plant = _plant(desc, nm, q0, (-6.0, 0.0, 0.0, 0.3, 0.0, 0.0))
+    for k in range(20):
+        ctrl.compute(paper_leg(6.0 + k * DT, q0[7:]), plant.estimate(q0, k * DT))
+    assert ctrl.wheels.model_rates[0] > 0.2
+    plant.state[3] = 0.0
+    ctrl.compute(Reference.hold(plant.estimate(q0, 0.0).q), plant.estimate(q0, 60.0))
+    np.testing.assert_allclose(ctrl.wheels.model_rates, 0.0, atol=1e-12)
