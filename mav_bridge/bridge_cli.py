@@ -77,8 +77,13 @@ def main(args: argparse.Namespace) -> int:
     bridge = ZenohBridge(session, keys, module.enums, heartbeat_timeout_s=args.heartbeat_timeout,
                          status_period_s=args.status_period, egress=egress)
     stop = threading.Event()
+
+    def on_signal(*_: object) -> None:  # first signal: clean stop; second: give up (e.g. blocked on a full pipe)
+        if stop.is_set():
+            raise SystemExit(1)
+        stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     print(f"avvms bridge: MAVLink in {url}; Zenoh {zenoh_config.describe(config)}; keys {keys.everything()}"
           + (f"; ROS 2 egress {args.ros2}" if args.ros2 else ""), flush=True)
     try:

@@ -36,8 +36,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"avvms telemetry: error: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
+
+    def on_signal(*_: object) -> None:  # raise, not just flag: a write blocked on a full stdout pipe must end too
+        stop.set()
+        raise SystemExit(0)
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     key_expr = args.key or f"{keys.base}/*/*"
     print(f"avvms telemetry: {key_expr} via Zenoh {zenoh_config.describe(config)}", file=sys.stderr, flush=True)
     record = open(args.record, "a") if args.record else None  # noqa: SIM115 (closed below)
@@ -45,7 +49,7 @@ def main(args: argparse.Namespace) -> int:
         telemetry.run(session, key_expr, f"{keys.base}/*/{ALIVE}", json_out=sys.stdout if args.json else None,
                       record=record, table_out=None if args.json else sys.stdout, stop=stop,
                       duration_s=args.duration, clear_screen=sys.stdout.isatty())
-    except BrokenPipeError:  # `avvms telemetry --json | head`
+    except (BrokenPipeError, SystemExit):  # `avvms telemetry --json | head`; SIGINT / SIGTERM
         pass
     finally:
         if record is not None:

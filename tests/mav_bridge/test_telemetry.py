@@ -68,3 +68,26 @@ def test_table_lists_streams_and_presence():
     assert "avvms/1/pose" in text and '"t":1.235' in text and "seq" not in text
     assert "ALIVE" in text and all(len(line) <= 100 for line in text.splitlines())
     assert summarize({"a": "x" * 50}, 10) == '{"a":"xxx…'
+
+
+def test_sigterm_stops_telemetry_blocked_on_a_full_stdout_pipe():
+    proc = BridgeProcess()
+    sender = Sender(proc.udp_port)
+    tele = subprocess.Popen(  # stdout is never read: the pipe fills and the CLI blocks writing
+        [sys.executable, "-m", "avvms", "telemetry", "--json", "--zenoh-connect", proc.zenoh_endpoint],
+        cwd=REPO, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        mav = sender.mav(1)
+        for i in range(1000):  # ~300 kB of JSON lines, several times a pipe buffer
+            mav.attitude_quaternion_send(i, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            time.sleep(0.002)
+        assert tele.poll() is None
+        tele.terminate()
+        assert tele.wait(timeout=10) == 0
+    finally:
+        if tele.poll() is None:
+            tele.kill()
+            tele.wait()
+        tele.stdout.close()
+        sender.close()
+        proc.stop()
