@@ -1,6 +1,6 @@
 """The control stack of one step: reference + estimate -> controller -> allocation -> actuator channels.
 
-Per domain (DESIGN.md §3): DRIVE runs the land controller (x, y, psi, skid-steer wheel speeds, arm held);
+Per domain (DESIGN.md §3): DRIVE runs the planar land law (x, y, psi; MATH.md §4.3; skid-steer wheel speeds);
 FLY runs the vehicle controller with the arm locked (air nominal model, rotors, unidirectional);
 SWIM runs the full vehicle + arm controller (water nominal model, bidirectional thrusters).
 The effectiveness is always computed from the *measured* bevel angles (PX4 split: effectiveness ->
@@ -22,7 +22,8 @@ from autopilot.allocation.effectiveness import (
 )
 from autopilot.allocation.qp import QpAllocator
 from autopilot.control.base import Controller, ControlOutput, Reference
-from autopilot.control.land import LandController
+from autopilot.control.land_pid import LandPidController, LandPidParams
+from autopilot.control.land_smc import LandSmcController, LandSmcParams
 from autopilot.control.pid import PidController, PidParams
 from autopilot.control.smc import SmcController, smc_params_for
 from autopilot.dynamics.nominal import build_nominal_model
@@ -61,7 +62,9 @@ class ControlStack:
         self.failed = np.zeros(6, dtype=bool)
         q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
         air, water = build_nominal_model(desc, "air"), build_nominal_model(desc, "water")
-        land = LandController(build_nominal_model(desc, "land"), desc.drives, q0)
+        land_nm = build_nominal_model(desc, "land")
+        land = (LandSmcController(land_nm, desc.drives, q0, LandSmcParams(dt_s=dt_s)) if controller == "smc"
+                else LandPidController(land_nm, desc.drives, q0, LandPidParams(dt_s=dt_s)))
         self.controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
         if controller == "smc":
             self.controllers[Domain.FLY] = SmcController(air, q0, smc_params_for("air", dt_s=dt_s), mode="vehicle")

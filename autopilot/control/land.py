@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_to_matrix
-from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms
+from autopilot.control.base import Reference, StateEstimate, quat_to_matrix
+from autopilot.dynamics.nominal import NominalModel, law_terms
 from autopilot.vehicle.description import DrivesDescription
 
 
@@ -170,59 +170,3 @@ def elapsed_s(last_t: float | None, t: float, dt_nominal: float) -> float:
         return 0.0
     step = t - last_t
     return step if 0.0 < step <= 5.0 * dt_nominal else 0.0
-
-
-@dataclass(frozen=True)
-class LandParams:
-    """Kinematic law: Kanayama gains and the skid-steer constant."""
-
-    k_x: float = 2.0  # 1/s: along-track error -> forward speed
-    k_y: float = 16.0  # 1/m^2: cross-track error -> yaw rate (times the reference speed)
-    k_psi: float = 3.0  # 1/s: heading error -> yaw rate
-    track_slip_factor: float = 1.0  # χ
-    speed_response_rad_s: float = 10.0  # assumed wheel speed-loop bandwidth, for the reported planar wrench
-    joint_hold_bandwidth_rad_s: float = 20.0
-
-
-class LandController:
-    """Kinematic skid-steer tracking (velocity level): the Kanayama rates straight to the wheels, v_i = v − χ r y_i."""
-
-    def __init__(self, nominal: NominalModel, drives: DrivesDescription, q0: np.ndarray,
-                 params: LandParams | None = None):
-        self.params = params or LandParams()
-        self.wheel_y_m = drives.unit_positions_m()[:, 1]
-        self.wheel_radius_m = drives.wheel_radius_m
-        self.wheel_max_speed_rad_s = drives.wheel_max_speed_rad_s
-        gains = inertia_diagonal(nominal, np.asarray(q0, float))
-        self.planar_inertia = gains[[0, 1, 5]]  # m, m, I_z (kg, kg m^2)
-        self.arm = ArmHold(nominal, gains, self.params.joint_hold_bandwidth_rad_s)
-        self._last = ControlOutput(np.zeros(6), np.zeros(6), np.zeros(6))
-
-    def reset(self) -> None:
-        self._last = ControlOutput(np.zeros(6), np.zeros(6), np.zeros(6))
-
-    def body_rates(self, reference: Reference, estimate: StateEstimate) -> tuple[float, float]:
-        """Commanded forward speed v (m/s) and yaw rate r (rad/s) from the planar tracking law."""
-        p = self.params
-        rates, _ = kanayama_velocity(planar_errors(reference, estimate), p.k_x, p.k_y, p.k_psi)
-        return float(rates[0]), float(rates[1])
-
-    def wheel_speeds(self, v: float, r: float) -> np.ndarray:
-        """Forward rolling speeds (rad/s) of the six units, clamped to ±wheel_max_speed, scaled together."""
-        rolling = (v - self.params.track_slip_factor * r * self.wheel_y_m) / self.wheel_radius_m
-        peak = np.max(np.abs(rolling))
-        if peak > self.wheel_max_speed_rad_s:
-            rolling *= self.wheel_max_speed_rad_s / peak  # keep the turn radius, lower the speed
-        return rolling
-
-    def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
-        if not finite_state(estimate, reference):
-            return self._last
-        v, r = self.body_rates(reference, estimate)
-        wheels = self.wheel_speeds(v, r)
-        k = self.params.speed_response_rad_s
-        wrench = np.zeros(6)
-        wrench[0] = self.planar_inertia[0] * k * (v - estimate.v[0])
-        wrench[5] = self.planar_inertia[2] * k * (r - estimate.v[5])
-        self._last = ControlOutput(wrench, self.arm.torque(reference, estimate), wheels)
-        return self._last

@@ -122,7 +122,7 @@ def parse_description(raw: dict[str, Any]) -> VehicleDescription:
     for key in set(raw) - {"name", "body", "drives", "arm", "environment"}:
         raise DescriptionError(key, "unknown section")
     desc = VehicleDescription(
-        name=raw.get("name") if isinstance(raw.get("name"), str) else _missing("name"),
+        name=_name(raw),
         body=_build(BodyDescription, raw.get("body"), "body", {}),
         drives=_build(
             DrivesDescription, raw.get("drives"), "drives", {"units": (DriveUnitDescription, "unit", N_UNITS)}
@@ -134,8 +134,12 @@ def parse_description(raw: dict[str, Any]) -> VehicleDescription:
     return desc
 
 
-def _missing(field: str):
-    raise DescriptionError(field, "missing")
+def _name(raw: dict[str, Any]) -> str:
+    if "name" not in raw:
+        raise DescriptionError("name", "missing")
+    if not isinstance(raw["name"], str) or not raw["name"]:
+        raise DescriptionError("name", f"must be a non-empty string, got {raw['name']!r}")
+    return raw["name"]
 
 
 def load_description(path: str | Path | None = None) -> VehicleDescription:

@@ -79,7 +79,7 @@ def _delete(path):
         (lambda d: d["arm"]["link"][5].pop("length_m"), "arm.link[5].length_m", "missing"),
         (_set(("arm", "stow_rad"), [0.0, 0.0, 0.0, 0.0, 9.0, 0.0]), "arm.stow_rad[4]", "outside"),
         (_set(("environment", "gravity_m_s2"), 0), "environment.gravity_m_s2", "> 0"),
-        (_set(("name",), 3), "name", "missing"),
+        (_set(("name",), 3), "name", "non-empty string"),
         (_set(("extras",), {}), "extras", "unknown section"),
     ],
 )
