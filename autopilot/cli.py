@@ -16,7 +16,11 @@ SCRIPTS = ("paper",)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "sysid", "instance", "domain", "vehicle",
               "params", "home", "log-dir")
-    parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
+    parser.add_argument("--controller", choices=("smc", "pid"), default=None,
+                        help="dynamic controller (default: the CTRL_TYPE parameter, 0 SMC)")
+    parser.add_argument("--mission", default=None, metavar="FILE",
+                        help="where the uploaded mission is kept (default: mission.json in --log-dir, else memory)")
+    parser.add_argument("--no-gcs", action="store_true", help="no ground-station links (HIL only)")
     parser.add_argument("--control-rate", type=float, default=125.0, help="control loop rate (Hz); the plant "
                         "sets the step, this must match its --control-rate")
     parser.add_argument("--ik", choices=("wpi+exact", "wpi", "qp+exact", "qp"), default="wpi+exact",
@@ -27,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from autopilot.gcs.dispatcher import default_link_specs
     from autopilot.loop import AutopilotConfig, AutopilotLoop
     from autopilot.modes.navigation import Domain
     from autopilot.vehicle.loader import DescriptionError, load_description
@@ -46,6 +51,15 @@ def main(args: argparse.Namespace) -> int:
     if not args.control_rate > 0:
         logging.error("--control-rate must be > 0")
         return 2
+    log_dir = Path(args.log_dir) if args.log_dir else None
+    controller = args.controller
+    if controller is None:
+        from autopilot.params.store import ParamStore, default_specs
+
+        controller = ("smc", "pid")[int(ParamStore(default_specs(), args.params).get("CTRL_TYPE"))]
+    links = [] if args.no_gcs else default_link_specs(args.gcs, args.api, args.bridge_out,
+                                                      tuple(args.mavlink_out or ()), args.instance)
+    mission = Path(args.mission) if args.mission else (log_dir / "mission.json" if log_dir else None)
     script = None
     if args.script == "paper":
         from autopilot.scenarios.paper import PaperScript
@@ -53,8 +67,10 @@ def main(args: argparse.Namespace) -> int:
         script = PaperScript(desc, ik_method=args.ik, dt_s=1.0 / args.control_rate)
     config = AutopilotConfig(
         hil_url=str(instance_url(args.hil, args.instance)), sysid=args.sysid + args.instance,
-        domain=Domain[args.domain.upper()], controller=args.controller, control_period_s=1.0 / args.control_rate,
-        home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done)
+        domain=Domain[args.domain.upper()], controller=controller, control_period_s=1.0 / args.control_rate,
+        home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done,
+        gcs_links=links, params_path=Path(args.params) if args.params else None, mission_path=mission,
+        tlog_path=(log_dir / "autopilot.tlog") if log_dir and links else None)
     loop = AutopilotLoop(desc, config, script)
     stopping = {"flag": False}
 
@@ -64,7 +80,9 @@ def main(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    print(f"autopilot: connecting to {config.hil_url} (sysid {config.sysid}, {args.controller})", flush=True)
+    gcs_text = ", ".join(f"{spec.name} {spec.url}" for spec in links) or "none"
+    print(f"autopilot: connecting to {config.hil_url} (sysid {config.sysid}, {controller}); GCS links: {gcs_text}",
+          flush=True)
     loop.run(lambda: stopping["flag"])
     if loop.finished():
         print("autopilot: script finished", flush=True)

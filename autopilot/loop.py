@@ -17,9 +17,16 @@ from autopilot.commander import Commander
 from autopilot.control.base import Reference
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.estimation.truth import TruthEstimator
+from autopilot.gcs.server import SEVERITY_INFO, GcsServer
+from autopilot.gcs.tlog import TlogWriter
+from autopilot.gcs.vehicle_api import GeoPoint
 from autopilot.hil_client import HilClient
+from autopilot.mission.store import MissionStore
 from autopilot.modes.navigation import Domain
+from autopilot.navigator import Navigator
+from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
+from autopilot.snapshot import battery_of, build_snapshot
 from autopilot.stack import ControlStack
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model, end_effector_pose
@@ -49,6 +56,10 @@ class AutopilotConfig:
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
     record_path: Path | None = None
     exit_when_done: bool = False
+    gcs_links: list = field(default_factory=list)  # autopilot.gcs.dispatcher.LinkSpec; empty: no GCS side
+    params_path: Path | None = None
+    mission_path: Path | None = None
+    tlog_path: Path | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -66,17 +77,37 @@ class AutopilotLoop:
         self._fk_model = build_model(desc)
         self._fk_data = self._fk_model.createData()
         self._idle = (np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
+        self.params = ParamStore(default_specs(), config.params_path)
+        self.navigator = Navigator(self.commander, self.params, MissionStore(config.mission_path),
+                                   GeoPoint(*config.home), config.control_period_s)
+        self.gcs: GcsServer | None = None
+        if config.gcs_links:
+            tlog = TlogWriter(config.tlog_path) if config.tlog_path else None
+            self.gcs = GcsServer(self.navigator, config.gcs_links, self.params, self.navigator.mission.missions,
+                                 config.sysid, on_param_change=self._param_changed, tlog=tlog)
+            self.navigator.announce = lambda text: self.gcs.statustext(SEVERITY_INFO, text)
+        self._battery = battery_of(None)
 
     def step(self, frame: SensorFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         est = self.estimator.update(frame)
+        if frame.battery is not None:
+            self._battery = battery_of(frame.battery)
         if est is None:
             return self._idle
         if self.script is not None and not self.script.finished:
             self.script.update(est, self.commander)
+        self.navigator.step(est)
         out, reference = self.commander.step(est)
+        if self.gcs is not None:
+            self.gcs.step(build_snapshot(est, self.navigator, out, self._battery, self._fk_model, self._fk_data))
         if self.recorder is not None and reference is not None:
             self._record(est, reference, out)
         return out.motor, out.bevel_rad, out.joint_torque
+
+    def _param_changed(self, name: str, value: float) -> None:
+        """Parameters read each use (speeds, radii, failsafes) need nothing; the controller is chosen at start."""
+        if name == "CTRL_TYPE" or name.startswith(("SMC_", "PID_")):
+            self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next autopilot start")
 
     def _record(self, est: VehicleEstimate, reference: Reference, out) -> None:
         ee = end_effector_pose(self._fk_model, self._fk_data, est.state.q)
@@ -96,3 +127,5 @@ class AutopilotLoop:
         finally:
             if self.recorder is not None:
                 self.recorder.close()
+            if self.gcs is not None:
+                self.gcs.close()

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink import mavutil
 
+from autopilot.gcs.tlog import TlogWriter
 from mav_bridge import dialect
 from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse_url
 
@@ -48,7 +49,7 @@ def default_link_specs(gcs: str = DEFAULT_GCS, api: str = DEFAULT_API, bridge: s
 class Link:
     """One MAVLink endpoint (pymavlink connection) with its peers."""
 
-    def __init__(self, spec: LinkSpec, sysid: int, compid: int) -> None:
+    def __init__(self, spec: LinkSpec, sysid: int, compid: int, tlog: TlogWriter | None = None) -> None:
         url = parse_url(spec.url)
         if url.scheme not in ("udpout", "udpin", "udp"):
             raise ValueError(f"GCS link {spec.name}: {spec.url} (only udpout:// and udpin:// are GCS links)")
@@ -57,6 +58,7 @@ class Link:
         self.name = spec.name
         self.conn = mavutil.mavlink_connection(url.mavutil_device(), source_system=sysid, source_component=compid)
         self.peers: set[tuple[int, int]] = set()
+        self.tlog = tlog
         self._reset_length = dialect.load().HEADER_LEN_V1 + 2  # the parser's initial expected length
 
     def send(self, msg) -> None:
@@ -64,6 +66,9 @@ class Link:
             self.conn.mav.send(msg)
         except Exception as e:  # a failing socket must not stop the loop
             log.warning("link %s: send %s failed: %s", self.name, msg.get_type(), e)
+            return
+        if self.tlog is not None:
+            self.tlog.write(msg.get_msgbuf())
 
     def receive(self) -> list:
         """Messages of the datagrams pending on the socket, parsed one datagram at a time.
@@ -88,7 +93,11 @@ class Link:
                 log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
                 msgs = []
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
-            out.extend(m for m in msgs if m.get_type() != "BAD_DATA")
+            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            if self.tlog is not None:
+                for m in good:
+                    self.tlog.write(m.get_msgbuf())
+            out.extend(good)
         return out
 
     def close(self) -> None:
@@ -101,9 +110,10 @@ Handler = Callable[[object, Link], None]
 class Dispatcher:
     """Owns the links; routes each received message to the handlers registered for its type."""
 
-    def __init__(self, specs: list[LinkSpec], sysid: int = 1, compid: int = 1) -> None:
+    def __init__(self, specs: list[LinkSpec], sysid: int = 1, compid: int = 1, tlog: TlogWriter | None = None) -> None:
         self.sysid, self.compid = sysid, compid
-        self.links = [Link(s, sysid, compid) for s in specs]
+        self.tlog = tlog
+        self.links = [Link(s, sysid, compid, tlog) for s in specs]
         self._handlers: dict[str, list[Handler]] = {}
         self._new_peer: list[Callable[[Link, int, int], None]] = []
 
@@ -140,3 +150,5 @@ class Dispatcher:
     def close(self) -> None:
         for link in self.links:
             link.close()
+        if self.tlog is not None:
+            self.tlog.close()

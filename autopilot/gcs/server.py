@@ -19,6 +19,7 @@ from autopilot.gcs.missions import MissionService
 from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
+from autopilot.gcs.tlog import TlogWriter
 from autopilot.gcs.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MissionStore
 from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
@@ -39,13 +40,14 @@ class GcsServer:
     def __init__(self, commander: VehicleCommander, links: list[LinkSpec], params: ParamStore | None = None,
                  missions: MissionStore | None = None, sysid: int = 1,
                  wall_clock: Callable[[], float] = time.monotonic,
-                 on_param_change: Callable[[str, float], None] | None = None) -> None:
+                 on_param_change: Callable[[str, float], None] | None = None,
+                 tlog: TlogWriter | None = None) -> None:
         self.sysid = sysid
         self.commander = commander
         self.params = params if params is not None else ParamStore(default_specs())
         self.missions = missions if missions is not None else MissionStore()
         self._wall = wall_clock
-        self.dispatcher = Dispatcher(links, sysid, 1)
+        self.dispatcher = Dispatcher(links, sysid, 1, tlog)
         self.streams = StreamService([s.name for s in links], {s.name: s.stream_rates_hz for s in links})
         self.heartbeat = HeartbeatService()
         self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))

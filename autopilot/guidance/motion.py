@@ -1,0 +1,175 @@
+"""Tasks the navigator builds from commands: point-to-point moves, turns, descents, moving set-points, EE poses.
+
+World NED, body FRD, configuration q (13) as in `autopilot.vehicle.rigid_body`; vehicle time in s.
+A move is a clamped cubic between two poses (zero speed at both ends), timed so its peak speed
+(1.5 x the mean for a clamped cubic through two points) stays at the requested speed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.control.base import Reference
+from autopilot.gcs.vehicle_api import Setpoint, StickInput
+from autopilot.guidance.tasks import EndEffectorTask, JointTrajectoryTask, VehicleTrajectoryTask, yaw_of
+from autopilot.modes.navigation import Domain
+from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
+from autopilot.trajectory.spline import SplineTrajectory
+
+if TYPE_CHECKING:
+    from autopilot.navigator import Navigator
+
+PEAK_OVER_MEAN = 1.5
+MIN_MOVE_S = 1.0
+TURN_RATE_RAD_S = 0.5
+ARM_DEPLOY_S = 5.0
+EE_SPEED_M_S = 0.1
+# A working arm pose under the hull (the paper scenario's, 0.43 rad from every limit); EE moves start here.
+Q_WORK = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)
+POSTURE_GAIN = 0.5
+ZEROS6 = np.zeros(6)
+
+
+def _level(yaw: float) -> np.ndarray:
+    return np.array([0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)])
+
+
+def move_task(q_here: np.ndarray, target: np.ndarray, yaw_rad: float, speed_m_s: float, t0_s: float,
+              name: str = "goto") -> VehicleTrajectoryTask:
+    """Straight move from q_here's position to `target` (NED, m) at peak `speed_m_s`; NaN yaw keeps the heading."""
+    p0 = q_here[:3].copy()
+    target = np.where(np.isfinite(target), target, p0)
+    yaw0 = yaw_of(q_here[3:7])
+    yaw1 = yaw0 if not math.isfinite(yaw_rad) else yaw0 + (yaw_rad - yaw0 + math.pi) % (2 * math.pi) - math.pi
+    dist = float(np.linalg.norm(target - p0))
+    duration = max(PEAK_OVER_MEAN * dist / max(speed_m_s, 1e-3), PEAK_OVER_MEAN * abs(yaw1 - yaw0) / TURN_RATE_RAD_S,
+                   MIN_MOVE_S)
+    times = np.array([0.0, duration])
+    traj = PoseTrajectory(SplineTrajectory(times, np.vstack([p0, target])),
+                          YawTrajectory(times, np.array([yaw0, yaw1])))
+    return VehicleTrajectoryTask(traj, q_here[7:].copy(), t0_s, name)
+
+
+def turn_task(q_here: np.ndarray, yaw_rad: float, t0_s: float) -> VehicleTrajectoryTask:
+    """Turn in place to `yaw_rad` (skid-steer before driving a leg)."""
+    return move_task(q_here, q_here[:3].copy(), yaw_rad, 1.0, t0_s, "turn")
+
+
+class DescendTask:
+    """Move straight down (up for negative speed) at `speed_m_s` from q0, without end: the caller stops it."""
+
+    def __init__(self, q0: np.ndarray, speed_m_s: float, t0_s: float, name: str = "descend"):
+        self.q0, self.speed, self.t0_s, self.name = q0.copy(), speed_m_s, t0_s, name
+
+    def reference(self, t_s: float) -> Reference:
+        p = self.q0[:3] + np.array([0.0, 0.0, self.speed * (t_s - self.t0_s)])
+        return Reference.from_world(p, np.array([0.0, 0.0, self.speed]), np.zeros(3), self.q0[3:7], np.zeros(3),
+                                    np.zeros(3), self.q0[7:], ZEROS6, ZEROS6)
+
+    def done(self, t_s: float) -> bool:
+        return False
+
+
+class SetpointTask:
+    """A set-point moved each step: toward an offboard position (rate-limited), by a velocity, or by sticks."""
+
+    def __init__(self, q0: np.ndarray, speed_m_s: float):
+        self.p = q0[:3].copy()
+        self.yaw = yaw_of(q0[3:7])
+        self.q_arm = q0[7:].copy()
+        self.speed = speed_m_s
+        self.target = np.full(3, np.nan)
+        self.velocity = np.zeros(3)
+        self.yaw_target = math.nan
+        self.yaw_rate = 0.0
+        self._v_ref = np.zeros(3)
+        self.name = "setpoint"
+
+    @classmethod
+    def at(cls, q0: np.ndarray, speed_m_s: float) -> SetpointTask:
+        return cls(q0, speed_m_s)
+
+    def set_target(self, sp: Setpoint) -> None:
+        """Offboard: position axes given move toward them; velocity axes (position NaN) integrate."""
+        pos, vel = np.asarray(sp.position_ned_m, float), np.asarray(sp.velocity_ned_m_s, float)
+        self.target = pos
+        self.velocity = np.where(np.isfinite(pos), 0.0, np.nan_to_num(vel))
+        self.yaw_target = sp.yaw_rad
+        self.yaw_rate = 0.0 if not math.isfinite(sp.yaw_rate_rad_s) else sp.yaw_rate_rad_s
+
+    def set_sticks(self, sticks: StickInput | None, est, domain: Domain) -> None:
+        """POSCTL/MANUAL: sticks are velocities in the heading frame (zero when the sticks are stale)."""
+        self.target = np.full(3, np.nan)
+        self.yaw_target = math.nan
+        if sticks is None or est.t - sticks.time_s > 0.5:
+            self.velocity, self.yaw_rate = np.zeros(3), 0.0
+            return
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        fwd, right = sticks.forward * 1.0, sticks.right * (0.0 if domain == Domain.DRIVE else 1.0)
+        vz = 0.0 if domain == Domain.DRIVE else -(sticks.throttle - 0.5) * 2.0
+        self.velocity = np.array([c * fwd - s * right, s * fwd + c * right, vz]) * self.speed
+        self.yaw_rate = sticks.yaw * 0.8
+
+    def advance(self, t_s: float, dt_s: float) -> None:
+        step = self.velocity * dt_s
+        has_target = np.isfinite(self.target)
+        if has_target.any():
+            err = np.where(has_target, self.target - self.p, 0.0)
+            dist = float(np.linalg.norm(err))
+            max_step = self.speed * dt_s
+            step = step + (err if dist <= max_step else err * (max_step / dist))
+        self.p = self.p + step
+        self._v_ref = step / dt_s
+        if math.isfinite(self.yaw_target):
+            err = (self.yaw_target - self.yaw + math.pi) % (2 * math.pi) - math.pi
+            self.yaw += float(np.clip(err, -TURN_RATE_RAD_S * dt_s, TURN_RATE_RAD_S * dt_s))
+        else:
+            self.yaw += self.yaw_rate * dt_s
+
+    def reference(self, t_s: float) -> Reference:
+        return Reference.from_world(self.p, self._v_ref, np.zeros(3), _level(self.yaw), np.zeros(3), np.zeros(3),
+                                    self.q_arm, ZEROS6, ZEROS6)
+
+    def done(self, t_s: float) -> bool:
+        return False
+
+
+def ee_pose_legs(nav: Navigator, position_ned: np.ndarray, rpy_rad: np.ndarray, duration_s: float) -> list:
+    """Legs of MAV_CMD_AVVMS_EE_POSE (SWIM): unfold the arm to Q_WORK if it is not there, then move the EE.
+
+    The EE path is a straight line + SLERP from the current EE pose, through the two-stage IK (MATH.md §5, §7)
+    with the vehicle free to move (so a target out of the arm's reach moves the vehicle).
+    """
+    from autopilot.ik.solver import IkSolver
+    from autopilot.ik.wpi import build_ik_model
+    from autopilot.navigator import Leg
+    from autopilot.vehicle.rigid_body import end_effector_pose
+
+    if getattr(nav, "_ik", None) is None:
+        nav._ik = build_ik_model(nav.c.desc, nav.dt_s, posture_rad=np.array(Q_WORK), posture_gain=POSTURE_GAIN)
+    ik = nav._ik
+    q_work = np.array(Q_WORK)
+
+    def deploy(est):
+        q = est.state.q
+        if np.max(np.abs(q[7:] - q_work)) < 0.1:
+            return None
+        joints = SplineTrajectory(np.array([0.0, ARM_DEPLOY_S]), np.vstack([q[7:], q_work]))
+        return JointTrajectoryTask(joints, np.r_[q[:3], _level(yaw_of(q[3:7]))], est.t, "deploy")
+
+    def move(est):
+        q0 = nav.c.task.reference(est.t).q.copy() if nav.c.task is not None else est.state.q.copy()
+        ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
+        rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
+        rot1 = pin.rpy.rpyToMatrix(*rpy_rad)
+        dist = float(np.linalg.norm(position_ned - ee0[:3]))
+        duration = duration_s if duration_s > 0 else max(dist / EE_SPEED_M_S, 3.0)
+        times = np.array([0.0, duration])
+        traj = PoseTrajectory(SplineTrajectory(times, np.vstack([ee0[:3], position_ned])),
+                              SlerpTrajectory(times, np.stack([rot0, rot1])))
+        return EndEffectorTask(traj, IkSolver(ik, q0, "wpi+exact"), est.t, nav.dt_s, name="ee_pose")
+    return [Leg(deploy), Leg(move)]

@@ -1,0 +1,84 @@
+"""Estimate + commander + navigator (+ the plant's battery report) → the `VehicleSnapshot` the GCS reports.
+
+World NED, body FRD; quaternions leave here as w, x, y, z (pinocchio stores x, y, z, w).
+Sensor health is honest: GPS is healthy while the plant reports a fix (not under water), the local
+(vision/DVL-like) position source is present under water (submerged at least DOM_SWIM_SUBM).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from autopilot.estimation.base import VehicleEstimate
+from autopilot.gcs import vehicle_api as api
+from autopilot.modes import navigation as nav
+from autopilot.modes.navigation import Domain
+from autopilot.modes.transition import TransitionState
+from autopilot.stack import StackOutput
+from autopilot.vehicle.rigid_body import end_effector_pose
+from mav_bridge.hil import BatteryStatus
+
+UNKNOWN_BATTERY = api.Battery(math.nan, math.nan, math.nan, math.nan)
+
+
+def _vec(a) -> tuple:
+    return tuple(float(x) for x in a)
+
+
+def battery_of(status: BatteryStatus | None) -> api.Battery:
+    """The plant's BATTERY_STATUS as the GCS battery (unknown when the plant sends none)."""
+    if status is None:
+        return UNKNOWN_BATTERY
+    return api.Battery(status.voltage_v, status.current_a, status.consumed_mah, status.remaining)
+
+
+def landed_state(domain: Domain, mode: nav.NavMode, on_ground: bool) -> api.LandedState:
+    if domain != Domain.FLY:
+        return api.LandedState.ON_GROUND  # wheels or hull: never "in air" for the GCS
+    if on_ground:
+        return api.LandedState.TAKEOFF if mode == nav.TAKEOFF else api.LandedState.ON_GROUND
+    if mode == nav.TAKEOFF:
+        return api.LandedState.TAKEOFF
+    return api.LandedState.LANDING if mode == nav.LAND else api.LandedState.IN_AIR
+
+
+def build_snapshot(est: VehicleEstimate, navigator, out: StackOutput | None, battery: api.Battery,
+                   fk_model: pin.Model, fk_data: pin.Data) -> api.VehicleSnapshot:
+    """One step's snapshot (vehicle time `est.t`)."""
+    c = navigator.c
+    q, v = est.state.q, est.state.v
+    rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+    ee = end_effector_pose(fk_model, fk_data, q)
+    swim_fraction = navigator.params.get("DOM_SWIM_SUBM")
+    under_water = est.submerged_fraction >= swim_fraction
+    health = api.SensorHealth(gps=bool(est.gps_fix), local_position=under_water,
+                              battery=not (battery.remaining < navigator.params.get("BAT_CRIT_THR")),
+                              prearm=navigator.prearm_failure() is None)
+    transition = None
+    if c.transition is not None:
+        transition = api.DomainTransition(c.transition.target, api.TransitionState.IN_PROGRESS,
+                                          c.transition.progress)
+    elif c.last_transition_state in (TransitionState.DONE, TransitionState.FAILED):
+        transition = api.DomainTransition(c.domain, api.TransitionState(int(c.last_transition_state)),
+                                          1.0 if c.last_transition_state == TransitionState.DONE else 0.0)
+    motor = np.zeros(6) if out is None else np.abs(out.motor)
+    thrust = np.zeros(6) if out is None else out.thrust_n
+    on_ground = est.in_contact or est.submerged_fraction > 0.0
+    pending = navigator._pending
+    ex = navigator.mission
+    return api.VehicleSnapshot(
+        time_s=est.t, position_ned_m=_vec(q[:3]), velocity_ned_m_s=_vec(rot @ v[:3]),
+        q_wxyz=(float(q[6]), float(q[3]), float(q[4]), float(q[5])), angular_velocity_frd_rad_s=_vec(v[3:6]),
+        armed=c.armed, domain=c.domain, nav_mode=navigator.mode,
+        landed_state=landed_state(c.domain, navigator.mode, on_ground), ground_contact=est.in_contact,
+        submerged_fraction=float(est.submerged_fraction), home=navigator.home, battery=battery, health=health,
+        joints=api.JointStates(_vec(q[7:]), _vec(v[6:]), _vec(est.joint_effort_n_m)),
+        drives=api.DriveStates(_vec(est.bevel_rad), _vec(est.motor_speed_rad_s), _vec(thrust),
+                               tuple(int(r) for r in est.role)),
+        ee=api.EndEffectorState(_vec(ee[:3]), (float(ee[6]), float(ee[3]), float(ee[4]), float(ee[5]))),
+        transition=transition, intended_nav_mode=pending[0] if pending else None,
+        mission_current_seq=ex.current, mission_reached_seq=ex.reached, mission_state=ex.mission_state(),
+        throttle=float(np.mean(motor)))
