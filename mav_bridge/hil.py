@@ -8,8 +8,10 @@ Autopilot side: feed received messages to `SensorFrameAssembler.add`, which retu
 the step is complete; answer with `HilCodec.pack_step_answer` (joint torques, optional, then actuators).
 
 Per step the plant sends, in this order (HIL_SENSOR last: it closes the step):
-HIL_STATE_QUATERNION (ground truth), AVVMS_JOINT_STATE, AVVMS_DRIVE_STATE, AVVMS_CONTACT_STATE,
-HIL_GPS (only on GPS steps), HIL_SENSOR. Every message carries the step's sim time `time_usec`.
+HIL_STATE_QUATERNION (ground truth), ODOMETRY (float ground truth, world-origin NED), AVVMS_JOINT_STATE,
+AVVMS_DRIVE_STATE, AVVMS_CONTACT_STATE, BATTERY_STATUS (only on battery steps), HIL_GPS (only on GPS
+steps), HIL_SENSOR. Every message carries the step's sim time `time_usec` except BATTERY_STATUS, which
+has no time field and belongs to the next HIL_SENSOR.
 A frame whose `time_usec` equals the previous one is a re-send (the plant has not stepped): answer it
 again with the same command. Replies must carry the `time_usec` of the step they answer.
 
@@ -43,6 +45,7 @@ BEVEL_CHANNELS = slice(6, 12)  # bevel angle command beta / pi in [-1, 1]
 GPS_FIX_NONE = 0
 GPS_FIX_3D = 3
 UINT16_UNKNOWN = 65535
+INT16_UNKNOWN = 32767  # BATTERY_STATUS.temperature: not measured
 EARTH_RADIUS_M = 6378137.0
 PLANT_COMPONENT_ID = 1  # plant messages: (system 1, component 1), like PX4's simulators
 
@@ -116,6 +119,35 @@ class GroundTruth:
 
 
 @dataclass(frozen=True)
+class Odometry:
+    """ODOMETRY content (frame MAV_FRAME_LOCAL_NED, child MAV_FRAME_BODY_FRD), float32 on the wire:
+    position (m, world NED about the origin = home), attitude (body FRD to NED, w, x, y, z), linear velocity
+    (m/s) in body FRD and body rates (rad/s, FRD)."""
+
+    position_ned_m: np.ndarray
+    quat_wxyz: np.ndarray
+    vel_body_frd_m_s: np.ndarray
+    rates_frd: np.ndarray
+
+
+@dataclass(frozen=True)
+class BatteryStatus:
+    """BATTERY_STATUS content in SI units. `cell_voltages_v`: one value per cell (terminal voltage / cells);
+    `remaining`: state of charge 0..1; NaN where the wire says "unknown" (current -1, remaining -1,
+    time_remaining 0, ...). `charge_state`: MAV_BATTERY_CHARGE_STATE."""
+
+    voltage_v: float
+    cell_voltages_v: tuple[float, ...]
+    current_a: float
+    consumed_mah: float
+    energy_consumed_j: float
+    remaining: float
+    time_remaining_s: float
+    charge_state: int
+    temperature_c: float = math.nan
+
+
+@dataclass(frozen=True)
 class JointState:
     """AVVMS_JOINT_STATE: arm joint encoders (rad, rad/s) and applied torques (N m)."""
 
@@ -145,8 +177,9 @@ class ContactState:
 
 @dataclass(frozen=True)
 class SensorFrame:
-    """Everything the plant sends for one lockstep step. `gps` is None on steps without a GPS message;
-    on the receiving side any part that did not arrive for this step is None (except `imu`)."""
+    """Everything the plant sends for one lockstep step. `gps` is None on steps without a GPS message,
+    `battery` on steps without a BATTERY_STATUS; on the receiving side any part that did not arrive for this
+    step is None (except `imu`)."""
 
     time_usec: int
     imu: ImuBaro
@@ -155,6 +188,8 @@ class SensorFrame:
     joints: JointState | None
     drives: DriveState | None
     contact: ContactState | None
+    odometry: Odometry | None = None
+    battery: BatteryStatus | None = None
 
 
 @dataclass(frozen=True)
@@ -228,6 +263,13 @@ class HilCodec:
                 _int(alt * 1000.0, -2**31, 2**31 - 1), *(_int(x, -32768, 32767) for x in v),
                 _int(g.airspeed_m_s * 100.0, 0, 65534), _int(g.airspeed_m_s * 100.0, 0, 65534),
                 *(_int(x, -32768, 32767) for x in a)))
+        if frame.odometry is not None:
+            o = frame.odometry
+            unknown = [math.nan] + [0.0] * 20  # covariances not provided (MAVLink: NaN in the first element)
+            out.append(m.MAVLink_odometry_message(
+                t, m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD, *_floats(o.position_ned_m, 3), _floats(o.quat_wxyz, 4),
+                *_floats(o.vel_body_frd_m_s, 3), *_floats(o.rates_frd, 3), unknown, unknown, 0,
+                m.MAV_ESTIMATOR_TYPE_NAIVE, 100))
         if frame.joints is not None:
             j = frame.joints
             out.append(m.MAVLink_avvms_joint_state_message(
@@ -242,6 +284,8 @@ class HilCodec:
             c = frame.contact
             out.append(m.MAVLink_avvms_contact_state_message(
                 t, _floats(c.normal_force_n, N_UNITS), _int(c.contact_mask, 0, 255), float(c.submerged_fraction)))
+        if frame.battery is not None:
+            out.append(self._battery_message(frame.battery))
         if frame.gps is not None:
             out.append(self._gps_message(t, frame.gps))
         s = frame.imu
@@ -263,6 +307,21 @@ class HilCodec:
             _int(g.alt_m * 1000.0, -2**31, 2**31 - 1), _int(g.eph_m * 100.0, 0, 65534),
             _int(g.epv_m * 100.0, 0, 65534), _int(speed * 100.0, 0, 65534), _int(vn * 100.0, -32768, 32767),
             _int(ve * 100.0, -32768, 32767), _int(vd * 100.0, -32768, 32767), cog, _int(g.satellites, 0, 255), 0, 0)
+
+    def _battery_message(self, b: BatteryStatus) -> Any:
+        """BATTERY_STATUS: cells in mV (UINT16_MAX for unused), cA, mAh, hJ, %, s; unknown values as MAVLink says."""
+        m = self.mavlink
+        cells = [_int(v * 1000.0, 0, 65534) for v in b.cell_voltages_v[:10]]
+        cells += [UINT16_UNKNOWN] * (10 - len(cells))
+        current = _int(b.current_a * 100.0, 0, 32767) if math.isfinite(b.current_a) else -1
+        consumed = _int(b.consumed_mah, 0, 2**31 - 1) if math.isfinite(b.consumed_mah) else -1
+        energy = _int(b.energy_consumed_j / 100.0, 0, 2**31 - 1) if math.isfinite(b.energy_consumed_j) else -1
+        remaining = _int(b.remaining * 100.0, 0, 100) if math.isfinite(b.remaining) else -1
+        left = _int(b.time_remaining_s, 1, 2**31 - 1) if math.isfinite(b.time_remaining_s) else 0
+        temperature = _int(b.temperature_c * 100.0, -32767, 32766) if math.isfinite(b.temperature_c) else INT16_UNKNOWN
+        return m.MAVLink_battery_status_message(
+            0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, temperature, cells, current, consumed, energy,
+            remaining, left, _int(b.charge_state, 0, 255), [0, 0, 0, 0], m.MAV_BATTERY_MODE_UNKNOWN, 0)
 
     def pack_actuator_controls(self, ctrl: ActuatorControls) -> bytes:
         """HIL_ACTUATOR_CONTROLS: channels 0-5 motors, 6-11 bevel / pi, flags bit 0 = lockstep."""
@@ -325,15 +384,40 @@ def _truth_from_msg(msg: Any) -> GroundTruth:
                        np.array([msg.xacc, msg.yacc, msg.zacc]) * 9.80665e-3)
 
 
+def _odometry_from_msg(msg: Any) -> Odometry:
+    return Odometry(np.array([msg.x, msg.y, msg.z], dtype=float), np.array(msg.q, dtype=float),
+                    np.array([msg.vx, msg.vy, msg.vz], dtype=float),
+                    np.array([msg.rollspeed, msg.pitchspeed, msg.yawspeed], dtype=float))
+
+
+def _battery_from_msg(msg: Any) -> BatteryStatus:
+    """Decode BATTERY_STATUS; a single used cell entry is the whole pack (MAVLink's rule for unknown cells)."""
+    cells = tuple(v * 1e-3 for v in msg.voltages if v != UINT16_UNKNOWN)
+
+    def known(value: int, scale: float) -> float:  # -1 = "not provided"
+        return math.nan if value == -1 else value * scale
+
+    return BatteryStatus(
+        voltage_v=float(sum(cells)) if cells else math.nan, cell_voltages_v=cells,
+        current_a=known(msg.current_battery, 0.01), consumed_mah=known(msg.current_consumed, 1.0),
+        energy_consumed_j=known(msg.energy_consumed, 100.0), remaining=known(msg.battery_remaining, 0.01),
+        time_remaining_s=float(msg.time_remaining) if msg.time_remaining > 0 else math.nan,
+        charge_state=int(msg.charge_state),
+        temperature_c=math.nan if msg.temperature == INT16_UNKNOWN else msg.temperature * 0.01)
+
+
 class SensorFrameAssembler:
     """Autopilot side: collects one step's messages and returns the `SensorFrame` when HIL_SENSOR arrives.
 
-    Parts stamped with another `time_usec` than the HIL_SENSOR are not used (they appear as None).
+    Parts stamped with another `time_usec` than the HIL_SENSOR are not used (they appear as None);
+    BATTERY_STATUS (no time field) belongs to the next HIL_SENSOR.
     """
 
     _PARTS = {
         "HIL_GPS": ("gps", _gps_from_msg),
         "HIL_STATE_QUATERNION": ("truth", _truth_from_msg),
+        "ODOMETRY": ("odometry", _odometry_from_msg),
+        "BATTERY_STATUS": ("battery", _battery_from_msg),
         "AVVMS_JOINT_STATE": ("joints", lambda m: JointState(np.array(m.position), np.array(m.velocity),
                                                              np.array(m.effort))),
         "AVVMS_DRIVE_STATE": ("drives", lambda m: DriveState(np.array(m.bevel_angle), np.array(m.motor_speed),
@@ -350,12 +434,13 @@ class SensorFrameAssembler:
         kind = msg.get_type()
         if kind in self._PARTS:
             name, decode = self._PARTS[kind]
-            self._pending[name] = (int(msg.time_usec), decode(msg))
+            self._pending[name] = (int(getattr(msg, "time_usec", -1)), decode(msg))
             return None
         if kind != "HIL_SENSOR":
             return None
         t = int(msg.time_usec)
-        parts = {name: value for name, (stamp, value) in self._pending.items() if stamp == t}
+        parts = {name: value for name, (stamp, value) in self._pending.items() if stamp in (t, -1)}
         self._pending.clear()
         return SensorFrame(time_usec=t, imu=_imu_from_msg(msg), gps=parts.get("gps"), truth=parts.get("truth"),
-                           joints=parts.get("joints"), drives=parts.get("drives"), contact=parts.get("contact"))
+                           joints=parts.get("joints"), drives=parts.get("drives"), contact=parts.get("contact"),
+                           odometry=parts.get("odometry"), battery=parts.get("battery"))

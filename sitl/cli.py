@@ -33,6 +33,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0.0 <= value <= 1.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a number in 0..1")
+    return value
+
+
 def _vector3(text: str) -> tuple[float, float, float]:
     """`N,E,D` (m/s, world NED): three finite numbers separated by commas."""
     parts = text.split(",")
@@ -53,6 +63,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fixed physics integration rate, a multiple of the control rate (default 500 Hz)")
     parser.add_argument("--gps-rate", type=_positive, default=25.0, metavar="HZ",
                         help="HIL_GPS rate, every round(control/gps)-th step (default 25 Hz)")
+    parser.add_argument("--battery-capacity-mah", type=_positive, default=10000.0, metavar="MAH",
+                        help="capacity of the plant's 4S LiPo pack (default 10000 mAh)")
+    parser.add_argument("--battery-start", type=_fraction, default=1.0, metavar="SOC",
+                        help="state of charge of the pack at start, 0..1 (default 1.0 = full)")
+    parser.add_argument("--battery-rate", type=_positive, default=5.0, metavar="HZ",
+                        help="BATTERY_STATUS rate, every round(control/battery)-th step (default 5 Hz)")
     parser.add_argument("--current", type=_vector3, default=(0.0, 0.0, 0.0), metavar="N,E,D",
                         help="uniform water current (m/s, world NED; default 0,0,0; =-0.2,0,0 for a leading minus)")
     parser.add_argument("--wind", type=_vector3, default=(0.0, 0.0, 0.0), metavar="N,E,D",
@@ -63,10 +79,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 class PlantStepper:
-    """Plant + sensors + codec: one control period per `advance`, and the encoded sensor set of the step."""
+    """Plant + battery + sensors + codec: one control period per `advance`, and the encoded sensor set of the
+    step. The battery (`sitl.battery`, optional) drains by the plant's motor power of each step taken."""
 
-    def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int):
+    def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
+                 battery_start: float = 1.0):
         self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
+        self.battery = battery  # BatteryModel | None
+        self.battery_data = battery.initial(battery_start) if battery is not None else None
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
         self.frame_bytes = self._encode()
@@ -93,6 +113,9 @@ class PlantStepper:
             self._failed(f"plant state diverged (non-finite) at t={self.time_usec / 1e6:.3f} s with motor "
                          f"{motor.tolist()} bevel {bevel_rad.tolist()} torque {joint_torque.tolist()}", before, False)
             return False
+        if self.battery is not None:
+            self.battery_data = self.battery.step(self.battery_data, self.plant.data.motor_power_w,
+                                                  self.period_us / 1e6)
         self.step_index += 1
         self.frame_bytes = self._encode()
         return True
@@ -107,7 +130,8 @@ class PlantStepper:
             log.debug("%s: state restored, step not taken (failure %d)", what, self.failures)
 
     def _encode(self) -> bytes:
-        frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6)
+        battery = self.battery.status(self.battery_data) if self.battery is not None else None
+        frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6, battery)
         return self.codec.pack_sensor_frame(frame)
 
 
@@ -124,6 +148,7 @@ def build_stepper(args: argparse.Namespace) -> tuple[PlantStepper, Any]:
     """Description, true model, world, plant, sensors and codec from the flags; returns (stepper, description)."""
     from autopilot.vehicle.loader import load_description
     from mav_bridge.hil import GeodeticOrigin, HilCodec
+    from sitl.battery import BatteryModel
     from sitl.model import PlantModel
     from sitl.plant import Plant
     from sitl.sensors import SensorParams, SensorSuite
@@ -140,9 +165,11 @@ def build_stepper(args: argparse.Namespace) -> tuple[PlantStepper, Any]:
     origin = GeodeticOrigin(*args.home)
     env = model.description.environment
     params = SensorParams.for_world(origin, world.water_surface_z, env.gravity_m_s2, env.water_density_kg_m3,
-                                    gps_period_steps=max(1, round(args.control_rate / args.gps_rate)))
+                                    gps_period_steps=max(1, round(args.control_rate / args.gps_rate)),
+                                    battery_period_steps=max(1, round(args.control_rate / args.battery_rate)))
     suite = SensorSuite(params, world, sensor_rng)
-    return PlantStepper(plant, suite, HilCodec(), period_us), desc
+    battery = BatteryModel(capacity_mah=args.battery_capacity_mah)
+    return PlantStepper(plant, suite, HilCodec(), period_us, battery, args.battery_start), desc
 
 
 def main(args: argparse.Namespace) -> int:
@@ -173,8 +200,9 @@ def main(args: argparse.Namespace) -> int:
         log.error("cannot listen on %s: %s", url, exc)
         return 2
     log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s, "
-             "current %s m/s, wind %s m/s NED", args.domain, args.world, args.seed, args.control_rate,
-             args.physics_rate, args.speed, not args.no_perturb, list(args.current), list(args.wind))
+             "current %s m/s, wind %s m/s NED, battery %.0f mAh at %.0f %%", args.domain, args.world, args.seed,
+             args.control_rate, args.physics_rate, args.speed, not args.no_perturb, list(args.current),
+             list(args.wind), args.battery_capacity_mah, 100.0 * args.battery_start)
     print(READY_PREFIX + listening, flush=True)
     try:
         server.serve_forever()

@@ -8,7 +8,7 @@ from typing import Protocol
 import numpy as np
 
 from autopilot.control.base import StateEstimate
-from mav_bridge.hil import SensorFrame
+from mav_bridge.hil import BatteryStatus, SensorFrame
 
 
 @dataclass(frozen=True)
@@ -17,7 +17,8 @@ class VehicleEstimate:
 
     state: pinocchio q (13: p_ned, quat x,y,z,w, q_arm) and v (12: v_body FRD, w_body, qdot), t (s).
     bevel_rad, motor_speed_rad_s, role: measured drive-unit states; contact_mask: units touching ground;
-    submerged_fraction: hull below the water surface (0..1); gps_fix: a 3-D GPS fix this step (or the last).
+    submerged_fraction: hull below the water surface (0..1); gps_fix: a 3-D GPS fix this step (or the last);
+    battery: the plant's last BATTERY_STATUS (None until one arrived).
     """
 
     state: StateEstimate
@@ -30,6 +31,7 @@ class VehicleEstimate:
     joint_effort_n_m: np.ndarray
     gps_fix: bool
     specific_force_frd: np.ndarray
+    battery: BatteryStatus | None = None
 
     @property
     def t(self) -> float:

@@ -1,4 +1,6 @@
-"""Ground-truth estimator: the plant's HIL_STATE_QUATERNION plus joint and bevel encoders.
+"""Ground-truth estimator: the plant's ODOMETRY (float32 position about home, body velocity) or, when a frame
+has none, its HIL_STATE_QUATERNION (position ~1 cm, velocity 1 cm/s quantised) about `home`; plus joint and
+bevel encoders and the last BATTERY_STATUS.
 
 The first estimator behind `Estimator`; a sensor-fusion estimator (IMU + GPS/baro/depth) can replace it
 without touching the rest of the autopilot. Frames: world NED, body FRD; pinocchio stores x, y, z, w.
@@ -12,7 +14,7 @@ import numpy as np
 
 from autopilot.control.base import StateEstimate, quat_to_matrix
 from autopilot.estimation.base import VehicleEstimate
-from mav_bridge.hil import GeodeticOrigin, SensorFrame
+from mav_bridge.hil import BatteryStatus, GeodeticOrigin, GroundTruth, Odometry, SensorFrame
 
 log = logging.getLogger(__name__)
 
@@ -24,30 +26,33 @@ class TruthEstimator:
         self.home = home
         self._last: VehicleEstimate | None = None
         self._gps_fix = False
+        self._battery: BatteryStatus | None = None
 
     def reset(self) -> None:
         self._last = None
+        self._battery = None
 
     def update(self, frame: SensorFrame) -> VehicleEstimate | None:
         truth, joints, drives, contact = frame.truth, frame.joints, frame.drives, frame.contact
         if frame.gps is not None:
             self._gps_fix = frame.gps.has_fix
+        if frame.battery is not None:
+            self._battery = frame.battery
         if truth is None or joints is None or drives is None or contact is None:
             log.warning("sensor frame %d incomplete; holding the last estimate", frame.time_usec)
             return self._last
-        w, x, y, z = (float(c) for c in truth.quat_wxyz)
-        quat_xyzw = np.array([x, y, z, w])
-        norm = float(np.linalg.norm(quat_xyzw))
-        p_ned = self.home.to_ned(truth.lat_deg, truth.lon_deg, truth.alt_m)
-        if not (np.isfinite(norm) and norm > 0.5 and np.all(np.isfinite(p_ned))):
+        pose = self._pose_from_odometry(frame.odometry) if frame.odometry is not None else None
+        if pose is None:
+            if frame.odometry is not None:
+                log.warning("sensor frame %d: ODOMETRY not finite; using HIL_STATE_QUATERNION", frame.time_usec)
+            pose = self._pose_from_truth(truth)
+        if pose is None:
             log.warning("sensor frame %d has an invalid attitude or position; holding the last estimate",
                         frame.time_usec)
             return self._last
-        quat_xyzw /= norm
-        rot = quat_to_matrix(quat_xyzw)
-        v_body = rot.T @ np.asarray(truth.vel_ned_m_s, dtype=float)
+        p_ned, quat_xyzw, v_body, rates = pose
         q = np.r_[p_ned, quat_xyzw, joints.position_rad]
-        v = np.r_[v_body, truth.rates_frd, joints.velocity_rad_s]
+        v = np.r_[v_body, rates, joints.velocity_rad_s]
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             log.warning("sensor frame %d has non-finite values; holding the last estimate", frame.time_usec)
             return self._last
@@ -62,5 +67,38 @@ class TruthEstimator:
             joint_effort_n_m=np.asarray(joints.effort_n_m, dtype=float),
             gps_fix=self._gps_fix,
             specific_force_frd=np.asarray(truth.specific_force_frd, dtype=float),
+            battery=self._battery,
         )
         return self._last
+
+    def _pose_from_truth(self, truth: GroundTruth) -> Pose | None:
+        """Pose from HIL_STATE_QUATERNION (geodetic position about `home`, NED velocity), None if invalid."""
+        quat_xyzw = _unit_quat_xyzw(truth.quat_wxyz)
+        p_ned = self.home.to_ned(truth.lat_deg, truth.lon_deg, truth.alt_m)
+        if quat_xyzw is None or not np.all(np.isfinite(p_ned)):
+            return None
+        v_body = quat_to_matrix(quat_xyzw).T @ np.asarray(truth.vel_ned_m_s, dtype=float)
+        return p_ned, quat_xyzw, v_body, np.asarray(truth.rates_frd, dtype=float)
+
+    @staticmethod
+    def _pose_from_odometry(odo: Odometry) -> Pose | None:
+        """Pose from ODOMETRY (world-origin NED position, body velocity), None if any part is not finite."""
+        quat_xyzw = _unit_quat_xyzw(odo.quat_wxyz)
+        parts = [np.asarray(a, dtype=float) for a in (odo.position_ned_m, odo.vel_body_frd_m_s, odo.rates_frd)]
+        if quat_xyzw is None or not all(np.all(np.isfinite(a)) for a in parts):
+            return None
+        return parts[0], quat_xyzw, parts[1], parts[2]
+
+
+Pose = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(p_ned m, quat x, y, z, w (unit), v_body FRD m/s, rates FRD rad/s)."""
+
+
+def _unit_quat_xyzw(quat_wxyz: np.ndarray) -> np.ndarray | None:
+    """Normalised pinocchio-order quaternion from a wire (w, x, y, z) one; None if not finite or far from unit."""
+    w, x, y, z = (float(c) for c in quat_wxyz)
+    quat_xyzw = np.array([x, y, z, w])
+    norm = float(np.linalg.norm(quat_xyzw))
+    if not (np.isfinite(norm) and norm > 0.5):
+        return None
+    return quat_xyzw / norm

@@ -1,8 +1,9 @@
 """Sensor models of the plant: each is a function (PlantData snapshot, params, rng) -> reading.
 
 `SensorSuite` samples all of them once per lockstep step and assembles the `mav_bridge.hil.SensorFrame`
-the HIL server sends. Every sensor draws from its own child of the injected generator, so one seed gives
-one noise stream per sensor whatever the GPS rate or the fix state.
+the HIL server sends (with float ground truth as ODOMETRY every step, and the battery monitor's reading on
+every `battery_period_steps`-th step). Every sensor draws from its own child of the injected generator, so
+one seed gives one noise stream per sensor whatever the GPS rate or the fix state.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from mav_bridge.hil import ContactState, GeodeticOrigin, GroundTruth, ImuBaro, SensorFrame
+from mav_bridge.hil import BatteryStatus, ContactState, GeodeticOrigin, GroundTruth, ImuBaro, Odometry, SensorFrame
 from sitl.sensors.baro import BaroParams, read_baro
 from sitl.sensors.encoders import EncoderParams, read_drives, read_joints
 from sitl.sensors.gps import GpsParams, read_gps
@@ -24,7 +25,8 @@ __all__ = ["SensorParams", "SensorSuite", "ImuParams", "MagParams", "BaroParams"
 
 @dataclass(frozen=True)
 class SensorParams:
-    """All sensor parameters; `gps_period_steps`: HIL_GPS on every n-th step (5 at 125 Hz = 25 Hz)."""
+    """All sensor parameters; `gps_period_steps`: HIL_GPS on every n-th step (5 at 125 Hz = 25 Hz);
+    `battery_period_steps`: BATTERY_STATUS on every n-th step (25 at 125 Hz = 5 Hz)."""
 
     imu: ImuParams = field(default_factory=ImuParams)
     mag: MagParams = field(default_factory=MagParams)
@@ -32,16 +34,19 @@ class SensorParams:
     gps: GpsParams = field(default_factory=GpsParams)
     encoders: EncoderParams = field(default_factory=EncoderParams)
     gps_period_steps: int = 5
+    battery_period_steps: int = 25
 
     @classmethod
     def for_world(cls, origin: GeodeticOrigin, water_surface_z: float, gravity_m_s2: float,
-                  water_density_kg_m3: float, gps_period_steps: int = 5) -> SensorParams:
+                  water_density_kg_m3: float, gps_period_steps: int = 5,
+                  battery_period_steps: int = 25) -> SensorParams:
         """Default noise figures placed in a world: home, water surface (NED z), the plant's g and rho."""
         return cls(imu=ImuParams(gravity_m_s2=gravity_m_s2),
                    baro=BaroParams(home_alt_m=origin.alt_m, water_surface_z=water_surface_z,
                                    water_density_kg_m3=water_density_kg_m3, gravity_m_s2=gravity_m_s2),
                    gps=GpsParams(origin=origin, water_surface_z=water_surface_z),
-                   gps_period_steps=max(1, int(gps_period_steps)))
+                   gps_period_steps=max(1, int(gps_period_steps)),
+                   battery_period_steps=max(1, int(battery_period_steps)))
 
 
 def ground_truth(data: Any, origin: GeodeticOrigin, wind_ned: np.ndarray, gravity_m_s2: float) -> GroundTruth:
@@ -53,6 +58,15 @@ def ground_truth(data: Any, origin: GeodeticOrigin, wind_ned: np.ndarray, gravit
                        lon_deg=lon, alt_m=alt, vel_ned_m_s=vel_ned,
                        airspeed_m_s=float(np.linalg.norm(vel_ned - np.asarray(wind_ned))),
                        specific_force_frd=specific_force_frd(data, gravity_m_s2))
+
+
+def odometry(data: Any) -> Odometry:
+    """Noise-free state of the plant snapshot for ODOMETRY: world NED position about the origin (home),
+    attitude w, x, y, z, body FRD velocity and rates (pinocchio's LOCAL base velocity)."""
+    return Odometry(position_ned_m=np.asarray(data.q[0:3], dtype=float).copy(),
+                    quat_wxyz=np.roll(np.asarray(data.q[3:7], dtype=float), 1),
+                    vel_body_frd_m_s=np.asarray(data.v[0:3], dtype=float).copy(),
+                    rates_frd=np.asarray(data.v[3:6], dtype=float).copy())
 
 
 def contact_state(data: Any) -> ContactState:
@@ -71,8 +85,10 @@ class SensorSuite:
         self._imu_rng, self._mag_rng, self._baro_rng, self._gps_rng, self._enc_rng = rng.spawn(5)
         self.imu_state = ImuState.initial(params.imu, self._imu_rng)
 
-    def read(self, data: Any, step_index: int, time_usec: int, dt_s: float) -> SensorFrame:
-        """The sensor frame of step `step_index` (sim time `time_usec`); GPS on every gps_period_steps-th step."""
+    def read(self, data: Any, step_index: int, time_usec: int, dt_s: float,
+             battery: BatteryStatus | None = None) -> SensorFrame:
+        """The sensor frame of step `step_index` (sim time `time_usec`); GPS on every gps_period_steps-th step,
+        `battery` (the pack monitor's reading, if the plant has a battery) on every battery_period_steps-th."""
         p = self.params
         imu = read_imu(data, p.imu, self.imu_state, dt_s, self._imu_rng)
         baro = read_baro(data, p.baro, self._baro_rng)
@@ -82,4 +98,6 @@ class SensorSuite:
         truth = ground_truth(data, p.gps.origin, self.world.wind_ned(np.asarray(data.q[0:3])), p.imu.gravity_m_s2)
         return SensorFrame(time_usec=time_usec, imu=imu_baro, gps=gps, truth=truth,
                            joints=read_joints(data, p.encoders, self._enc_rng),
-                           drives=read_drives(data, p.encoders, self._enc_rng), contact=contact_state(data))
+                           drives=read_drives(data, p.encoders, self._enc_rng), contact=contact_state(data),
+                           odometry=odometry(data),
+                           battery=battery if step_index % p.battery_period_steps == 0 else None)
