@@ -195,14 +195,21 @@ class Navigator:
         if self.c.domain != Domain.FLY:
             return Outcome.denied(f"landing needs FLY (vehicle is in {self.c.domain.name})")
         self._enter(nav.LAND)
-        self._run([self._land_leg()], lambda: self._enter(nav.HOLD))
+        self._run([self._land_leg()], self._landed)
         return Outcome.accepted()
+
+    def _landed(self) -> None:
+        """End of LAND/RTL: on the ground the motors stop (disarm, as PX4 does); on the water hold, armed."""
+        if self.est is not None and self.est.in_contact and self.est.submerged_fraction == 0.0:
+            self.c.disarm()
+            self.announce("Landed: disarmed")
+        self._enter(nav.HOLD)
 
     def rtl(self) -> Outcome:
         if not self.c.armed:
             return Outcome.denied("return needs the vehicle armed")
         self._enter(nav.RTL)
-        self._run(self.rtl_legs(), lambda: self._enter(nav.HOLD))
+        self._run(self.rtl_legs(), self._landed if self.c.domain == Domain.FLY else lambda: self._enter(nav.HOLD))
         return Outcome.accepted()
 
     def rtl_legs(self) -> list[Leg]:

@@ -1,0 +1,113 @@
+"""pymavlink against the real sitl + autopilot: identity and every telemetry stream of issue 4 item 1,
+commands (arm, domain change IN_PROGRESS → ACCEPTED, take-off denied while driving), the edges (NaN, bad
+parameters, unknown command, wrong target, PARAM_SET of an unknown name, a mission with a hole) and the
+`.tlog` read back by pymavlink's mavlogdump.py. Tests run in file order on one vehicle (DRIVE start)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+from autopilot.gcs.vehicle_api import EARTH_RADIUS_M
+from autopilot.modes.navigation import decode_custom_mode
+from tests.helpers import REPO_ROOT, subprocess_env
+
+ORIGIN_LAT, ORIGIN_LON = 47.397742, 8.545594
+STREAMS = ("SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+           "GPS_RAW_INT", "BATTERY_STATUS", "EXTENDED_SYS_STATE", "HOME_POSITION", "VFR_HUD", "AVVMS_JOINT_STATE",
+           "AVVMS_END_EFFECTOR", "AVVMS_DRIVE_STATE", "AVVMS_DOMAIN_STATUS")
+GPS_BIT = 32  # MAV_SYS_STATUS_SENSOR_GPS
+
+
+def test_identity_and_every_stream(gcs):
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
+    assert hb.autopilot == 12 and hb.type == 10  # PX4, ground rover while driving
+    assert decode_custom_mode(hb.custom_mode)[2] == 1  # DRIVE in the low bits
+    got = {}
+    while len(got) < len(STREAMS):
+        m = gcs.wait(list(set(STREAMS) - set(got)), timeout=10.0)
+        assert m is not None, f"missing streams: {set(STREAMS) - set(got)}"
+        got[m.get_type()] = m
+    # the plant starts on the plateau at NED (-6, 0): latitude 6 m south of the world origin
+    lat = ORIGIN_LAT - math.degrees(6.0 / EARTH_RADIUS_M)
+    assert abs(got["GLOBAL_POSITION_INT"].lat / 1e7 - lat) < 2e-7
+    assert abs(got["GLOBAL_POSITION_INT"].lon / 1e7 - ORIGIN_LON) < 2e-7
+    assert abs(got["LOCAL_POSITION_NED"].x + 6.0) < 0.05
+    s = got["SYS_STATUS"]
+    assert s.onboard_control_sensors_present & GPS_BIT and s.onboard_control_sensors_health & GPS_BIT
+    assert got["GPS_RAW_INT"].fix_type >= 3
+    assert got["EXTENDED_SYS_STATE"].landed_state == 1
+    assert got["AVVMS_DOMAIN_STATUS"].domain == 1
+    assert abs(got["HOME_POSITION"].x + 6.0) < 0.05  # home = where the vehicle started
+    gcs.mav.command_long_send(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)  # REQUEST_MESSAGE AUTOPILOT_VERSION
+    assert gcs.wait("AUTOPILOT_VERSION", timeout=5.0).capabilities & 0x4  # MISSION_INT
+
+
+def test_take_off_while_driving_is_denied_with_the_reason(gcs):
+    ack = gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 2.0)
+    assert ack.result == 2
+    assert any("FLY" in t for t in gcs.statustexts(1.0))
+
+
+def test_edges_nan_unknown_wrong_target(gcs):
+    ack = gcs.command(176, 1, math.nan, 3)  # DO_SET_MODE without a main mode
+    assert ack.result == 2
+    assert any("main mode" in t for t in gcs.statustexts(1.0))
+    assert gcs.command(192, math.inf, 0, 0, 0, 47.0, 8.0, 500.0).result == 2  # DO_REPOSITION, inf speed
+    assert gcs.command(31999).result == 3  # unknown command: UNSUPPORTED
+    assert gcs.command(400, 1, target=(7, 1), timeout=1.5) is None  # another system's command: no answer
+    assert gcs.command(512, 242, target=(1, 0)).result == 0  # component 0 = any: answered
+
+
+def test_param_set_unknown_and_out_of_range(gcs):
+    gcs.drain()
+    gcs.mav.param_set_send(1, 1, b"NO_SUCH_PARAM", 1.0, 9)
+    assert gcs.wait("PARAM_ERROR", timeout=3.0) is not None
+    gcs.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 1e6, 9)
+    echo = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT", timeout=3.0)
+    assert echo.param_value == 2.5  # refused, value kept
+    gcs.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 2.0, 9)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT", timeout=3.0).param_value == 2.0
+
+
+def test_mission_with_a_hole_is_re_requested(gcs):
+    lat, lon = 473976881, 85455940
+    gcs.drain()
+    gcs.mav.mission_count_send(1, 1, 3, 0)
+    assert gcs.wait("MISSION_REQUEST_INT", timeout=3.0).seq == 0
+    for seq in (0, 2):  # item 1 skipped
+        gcs.mav.mission_item_int_send(1, 1, seq, 6, 16, 0, 1, 0, 0, 0, math.nan, lat + 10 * seq, lon, 0.0, 0)
+    again = gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq != 0, timeout=3.0)
+    assert again.seq == 1
+    for seq in (1, 2):
+        gcs.mav.mission_item_int_send(1, 1, seq, 6, 16, 0, 1, 0, 0, 0, math.nan, lat + 10 * seq, lon, 0.0, 0)
+        if seq == 1:
+            assert gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 2, timeout=3.0) is not None
+    assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
+
+
+def test_arm_and_domain_change_in_progress_then_accepted(gcs):
+    assert gcs.command(400, 1).result == 0
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and m.base_mode & 128, timeout=3.0)
+    gcs.drain()
+    gcs.mav.command_long_send(1, 1, 176, 0, 1, 4, 3, 2, 0, 0, 0)  # HOLD, domain FLY
+    first = gcs.wait("COMMAND_ACK", lambda m: m.command == 176, timeout=2.0)
+    assert first.result == 5  # IN_PROGRESS
+    final = gcs.wait("COMMAND_ACK", lambda m: m.command == 176 and m.result != 5, timeout=20.0)
+    assert final.result == 0
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[2] == 2, 3.0)
+    assert hb is not None and hb.type == 13  # a hexarotor now
+    assert gcs.wait("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 2, timeout=3.0)
+    assert gcs.command(400, 0).result == 0  # on the ground: disarm allowed
+
+
+def test_tlog_read_by_mavlogdump(drive_stack):
+    drive_stack.stop()  # flushes the .tlog
+    tlog = drive_stack.log_dir / "ap" / "autopilot.tlog"
+    out = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types",
+                          "HEARTBEAT,COMMAND_LONG,COMMAND_ACK", str(tlog)], capture_output=True, text=True,
+                         env=subprocess_env(), cwd=REPO_ROOT, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "COMMAND_LONG" in out.stdout and "COMMAND_ACK" in out.stdout  # received and sent
+    assert "HEARTBEAT" in out.stdout
