@@ -10,6 +10,7 @@ import importlib
 import sys
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("avvms.sim", "launch sitl + autopilot + bridge (a fleet with --instances N), print endpoints, supervise"),
     "sitl": ("sitl.cli", "run the SITL plant (HIL TCP server, clock master)"),
     "autopilot": ("autopilot.cli", "run the autopilot (HIL client, controller, ground-station MAVLink)"),
     "scenario": ("autopilot.scenarios.cli", "run a scripted scenario end to end (report.json, CSV, plots)"),

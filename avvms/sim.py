@@ -1,0 +1,138 @@
+"""`avvms sim`: the whole stack — sitl, autopilot and bridge as supervised child processes.
+
+Each flag goes to the process it belongs to (DESIGN.md §2). A child that dies is named, the others are
+stopped and the exit status is non-zero; SIGINT / SIGTERM stop every child (logs flushed by the children's
+own SIGTERM handlers). `--instances N` runs a fleet: instance i offsets every port by i, its sysid is
+sysid + i (so its Zenoh keys are avvms/<sysid + i>/...), and bridge i > 0 joins bridge 0's Zenoh peer, so one
+subscriber on the first endpoint sees the whole fleet. `--scenario NAME` runs that scenario and exits with
+its report instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+from avvms.flags import add_flags
+from avvms.launcher import ProcessGroup
+from mav_bridge.links import instance_url
+
+SITL_FLAGS = ("seed", "speed", "domain", "world", "vehicle", "home")
+AUTOPILOT_FLAGS = ("domain", "vehicle", "params", "home", "sysid")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "zenoh-config", "zenoh-listen",
+              "zenoh-connect", "sysid", "seed", "speed", "domain", "world", "vehicle", "params", "home", "log-dir")
+    parser.add_argument("--instances", type=int, default=1, help="number of vehicles (fleet), default 1")
+    parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
+    parser.add_argument("--current", default=None, metavar="N,E,D", help="water current for the plant (m/s, NED)")
+    parser.add_argument("--wind", default=None, metavar="N,E,D", help="wind for the plant (m/s, NED)")
+    parser.add_argument("--no-bridge", action="store_true", help="do not start the Zenoh bridge")
+    parser.add_argument("--scenario", default=None, metavar="NAME", help="run a scenario and exit with its report")
+    parser.add_argument("--out", default=None, metavar="DIR", help="scenario output directory (with --scenario)")
+
+
+def _flag_args(args: argparse.Namespace, names: tuple[str, ...]) -> list[str]:
+    out: list[str] = []
+    for name in names:
+        value = getattr(args, name.replace("-", "_"))
+        if value is None:
+            continue
+        if name == "home":
+            value = ",".join(str(v) for v in value)
+        out += [f"--{name}", str(value)]
+    return out
+
+
+def _commands(args: argparse.Namespace, i: int, run_dir: Path) -> dict[str, list[str]]:
+    log_dir = str(run_dir / f"vehicle{i}")
+    sitl = ["sitl", "--hil", args.hil, "--instance", str(i), "--log-dir", log_dir, *_flag_args(args, SITL_FLAGS)]
+    for name in ("current", "wind"):
+        if getattr(args, name):
+            sitl += [f"--{name}", getattr(args, name)]
+    autopilot = ["autopilot", "--hil", args.hil, "--gcs", args.gcs, "--api", args.api, "--bridge-out", args.bridge_out,
+                 "--instance", str(i), "--controller", args.controller, "--log-dir", log_dir,
+                 *_flag_args(args, AUTOPILOT_FLAGS)]
+    for url in args.mavlink_out:
+        autopilot += ["--mavlink-out", url]
+    bridge_in = args.bridge_out.replace("udpout://", "udpin://", 1)
+    bridge = ["bridge", "--mavlink", bridge_in, "--instance", str(i), "--log-dir", log_dir]
+    if args.zenoh_config:
+        bridge += ["--zenoh-config", args.zenoh_config]
+    for ep in args.zenoh_listen or ():
+        bridge += ["--zenoh-listen", ep]
+    connect = list(args.zenoh_connect or ())
+    if i > 0 and not args.zenoh_config:
+        connect.append(f"tcp/127.0.0.1:{7447 if not args.zenoh_listen else args.zenoh_listen[0].rsplit(':', 1)[1]}")
+    for ep in connect:
+        bridge += ["--zenoh-connect", ep]
+    return {"sitl": sitl, "autopilot": autopilot, "bridge": bridge}
+
+
+def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
+    gcs, api = instance_url(args.gcs, i), instance_url(args.api, i)
+    lines = [f"vehicle {i}: sysid {args.sysid + i}",
+             f"  HIL (plant)     {instance_url(args.hil, i)}",
+             f"  GCS (QGC/MAVProxy)  udp {gcs.host}:{gcs.port}   e.g. mavproxy.py --master=udpin:{gcs.host}:{gcs.port}",
+             f"  API (MAVSDK)    udpin://{api.host}:{api.port}   e.g. System().connect('udpin://{api.host}:{api.port}')"]
+    if not args.no_bridge:
+        port = 7447 + i
+        lines.append(f"  Zenoh           tcp/127.0.0.1:{port}   keys avvms/{args.sysid + i}/**   "
+                     f"e.g. avvms telemetry --zenoh-connect tcp/127.0.0.1:{port}")
+    return lines
+
+
+def _run_scenario(args: argparse.Namespace) -> int:
+    from autopilot.scenarios.cli import main as scenario_main
+
+    ns = argparse.Namespace(action="run", name=args.scenario, controller=args.controller, seed=args.seed,
+                            speed=args.speed if args.speed != 1.0 else 0.0, out=args.out or "scenario-out")
+    return scenario_main(ns)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.scenario:
+        return _run_scenario(args)
+    if args.instances < 1:
+        print("avvms sim: --instances must be >= 1", file=sys.stderr)
+        return 2
+    run_dir = Path(args.log_dir or Path("runs") / datetime.now(UTC).strftime("%Y%m%d-%H%M%S"))
+    stopping = {"signal": None}
+
+    def _stop(signum, _frame):
+        stopping["signal"] = signum
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    with ProcessGroup(run_dir) as group:
+        try:
+            for i in range(args.instances):
+                cmds = _commands(args, i, run_dir)
+                group.start(f"sitl{i}", cmds["sitl"])
+                group.wait_ready(f"sitl{i}", "sitl: listening on")
+                group.start(f"autopilot{i}", cmds["autopilot"])
+                group.wait_ready(f"autopilot{i}", "autopilot: connecting")
+                if not args.no_bridge:
+                    group.start(f"bridge{i}", cmds["bridge"])
+                    group.wait_ready(f"bridge{i}", "avvms bridge: MAVLink in")
+        except (RuntimeError, TimeoutError) as exc:
+            print(f"avvms sim: {exc}", file=sys.stderr)
+            return 1
+        print(f"avvms sim: running {args.instances} vehicle(s); logs in {run_dir}", flush=True)
+        for i in range(args.instances):
+            print("\n".join(_endpoints(args, i)), flush=True)
+        print("avvms sim: Ctrl-C to stop", flush=True)
+        while stopping["signal"] is None:
+            dead = group.first_dead()
+            if dead is not None:
+                print(f"avvms sim: {dead.name} exited with code {dead.process.returncode}; stopping the others\n"
+                      f"{group.tail(dead.name)}", file=sys.stderr, flush=True)
+                return 1
+            time.sleep(0.2)
+        print(f"avvms sim: signal {stopping['signal']}: stopping", flush=True)
+    return 0
