@@ -54,7 +54,7 @@ def _commands(args: argparse.Namespace, i: int, run_dir: Path) -> dict[str, list
     sitl = ["sitl", "--hil", args.hil, "--instance", str(i), "--log-dir", log_dir, *_flag_args(args, SITL_FLAGS)]
     for name in ("current", "wind"):
         if getattr(args, name):
-            sitl += [f"--{name}", getattr(args, name)]
+            sitl.append(f"--{name}={getattr(args, name)}")  # '=' so that a leading minus parses
     autopilot = ["autopilot", "--hil", args.hil, "--gcs", args.gcs, "--api", args.api, "--bridge-out", args.bridge_out,
                  "--instance", str(i), "--controller", args.controller, "--log-dir", log_dir,
                  *_flag_args(args, AUTOPILOT_FLAGS)]

@@ -47,7 +47,7 @@ log = logging.getLogger(__name__)
 CURRENT_NED_M_S = (0.35, 0.1, 0.0)  # [paper]
 SPEC = ScenarioSpec(
     name="paper",
-    sitl_args=("--world", "amphibious", "--domain", "drive", "--current", ",".join(map(str, CURRENT_NED_M_S))),
+    sitl_args=("--world", "amphibious", "--domain", "drive", "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
     autopilot_args=("--domain", "drive", "--script", "paper"),
     notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
            "current_ned_m_s": CURRENT_NED_M_S},
