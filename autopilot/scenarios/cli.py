@@ -7,7 +7,7 @@ import json
 import logging
 import sys
 
-SCENARIOS = ("paper",)
+SCENARIOS = ("paper", "mission")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,6 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--out", default="scenario-out", metavar="DIR", help="output directory")
     run.add_argument("--seed", type=int, default=1, help="plant randomness seed")
     run.add_argument("--speed", type=float, default=0.0, help="pacing (0 = free-run, the default)")
+    run.add_argument("--mission", default="examples/drive_fly_swim.plan", metavar="FILE",
+                     help="scenario `mission`: the QGC .plan or WPL 110 file to fly")
     sub.add_parser("list", help="list the scenarios")
 
 
@@ -37,6 +39,10 @@ def main(args: argparse.Namespace) -> int:
     if args.action == "list":
         print("\n".join(SCENARIOS))
         return 0
+    if args.name == "mission":
+        from autopilot.scenarios.mission import main_mission
+
+        return main_mission(args)
     from autopilot.scenarios.paper import SPEC
     from autopilot.scenarios.runner import run_scenario
 
