@@ -12,6 +12,7 @@ import pytest
 
 from autopilot.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
 from mav_bridge import dialect
+from tests.e2e.conftest import Gcs
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe  # noqa: E402
@@ -21,6 +22,8 @@ from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
+
+GPS_BIT, VISION_BIT = 32, 128  # MAV_SYS_STATUS_SENSOR_GPS, _VISION_POSITION
 
 
 def until(pred, timeout: float) -> bool:
@@ -120,3 +123,18 @@ def test_mavlink_direct_receives_dialect_messages(system):
     assert got["AVVMS_DOMAIN_STATUS"]["domain"] == 3  # the mission ended swimming
     ee = got["AVVMS_END_EFFECTOR"]["position"]  # the mission's last item put the end effector here
     assert math.dist(ee, EE_TARGET_NED) < 0.15, ee
+
+
+def test_sensor_health_under_water(drive_stack):
+    """After the mission the vehicle is dived: no GPS fix, the local (vision) position source present and healthy."""
+    gcs = Gcs(drive_stack.gcs_port)
+    try:
+        gcs.wait("HEARTBEAT", timeout=5.0)
+        gcs.drain()
+        status = gcs.wait("SYS_STATUS", timeout=5.0)
+        gps = gcs.wait("GPS_RAW_INT", timeout=5.0)
+    finally:
+        gcs.close()
+    assert status.onboard_control_sensors_present & GPS_BIT and not status.onboard_control_sensors_health & GPS_BIT
+    assert status.onboard_control_sensors_present & VISION_BIT and status.onboard_control_sensors_health & VISION_BIT
+    assert gps.fix_type == 0

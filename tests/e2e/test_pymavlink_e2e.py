@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 
 from autopilot.gcs.vehicle_api import EARTH_RADIUS_M
 from autopilot.modes.navigation import decode_custom_mode
@@ -87,6 +88,24 @@ def test_mission_with_a_hole_is_re_requested(gcs):
     assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
 
 
+def test_posctl_sticks_drive_the_rover(gcs):
+    assert gcs.command(400, 1).result == 0
+    assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
+    x0 = gcs.wait("LOCAL_POSITION_NED").x
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:  # MANUAL_CONTROL at 20 Hz: half stick forward
+        gcs.mav.manual_control_send(1, 500, 0, 500, 0, 0)
+        time.sleep(0.05)
+    gcs.drain()
+    x1 = gcs.wait("LOCAL_POSITION_NED").x
+    assert x1 - x0 > 0.3  # drove north (heading 0)
+    assert gcs.command(176, 1, 4, 3).result == 0  # HOLD: stops
+    time.sleep(1.5)
+    gcs.drain()
+    v = gcs.wait("LOCAL_POSITION_NED")
+    assert abs(v.vx) < 0.15
+
+
 def test_arm_and_domain_change_in_progress_then_accepted(gcs):
     assert gcs.command(400, 1).result == 0
     assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and m.base_mode & 128, timeout=3.0)
@@ -100,6 +119,23 @@ def test_arm_and_domain_change_in_progress_then_accepted(gcs):
     assert hb is not None and hb.type == 13  # a hexarotor now
     assert gcs.wait("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 2, timeout=3.0)
     assert gcs.command(400, 0).result == 0  # on the ground: disarm allowed
+
+
+def test_gcs_heartbeat_loss_failsafe_in_vehicle_time(gcs):
+    """Armed only once a GCS heartbeat was seen (PX4): a GCS that stops sending triggers NAV_DLL_ACT (return)."""
+    for name, value in ((b"COM_DL_LOSS_T", 1.0), (b"RTL_RETURN_ALT", 1.0)):
+        gcs.mav.param_set_send(1, 1, name, value, 9)
+        assert gcs.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n.decode(), timeout=3.0).param_value == value
+    assert gcs.command(400, 1).result == 0
+    for _ in range(10):
+        gcs.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS
+        time.sleep(0.1)
+    texts = gcs.statustexts(4.0)
+    assert any("GCS" in t or "link" in t.lower() for t in texts), texts
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == (4, 5),
+                  timeout=5.0)
+    assert hb is not None  # AUTO.RTL
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
 
 
 def test_tlog_read_by_mavlogdump(drive_stack):
