@@ -15,15 +15,19 @@ _V1_MARKER = 0xFE
 
 
 def sanitize(value: Any) -> Any:
-    """A JSON-safe copy of a decoded field value: non-finite floats become None, bytes become str."""
-    if isinstance(value, float):
+    """A JSON-safe copy of a decoded field value: non-finite floats become None, bytes become str.
+
+    MAVLink arrays hold numbers only (char arrays decode to str), so lists are handled in one flat pass.
+    """
+    kind = type(value)
+    if kind is float:
         return value if math.isfinite(value) else None
-    if isinstance(value, (bytes, bytearray)):
+    if kind is list or kind is tuple:
+        return [None if type(v) is float and not math.isfinite(v) else v for v in value]
+    if kind is bytes or kind is bytearray:
         return value.decode("utf-8", errors="replace").rstrip("\x00")
-    if isinstance(value, str):
+    if kind is str:
         return value.rstrip("\x00")
-    if isinstance(value, (list, tuple)):
-        return [sanitize(v) for v in value]
     return value
 
 

@@ -57,6 +57,7 @@ class ZenohBridge:
         self.publishers: dict[str, Any] = {}
         self.seq: Counter[str] = Counter()
         self.latest: dict[str, bytes] = {}
+        self.latest_raw: dict[str, tuple[Any, int]] = {}  # mavlink/* nobody subscribed to: (message, seq)
         self.tokens: dict[int, zenoh.LivelinessToken] = {}
         self.counts: Counter[str] = Counter()
         self._lock = threading.Lock()
@@ -78,7 +79,7 @@ class ZenohBridge:
                 self.counts["unknown_id"] += 1
                 if self.counts["unknown_id"] % LOG_EVERY == 1:
                     log.info("message of unknown id %s from sysid %d (published raw)", name, sysid)
-            self._publish(self.keys.mavlink(sysid, name), message_to_dict(msg), stream=None)
+            self._publish_message(self.keys.mavlink(sysid, name), msg)
             vehicle = self.vehicle(sysid)
             for stream, payload in vehicle.ingest(msg, now):
                 self._publish(self.keys.stream(sysid, stream), payload, stream=stream)
@@ -141,9 +142,30 @@ class ZenohBridge:
             self.latest[key] = data
         self.counts["published"] += 1
 
+    def _publish_message(self, key: str, msg: Any) -> None:
+        """mavlink/<MSGNAME>: encoded only when someone subscribes; else kept raw for the queryable (saves CPU)."""
+        self.seq[key] += 1
+        pub = self._publisher(key, None)
+        if pub.matching_status.matching:
+            payload = message_to_dict(msg)
+            payload["seq"] = self.seq[key]
+            data = encode_json(payload)
+            pub.put(data)
+            with self._lock:
+                self.latest[key] = data
+                self.latest_raw.pop(key, None)
+            self.counts["published"] += 1
+        else:
+            with self._lock:
+                self.latest_raw[key] = (msg, self.seq[key])
+
     def _on_query(self, query: zenoh.Query) -> None:
         with self._lock:
             items = list(self.latest.items())
+            raw = list(self.latest_raw.items())
+        for key, (msg, seq) in raw:
+            if query.key_expr.intersects(key):
+                items.append((key, encode_json(message_to_dict(msg) | {"seq": seq})))
         for key, data in items:
             if query.key_expr.intersects(key):
                 query.reply(key, data, encoding=zenoh.Encoding.APPLICATION_JSON)

@@ -93,6 +93,10 @@ def test_pose_at_250_hz_arrives_without_loss(bridge, sender, session):
     assert [round(p["t"] * 1000) for p in poses] == [10_000 + 4 * i for i in range(n)]
     seqs = [p["seq"] for p in poses]
     assert seqs == list(range(seqs[0], seqs[0] + n))
+    # nobody subscribes to mavlink/ATTITUDE_QUATERNION: not encoded per message, yet the queryable has it
+    replies = [r.ok for r in session.get("avvms/1/mavlink/ATTITUDE_QUATERNION", timeout=2.0) if r.ok]
+    latest = json.loads(replies[0].payload.to_bytes())
+    assert latest["fields"]["time_boot_ms"] == 10_000 + 4 * (n - 1) and latest["seq"] == n
 
 
 def test_late_joiner_gets_the_latched_status():
@@ -100,10 +104,11 @@ def test_late_joiner_gets_the_latched_status():
     sender = Sender(proc.udp_port)
     try:
         early = client_session(proc.zenoh_endpoint)
-        c = Collector(early, "avvms/1/status")
         warm_up(sender, Collector(early, "avvms/1/mavlink/HEARTBEAT"))
-        assert c.wait_for(lambda: bool(c.of("avvms/1/status")))
-        published = c.of("avvms/1/status")[-1]
+        # the status went out with the first heartbeat, maybe before this session's route: ask the queryable
+        published = [json.loads(r.ok.payload.to_bytes()) for r in early.get("avvms/1/status", timeout=2.0) if r.ok]
+        assert len(published) == 1 and published[0]["armed"] is True
+        published = published[0]
         late = client_session(proc.zenoh_endpoint)
         got = []
         sub = ext.declare_advanced_subscriber(
@@ -113,7 +118,8 @@ def test_late_joiner_gets_the_latched_status():
         deadline = time.monotonic() + 5.0
         while not got and time.monotonic() < deadline:
             time.sleep(0.02)
-            assert got and json.loads(got[0]) == published
+            assert got, "no status from the publisher's cache"
+        assert json.loads(got[0]) == published, (got, published)
         sub.undeclare()
         late.close()
         early.close()
