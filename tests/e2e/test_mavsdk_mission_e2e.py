@@ -138,3 +138,22 @@ def test_sensor_health_under_water(drive_stack):
     assert status.onboard_control_sensors_present & GPS_BIT and not status.onboard_control_sensors_health & GPS_BIT
     assert status.onboard_control_sensors_present & VISION_BIT and status.onboard_control_sensors_health & VISION_BIT
     assert gps.fix_type == 0
+
+
+def test_end_effector_pose_then_return_surfaces_first(drive_stack):
+    """In SWIM: MAV_CMD_AVVMS_EE_POSE moves the end effector; RTL while swimming first rises in place."""
+    gcs = Gcs(drive_stack.gcs_port)
+    try:
+        gcs.wait("HEARTBEAT", timeout=5.0)
+        gcs.drain()
+        ee0 = gcs.wait("AVVMS_END_EFFECTOR").position
+        target = (ee0[0], ee0[1] + 0.2, ee0[2])
+        assert gcs.command(46100, 0, 0, 0, 3.0, *target).result == 0
+        assert gcs.wait("AVVMS_END_EFFECTOR", lambda m: math.dist(m.position, target) < 0.08, timeout=20.0)
+        p0 = gcs.wait("LOCAL_POSITION_NED")
+        assert gcs.command(20).result == 0
+        assert gcs.wait("HEARTBEAT", lambda m: (m.custom_mode >> 16) & 0xFF == 4 and m.custom_mode >> 24 == 5, 3.0)
+        risen = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < p0.z - 0.5, timeout=20.0)
+        assert risen is not None and abs(risen.x - p0.x) < 0.3 and abs(risen.y - p0.y) < 0.3  # straight up first
+    finally:
+        gcs.close()

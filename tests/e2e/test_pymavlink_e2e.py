@@ -51,6 +51,12 @@ def test_take_off_while_driving_is_denied_with_the_reason(gcs):
     assert any("FLY" in t for t in gcs.statustexts(1.0))
 
 
+def test_end_effector_pose_needs_swim(gcs):
+    ack = gcs.command(46100, 0, 0, 0, 2.0, -5.5, 0.0, 0.5)
+    assert ack.result == 2
+    assert any("SWIM" in t for t in gcs.statustexts(1.0))
+
+
 def test_edges_nan_unknown_wrong_target(gcs):
     ack = gcs.command(176, 1, math.nan, 3)  # DO_SET_MODE without a main mode
     assert ack.result == 2
@@ -119,6 +125,28 @@ def test_arm_and_domain_change_in_progress_then_accepted(gcs):
     assert hb is not None and hb.type == 13  # a hexarotor now
     assert gcs.wait("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 2, timeout=3.0)
     assert gcs.command(400, 0).result == 0  # on the ground: disarm allowed
+
+
+def test_offboard_setpoint_loss_holds(gcs):
+    assert gcs.command(400, 1).result == 0
+    p = gcs.wait("LOCAL_POSITION_NED")
+    mask = 0b0000_1111_1111_1000  # position only (velocity, acceleration, yaw, yaw rate ignored)
+
+    def stream(seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, mask, p.x, p.y, p.z - 1.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.05)
+    stream(0.5)
+    assert gcs.command(176, 1, 6, 0).result == 0  # OFFBOARD
+    stream(4.0)
+    gcs.drain()
+    assert gcs.wait("LOCAL_POSITION_NED").z < p.z - 0.7  # climbed toward the setpoint
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == (4, 3),
+                  timeout=5.0)  # setpoints stopped: HOLD after COM_OF_LOSS_T
+    assert hb is not None
+    assert gcs.command(21).result == 0  # land (disarms on the ground)
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
 
 
 def test_gcs_heartbeat_loss_failsafe_in_vehicle_time(gcs):
