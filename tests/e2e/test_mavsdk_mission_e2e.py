@@ -133,11 +133,13 @@ def test_sensor_health_under_water(drive_stack):
         gcs.drain()
         status = gcs.wait("SYS_STATUS", timeout=5.0)
         gps = gcs.wait("GPS_RAW_INT", timeout=5.0)
+        battery = gcs.wait("BATTERY_STATUS", timeout=5.0)
     finally:
         gcs.close()
     assert status.onboard_control_sensors_present & GPS_BIT and not status.onboard_control_sensors_health & GPS_BIT
     assert status.onboard_control_sensors_present & VISION_BIT and status.onboard_control_sensors_health & VISION_BIT
     assert gps.fix_type == 0
+    assert battery.current_consumed > 0 and 0 <= battery.battery_remaining < 100  # the plant's battery drained
 
 
 def test_end_effector_pose_then_return_surfaces_first(drive_stack):

@@ -51,6 +51,17 @@ def test_take_off_while_driving_is_denied_with_the_reason(gcs):
     assert any("FLY" in t for t in gcs.statustexts(1.0))
 
 
+def test_set_home_and_get_home_position(gcs):
+    lat = ORIGIN_LAT - math.degrees(5.0 / EARTH_RADIUS_M)  # 1 m north of the start
+    gcs.drain()  # COMMAND_INT: a float32 COMMAND_LONG latitude would be ~0.4 m coarse
+    gcs.mav.command_int_send(1, 1, 0, 179, 0, 0, 0, 0, 0, 0, round(lat * 1e7), round(ORIGIN_LON * 1e7), 488.0)
+    assert gcs.wait("COMMAND_ACK", lambda m: m.command == 179, timeout=3.0).result == 0
+    gcs.mav.command_long_send(1, 1, 410, 0, 0, 0, 0, 0, 0, 0, 0)  # GET_HOME_POSITION (ACK not awaited)
+    assert gcs.wait("HOME_POSITION", lambda m: abs(m.x + 5.0) < 0.01, timeout=3.0) is not None
+    assert gcs.command(179, 1).result == 0  # back to the current position
+    assert gcs.wait("HOME_POSITION", lambda m: abs(m.x + 6.0) < 0.05, timeout=3.0) is not None
+
+
 def test_end_effector_pose_needs_swim(gcs):
     ack = gcs.command(46100, 0, 0, 0, 2.0, -5.5, 0.0, 0.5)
     assert ack.result == 2
