@@ -90,12 +90,26 @@ class Navigator:
         self._setpoint: SetpointTask | None = None
         self._sticks: StickInput | None = None
         self._last_setpoint: Setpoint | None = None
+        self._ik = None
         self.mission = MissionExecutor(self, missions)
 
     # --- state used by the snapshot and the executor --------------------------------------------------
     def busy(self) -> bool:
         """True while a leg sequence runs (a mission item waits on it)."""
         return self._leg is not None or bool(self._legs)
+
+    def intended_mode(self) -> NavMode | None:
+        """The mode to enter when the running domain transition ends (None when none is pending)."""
+        return self._pending[0] if self._pending else None
+
+    def ik_model(self):
+        """The IK model for end-effector moves (MATH.md §5), built on first use (pinocchio model build)."""
+        if self._ik is None:
+            from autopilot.guidance.motion import POSTURE_GAIN, Q_WORK
+            from autopilot.ik.wpi import build_ik_model
+
+            self._ik = build_ik_model(self.c.desc, self.dt_s, posture_rad=np.array(Q_WORK), posture_gain=POSTURE_GAIN)
+        return self._ik
 
     def speed(self) -> float:
         base = self.params.get("MPC_XY_CRUISE") if math.isnan(self.speed_m_s) else self.speed_m_s
@@ -175,7 +189,7 @@ class Navigator:
         if refusal is not None:
             return refusal
         self._enter(nav.TAKEOFF)
-        self._run(self.takeoff_legs(altitude_m), lambda: self._enter(nav.HOLD))
+        self.run_legs(self.takeoff_legs(altitude_m), lambda: self._enter(nav.HOLD))
         return Outcome.accepted()
 
     def takeoff_refusal(self) -> Outcome | None:
@@ -195,7 +209,7 @@ class Navigator:
         if self.c.domain != Domain.FLY:
             return Outcome.denied(f"landing needs FLY (vehicle is in {self.c.domain.name})")
         self._enter(nav.LAND)
-        self._run([self._land_leg()], self._landed)
+        self.run_legs([self.land_leg()], self._landed)
         return Outcome.accepted()
 
     def _landed(self) -> None:
@@ -209,7 +223,7 @@ class Navigator:
         if not self.c.armed:
             return Outcome.denied("return needs the vehicle armed")
         self._enter(nav.RTL)
-        self._run(self.rtl_legs(), self._landed if self.c.domain == Domain.FLY else lambda: self._enter(nav.HOLD))
+        self.run_legs(self.rtl_legs(), self._landed if self.c.domain == Domain.FLY else lambda: self._enter(nav.HOLD))
         return Outcome.accepted()
 
     def rtl_legs(self) -> list[Leg]:
@@ -218,7 +232,7 @@ class Navigator:
         domain = self.c.domain
         if domain == Domain.FLY:
             z = min(self.est.position_ned[2], home[2] - self.params.get("RTL_RETURN_ALT"))
-            return [self._climb_leg(z), self._goto_leg(np.r_[home[:2], z]), self._land_leg()]
+            return [self._climb_leg(z), self.goto_leg(np.r_[home[:2], z]), self.land_leg()]
         if domain == Domain.DRIVE:
             return self.goto_legs(home)
         surface = Leg(lambda est: DescendTask(self._q_here(est), -SURFACE_SPEED_M_S, est.t, "surface"),
@@ -231,7 +245,7 @@ class Navigator:
         if math.isfinite(target.speed_m_s) and target.speed_m_s > 0:
             self.speed_m_s = target.speed_m_s
         self._enter(nav.HOLD)
-        self._run(self.goto_legs(np.asarray(target.position_ned_m, dtype=float), target.yaw_rad), None)
+        self.run_legs(self.goto_legs(np.asarray(target.position_ned_m, dtype=float), target.yaw_rad), None)
         return Outcome.accepted()
 
     def change_speed(self, speed_m_s: float) -> Outcome:
@@ -268,7 +282,7 @@ class Navigator:
         if refusal is not None:
             return refusal
         self._enter(nav.HOLD)
-        self._run(self.ee_legs(position_ned_m, rpy_rad, duration_s), None)
+        self.run_legs(self.ee_legs(position_ned_m, rpy_rad, duration_s), None)
         return Outcome.accepted()
 
     def ee_refusal(self) -> Outcome | None:
@@ -347,7 +361,7 @@ class Navigator:
                 self.c.start_task(self._leg.task)
 
     # --- helpers ------------------------------------------------------------------------------------------
-    def _run(self, legs: list[Leg], after: Callable[[], None] | None) -> None:
+    def run_legs(self, legs: list[Leg], after: Callable[[], None] | None) -> None:
         self._legs, self._leg, self._after_legs = list(legs), None, after
         if self.est is not None:
             self._advance_legs(self.est)
@@ -391,10 +405,10 @@ class Navigator:
             return move_task(self._q_here(est), np.array([p[0], p[1], z]), math.nan, CLIMB_SPEED_M_S, est.t, "climb")
         return Leg(start)
 
-    def _goto_leg(self, target: np.ndarray, yaw: float = math.nan) -> Leg:
+    def goto_leg(self, target: np.ndarray, yaw: float = math.nan) -> Leg:
         return Leg(lambda est: self._move(est, target, yaw))
 
-    def _land_leg(self) -> Leg:
+    def land_leg(self) -> Leg:
         swim = self.params.get("DOM_SWIM_SUBM")
         return Leg(lambda est: DescendTask(self._q_here(est), LAND_SPEED_M_S, est.t, "land"),
                     lambda est: est.in_contact or est.submerged_fraction >= min(1.0, swim + 0.1))
@@ -402,7 +416,7 @@ class Navigator:
     def goto_legs(self, target: np.ndarray, yaw: float = math.nan) -> list[Leg]:
         """Legs to `target` (NED; z ignored in DRIVE): DRIVE turns toward it first when needed."""
         if self.c.domain != Domain.DRIVE:
-            return [self._goto_leg(target, yaw)]
+            return [self.goto_leg(target, yaw)]
 
         def heading(est) -> float:
             d = target[:2] - est.position_ned[:2]

@@ -67,7 +67,7 @@ def build_snapshot(est: VehicleEstimate, navigator, out: StackOutput | None, bat
     motor = np.zeros(6) if out is None else np.abs(out.motor)
     thrust = np.zeros(6) if out is None else out.thrust_n
     on_ground = est.in_contact or est.submerged_fraction > 0.0
-    pending = navigator._pending
+    intended = navigator.intended_mode()
     ex = navigator.mission
     return api.VehicleSnapshot(
         time_s=est.t, position_ned_m=_vec(q[:3]), velocity_ned_m_s=_vec(rot @ v[:3]),
@@ -79,6 +79,6 @@ def build_snapshot(est: VehicleEstimate, navigator, out: StackOutput | None, bat
         drives=api.DriveStates(_vec(est.bevel_rad), _vec(est.motor_speed_rad_s), _vec(thrust),
                                tuple(int(r) for r in est.role)),
         ee=api.EndEffectorState(_vec(ee[:3]), (float(ee[6]), float(ee[3]), float(ee[4]), float(ee[5]))),
-        transition=transition, intended_nav_mode=pending[0] if pending else None,
+        transition=transition, intended_nav_mode=intended,
         mission_current_seq=ex.current, mission_reached_seq=ex.reached, mission_state=ex.mission_state(),
         throttle=float(np.mean(motor)))

@@ -145,13 +145,10 @@ def ee_pose_legs(nav: Navigator, position_ned: np.ndarray, rpy_rad: np.ndarray, 
     with the vehicle free to move (so a target out of the arm's reach moves the vehicle).
     """
     from autopilot.ik.solver import IkSolver
-    from autopilot.ik.wpi import build_ik_model
     from autopilot.navigator import Leg
     from autopilot.vehicle.rigid_body import end_effector_pose
 
-    if getattr(nav, "_ik", None) is None:
-        nav._ik = build_ik_model(nav.c.desc, nav.dt_s, posture_rad=np.array(Q_WORK), posture_gain=POSTURE_GAIN)
-    ik = nav._ik
+    ik = nav.ik_model()
     q_work = np.array(Q_WORK)
 
     def deploy(est):

@@ -123,7 +123,8 @@ class MissionExecutor:
         nav, cmd = self.nav, item.command
         if cmd in (Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME):
             target = self._target(item, est)
-            nav._run(nav.goto_legs(target, math.radians(item.param4) if math.isfinite(item.param4) else math.nan), None)
+            yaw = math.radians(item.param4) if math.isfinite(item.param4) else math.nan
+            nav.run_legs(nav.goto_legs(target, yaw), None)
             hold = max(item.param1, 0.0) if math.isfinite(item.param1) else 0.0
             return self._arrived(target, hold)
         if cmd == Cmd.NAV_TAKEOFF:
@@ -133,11 +134,11 @@ class MissionExecutor:
             if nav.c.domain != Domain.FLY:
                 return self._pause_on(Outcome.denied(f"landing needs FLY (vehicle is in {nav.c.domain.name})"))
             target = self._target(item, est)
-            legs = [] if item.x == 0 and item.y == 0 else [nav._goto_leg(np.r_[target[:2], est.position_ned[2]])]
-            nav._run(legs + [nav._land_leg()], None)
+            legs = [] if item.x == 0 and item.y == 0 else [nav.goto_leg(np.r_[target[:2], est.position_ned[2]])]
+            nav.run_legs(legs + [nav.land_leg()], None)
             return lambda _est: not nav.busy()
         if cmd == Cmd.NAV_RETURN_TO_LAUNCH:
-            nav._run(nav.rtl_legs(), None)
+            nav.run_legs(nav.rtl_legs(), None)
             return lambda _est: not nav.busy()
         if cmd == Cmd.DO_CHANGE_SPEED:
             nav.change_speed(item.param2)
@@ -155,7 +156,7 @@ class MissionExecutor:
         """Run the legs unless refused (then pause); done when they have all ended."""
         if refusal is not None:
             return self._pause_on(refusal)
-        self.nav._run(legs(), None)
+        self.nav.run_legs(legs(), None)
         return lambda _est: not self.nav.busy()
 
     def _pause_on(self, outcome: Outcome) -> None:
