@@ -4,7 +4,7 @@ Each navigation mode becomes tasks for the commander, per domain (DESIGN.md §3)
 TAKEOFF/LAND (FLY only) climb to MIS_TAKEOFF_ALT / descend until contact or water, RTL climbs to
 RTL_RETURN_ALT and lands (FLY), drives home (DRIVE) or surfaces first and swims home (SWIM), MISSION runs
 the `MissionExecutor`, OFFBOARD and MANUAL/POSCTL move a `SetpointTask` from setpoints / sticks.
-Motion is a sequence of steps ("legs"): each leg starts a task when the previous one ends, so a DRIVE
+Motion is a `LegSequence` (autopilot/guidance/legs.py): each leg starts a task when the previous one ends, so a DRIVE
 leg turns in place before it drives. Vehicle time (s) from the estimate; world NED, body FRD.
 """
 
@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,6 +30,7 @@ from autopilot.gcs.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
+from autopilot.guidance.legs import Leg, LegSequence
 from autopilot.guidance.motion import (
     DescendTask,
     SetpointTask,
@@ -57,18 +57,6 @@ TURN_FIRST_RAD = 0.35  # DRIVE: turn in place first when the heading error is la
 STICK_TIMEOUT_S = 0.5
 STICK_SPEED_M_S = 1.0
 STICK_YAW_RATE_RAD_S = 0.8
-TaskBuilder = Callable[[VehicleEstimate], object]  # builds a leg's task (None: nothing to do)
-
-
-@dataclass
-class Leg:
-    """One step of a motion: `start(est)` builds its task; `done(est)` ends it (default: the task's own end)."""
-
-    start: TaskBuilder
-    done: Callable[[VehicleEstimate], bool] | None = None
-    task: object | None = None
-
-
 class Navigator:
     """Mode logic on top of the Commander; `step(est)` runs before `Commander.step` every control step."""
 
@@ -83,9 +71,7 @@ class Navigator:
         self.home_set = False
         self.speed_m_s = math.nan  # DO_CHANGE_SPEED; NaN = MPC_XY_CRUISE
         self.est: VehicleEstimate | None = None
-        self._legs: list[Leg] = []
-        self._leg: Leg | None = None
-        self._after_legs: Callable[[], None] | None = None
+        self.legs = LegSequence()
         self._pending: tuple[NavMode, Domain] | None = None
         self._setpoint: SetpointTask | None = None
         self._sticks: StickInput | None = None
@@ -96,7 +82,7 @@ class Navigator:
     # --- state used by the snapshot and the executor --------------------------------------------------
     def busy(self) -> bool:
         """True while a leg sequence runs (a mission item waits on it)."""
-        return self._leg is not None or bool(self._legs)
+        return self.legs.busy()
 
     def intended_mode(self) -> NavMode | None:
         """The mode to enter when the running domain transition ends (None when none is pending)."""
@@ -338,36 +324,17 @@ class Navigator:
         self.mission.step(est)
 
     def _advance_legs(self, est: VehicleEstimate) -> None:
-        if not self.c.armed or self.c.transition is not None:
-            return
-        while True:
-            if self._leg is not None:
-                task = self._leg.task
-                if self._leg.done is not None:
-                    done = self._leg.done(est)
-                else:  # the task ended, or the commander replaced it (finished tasks become a HoldTask)
-                    done = task is None or self.c.task is not task or task.done(est.t)
-                if not done:
-                    return
-                self._leg = None
-            if not self._legs:
-                if self._after_legs is not None:
-                    after, self._after_legs = self._after_legs, None
-                    after()
-                return
-            self._leg = self._legs.pop(0)
-            self._leg.task = self._leg.start(est)
-            if self._leg.task is not None:
-                self.c.start_task(self._leg.task)
+        if self.c.armed and self.c.transition is None:
+            self.legs.advance(est, self.c)
 
     # --- helpers ------------------------------------------------------------------------------------------
     def run_legs(self, legs: list[Leg], after: Callable[[], None] | None) -> None:
-        self._legs, self._leg, self._after_legs = list(legs), None, after
+        self.legs.set(legs, after)
         if self.est is not None:
             self._advance_legs(self.est)
 
     def _clear(self) -> None:
-        self._legs, self._leg, self._after_legs = [], None, None
+        self.legs.clear()
 
     def _enter(self, mode: NavMode) -> None:
         """Switch the mode; HOLD, OFFBOARD and the stick modes start their task at once."""

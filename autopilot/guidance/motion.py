@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from autopilot.control.base import Reference
 from autopilot.gcs.vehicle_api import Setpoint, StickInput
+from autopilot.guidance.legs import Leg
 from autopilot.guidance.tasks import EndEffectorTask, JointTrajectoryTask, VehicleTrajectoryTask, yaw_of
 from autopilot.modes.navigation import Domain
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
@@ -145,7 +146,6 @@ def ee_pose_legs(nav: Navigator, position_ned: np.ndarray, rpy_rad: np.ndarray, 
     with the vehicle free to move (so a target out of the arm's reach moves the vehicle).
     """
     from autopilot.ik.solver import IkSolver
-    from autopilot.navigator import Leg
     from autopilot.vehicle.rigid_body import end_effector_pose
 
     ik = nav.ik_model()
