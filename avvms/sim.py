@@ -11,6 +11,7 @@ its report instead.
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import sys
 import time
@@ -21,6 +22,9 @@ from avvms.flags import add_flags
 from avvms.launcher import ProcessGroup
 from mav_bridge.links import instance_url
 
+DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
+_ENDPOINT_PORT = re.compile(r":(\d+)(?=$|[?#])")  # the port of a Zenoh locator, e.g. tcp/127.0.0.1:7447?iface=lo
+
 SITL_FLAGS = ("seed", "speed", "domain", "world", "vehicle", "home")
 AUTOPILOT_FLAGS = ("domain", "vehicle", "params", "home", "sysid")
 
@@ -30,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
               "zenoh-connect", "sysid", "seed", "speed", "domain", "world", "vehicle", "params", "home", "log-dir")
     parser.add_argument("--instances", type=int, default=1, help="number of vehicles (fleet), default 1")
     parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
+    parser.add_argument("--control-rate", type=float, default=None, metavar="HZ",
+                        help="lockstep control rate of sitl and autopilot (default theirs, 125 Hz)")
     parser.add_argument("--current", default=None, metavar="N,E,D", help="water current for the plant (m/s, NED)")
     parser.add_argument("--wind", default=None, metavar="N,E,D", help="wind for the plant (m/s, NED)")
     parser.add_argument("--no-bridge", action="store_true", help="do not start the Zenoh bridge")
@@ -49,14 +55,31 @@ def _flag_args(args: argparse.Namespace, names: tuple[str, ...]) -> list[str]:
     return out
 
 
+def zenoh_endpoint(endpoint: str, instance: int) -> str:
+    """A Zenoh endpoint with its port offset by `instance` (port 0, "any free port", stays 0)."""
+    match = _ENDPOINT_PORT.search(endpoint)
+    if match is None or instance == 0 or int(match.group(1)) == 0:
+        return endpoint
+    return f"{endpoint[:match.start(1)]}{int(match.group(1)) + instance}{endpoint[match.end(1):]}"
+
+
+def zenoh_listen(args: argparse.Namespace, i: int) -> list[str] | None:
+    """Bridge i's listen endpoints: the flags' (default tcp/127.0.0.1:7447), every port + i; None with a config
+    file and no flag (the file decides)."""
+    if args.zenoh_listen:
+        return [zenoh_endpoint(ep, i) for ep in args.zenoh_listen]
+    return None if args.zenoh_config else [zenoh_endpoint(DEFAULT_ZENOH_LISTEN, i)]
+
+
 def _commands(args: argparse.Namespace, i: int, run_dir: Path) -> dict[str, list[str]]:
     log_dir = str(run_dir / f"vehicle{i}")
-    sitl = ["sitl", "--hil", args.hil, "--instance", str(i), "--log-dir", log_dir, *_flag_args(args, SITL_FLAGS)]
+    rate = [] if args.control_rate is None else ["--control-rate", str(args.control_rate)]
+    sitl = ["sitl", "--hil", args.hil, "--instance", str(i), "--log-dir", log_dir, *rate, *_flag_args(args, SITL_FLAGS)]
     for name in ("current", "wind"):
         if getattr(args, name):
             sitl.append(f"--{name}={getattr(args, name)}")  # '=' so that a leading minus parses
     autopilot = ["autopilot", "--hil", args.hil, "--gcs", args.gcs, "--api", args.api, "--bridge-out", args.bridge_out,
-                 "--instance", str(i), "--controller", args.controller, "--log-dir", log_dir,
+                 "--instance", str(i), "--controller", args.controller, "--log-dir", log_dir, *rate,
                  *_flag_args(args, AUTOPILOT_FLAGS)]
     for url in args.mavlink_out:
         autopilot += ["--mavlink-out", url]
@@ -64,11 +87,12 @@ def _commands(args: argparse.Namespace, i: int, run_dir: Path) -> dict[str, list
     bridge = ["bridge", "--mavlink", bridge_in, "--instance", str(i), "--log-dir", log_dir]
     if args.zenoh_config:
         bridge += ["--zenoh-config", args.zenoh_config]
-    for ep in args.zenoh_listen or ():
+    for ep in zenoh_listen(args, i) or ():
         bridge += ["--zenoh-listen", ep]
     connect = list(args.zenoh_connect or ())
-    if i > 0 and not args.zenoh_config:
-        connect.append(f"tcp/127.0.0.1:{7447 if not args.zenoh_listen else args.zenoh_listen[0].rsplit(':', 1)[1]}")
+    first = zenoh_listen(args, 0)
+    if i > 0 and first:  # the fleet meshes through bridge 0 (gossip then connects the peers directly)
+        connect.append(first[0].replace("0.0.0.0", "127.0.0.1", 1))
     for ep in connect:
         bridge += ["--zenoh-connect", ep]
     return {"sitl": sitl, "autopilot": autopilot, "bridge": bridge}
@@ -81,9 +105,10 @@ def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
              f"  GCS (QGC/MAVProxy)  udp {gcs.host}:{gcs.port}   e.g. mavproxy.py --master=udpin:{gcs.host}:{gcs.port}",
              f"  API (MAVSDK)    udpin://{api.host}:{api.port}   e.g. System().connect('udpin://{api.host}:{api.port}')"]
     if not args.no_bridge:
-        port = 7447 + i
-        lines.append(f"  Zenoh           tcp/127.0.0.1:{port}   keys avvms/{args.sysid + i}/**   "
-                     f"e.g. avvms telemetry --zenoh-connect tcp/127.0.0.1:{port}")
+        listen = zenoh_listen(args, i)
+        where = " ".join(listen) if listen else f"as in {args.zenoh_config}"
+        hint = f"e.g. avvms telemetry --zenoh-connect {listen[0]}" if listen else ""
+        lines.append(f"  Zenoh           {where}   keys avvms/{args.sysid + i}/**   {hint}".rstrip())
     return lines
 
 
@@ -112,6 +137,9 @@ def main(args: argparse.Namespace) -> int:
     with ProcessGroup(run_dir) as group:
         try:
             for i in range(args.instances):
+                if stopping["signal"] is not None:  # stopped while starting: leave the with-block, stop the children
+                    print(f"avvms sim: signal {stopping['signal']} while starting: stopping", flush=True)
+                    return 0
                 cmds = _commands(args, i, run_dir)
                 group.start(f"sitl{i}", cmds["sitl"])
                 group.wait_ready(f"sitl{i}", "sitl: listening on")
