@@ -52,11 +52,12 @@ def main(args: argparse.Namespace) -> int:
         logging.error("--control-rate must be > 0")
         return 2
     log_dir = Path(args.log_dir) if args.log_dir else None
+    params = Path(args.params) if args.params else (log_dir / "params.json" if log_dir else None)
     controller = args.controller
     if controller is None:
         from autopilot.params.store import ParamStore, default_specs
 
-        controller = ("smc", "pid")[int(ParamStore(default_specs(), args.params).get("CTRL_TYPE"))]
+        controller = ("smc", "pid")[int(ParamStore(default_specs(), params).get("CTRL_TYPE"))]
     links = [] if args.no_gcs else default_link_specs(args.gcs, args.api, args.bridge_out,
                                                       tuple(args.mavlink_out or ()), args.instance)
     mission = Path(args.mission) if args.mission else (log_dir / "mission.json" if log_dir else None)
@@ -69,7 +70,7 @@ def main(args: argparse.Namespace) -> int:
         hil_url=str(instance_url(args.hil, args.instance)), sysid=args.sysid + args.instance,
         domain=Domain[args.domain.upper()], controller=controller, control_period_s=1.0 / args.control_rate,
         home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done,
-        gcs_links=links, params_path=Path(args.params) if args.params else None, mission_path=mission,
+        gcs_links=links, params_path=params, mission_path=mission,
         tlog_path=(log_dir / "autopilot.tlog") if log_dir and links else None)
     loop = AutopilotLoop(desc, config, script)
     stopping = {"flag": False}

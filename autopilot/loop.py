@@ -2,6 +2,10 @@
 
 The only module that knows every stage; it holds the side effects (sockets, files) and no maths.
 Vehicle time comes from the plant's sensor stamps (never the wall clock).
+Per frame: estimate -> script (scenarios drive the commander directly) -> navigator (GCS modes, missions)
+-> commander + control stack -> GCS server (receives, ACKs, failsafes, streams) -> recorder.
+The GCS heartbeat-loss failsafe is armed only once a GCS (MAV_TYPE_GCS) heartbeat has been seen, as in
+PX4, so scripted runs without a ground station never trigger it; offboard loss and low battery apply always.
 """
 
 from __future__ import annotations
