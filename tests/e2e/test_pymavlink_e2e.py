@@ -105,6 +105,26 @@ def test_mission_with_a_hole_is_re_requested(gcs):
     assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
 
 
+def test_domain_guard_refuses_swim_on_land(gcs):
+    assert gcs.command(176, 1, 4, 3, 3).result == 2
+    assert any("SWIM needs" in t for t in gcs.statustexts(1.0))
+
+
+def test_mission_item_impossible_in_the_domain_pauses_the_mission(gcs):
+    gcs.drain()
+    gcs.mav.mission_count_send(1, 1, 1, 0)
+    assert gcs.wait("MISSION_REQUEST_INT", timeout=3.0).seq == 0
+    gcs.mav.mission_item_int_send(1, 1, 0, 6, 22, 1, 1, 0, 0, 0, math.nan, 0, 0, 2.0, 0)  # take-off while driving
+    assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
+    assert gcs.command(400, 1).result == 0
+    assert gcs.command(300, 0, 0).result == 0
+    texts = gcs.statustexts(2.0)
+    assert any(t.startswith("Mission paused at item 0") and "FLY" in t for t in texts), texts
+    assert gcs.wait("MISSION_CURRENT", lambda m: m.mission_state == 4, timeout=3.0)  # PAUSED
+    assert gcs.command(176, 1, 4, 3).result == 0
+    assert gcs.command(400, 0).result == 0
+
+
 def test_posctl_sticks_drive_the_rover(gcs):
     assert gcs.command(400, 1).result == 0
     assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
