@@ -107,17 +107,22 @@ def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
     if not args.no_bridge:
         listen = zenoh_listen(args, i)
         where = " ".join(listen) if listen else f"as in {args.zenoh_config}"
-        hint = f"e.g. avvms telemetry --zenoh-connect {listen[0]}" if listen else ""
+        hint = f"e.g. avvms telemetry --zenoh-connect {listen[0].replace('0.0.0.0', '127.0.0.1', 1)}" if listen else ""
         lines.append(f"  Zenoh           {where}   keys avvms/{args.sysid + i}/**   {hint}".rstrip())
     return lines
 
 
 def _run_scenario(args: argparse.Namespace) -> int:
-    from autopilot.scenarios.cli import main as scenario_main
+    """`avvms scenario run NAME` with the sim's controller, seed, speed (the sim's default 1 becomes free-run) and
+    --out; parsed by the scenario command's own parser, so its defaults (e.g. the mission file) apply."""
+    from autopilot.scenarios import cli as scenario_cli
 
-    ns = argparse.Namespace(action="run", name=args.scenario, controller=args.controller, seed=args.seed,
-                            speed=args.speed if args.speed != 1.0 else 0.0, out=args.out or "scenario-out")
-    return scenario_main(ns)
+    parser = argparse.ArgumentParser(prog="avvms sim --scenario")
+    scenario_cli.add_arguments(parser)
+    speed = args.speed if args.speed != 1.0 else 0.0
+    ns = parser.parse_args(["run", args.scenario, "--controller", args.controller, "--seed", str(args.seed),
+                            "--speed", str(speed), "--out", args.out or "scenario-out"])
+    return scenario_cli.main(ns)
 
 
 def main(args: argparse.Namespace) -> int:
