@@ -143,6 +143,22 @@ def test_posctl_sticks_drive_the_rover(gcs):
     assert abs(v.vx) < 0.15
 
 
+def test_change_speed_then_reposition_while_driving(gcs):
+    assert gcs.command(178, 1, 0.3).result == 0  # DO_CHANGE_SPEED 0.3 m/s
+    gcs.drain()
+    p = gcs.wait("LOCAL_POSITION_NED")
+    lat = ORIGIN_LAT + math.degrees((p.x + 0.6) / EARTH_RADIUS_M)
+    gcs.mav.command_int_send(1, 1, 0, 192, 0, 0, -1, 1, 0, math.nan, round(lat * 1e7), round(ORIGIN_LON * 1e7),
+                             math.nan)  # DO_REPOSITION 0.6 m north, default speed, altitude kept
+    assert gcs.wait("COMMAND_ACK", lambda m: m.command == 192, timeout=3.0).result == 0
+    speeds, deadline, last = [], time.monotonic() + 8.0, p
+    while time.monotonic() < deadline:
+        last = gcs.wait("LOCAL_POSITION_NED", timeout=1.0) or last
+        speeds.append(math.hypot(last.vx, last.vy))
+    assert abs(last.x - (p.x + 0.6)) < 0.1 and abs(last.y - p.y) < 0.1
+    assert 0.1 < max(speeds) < 0.3 * 1.25  # peak of the move at the commanded speed (tracking overshoot allowed)
+
+
 def test_arm_and_domain_change_in_progress_then_accepted(gcs):
     assert gcs.command(400, 1).result == 0
     assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and m.base_mode & 128, timeout=3.0)
