@@ -59,7 +59,8 @@ def main(args: argparse.Namespace) -> int:
 
         controller = ("smc", "pid")[int(ParamStore(default_specs(), params).get("CTRL_TYPE"))]
     links = [] if args.no_gcs else default_link_specs(args.gcs, args.api, args.bridge_out,
-                                                      tuple(args.mavlink_out or ()), args.instance)
+                                                      tuple(args.mavlink_out or ()), args.instance,
+                                                      control_rate_hz=args.control_rate)
     mission = Path(args.mission) if args.mission else (log_dir / "mission.json" if log_dir else None)
     script = None
     if args.script == "paper":

@@ -31,17 +31,24 @@ class LinkSpec:
     stream_rates_hz: dict[str, float] | None = None
 
 
-# The bridge republishes pose, joints and the end effector on Zenoh (DESIGN.md §5): faster streams on its link.
-BRIDGE_RATES_HZ = {"ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 50.0, "AVVMS_JOINT_STATE": 50.0,
-                   "AVVMS_END_EFFECTOR": 50.0, "AVVMS_DRIVE_STATE": 20.0, "AVVMS_DOMAIN_STATUS": 5.0}
+# The bridge republishes pose, joints and the end effector on Zenoh at the control rate (DESIGN.md §5).
+BRIDGE_CONTROL_RATE_STREAMS = ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "AVVMS_JOINT_STATE", "AVVMS_END_EFFECTOR")
+BRIDGE_RATES_HZ = {"AVVMS_DRIVE_STATE": 20.0, "AVVMS_DOMAIN_STATUS": 5.0}
+
+
+def bridge_rates(control_rate_hz: float) -> dict[str, float]:
+    """Stream rates on the bridge link: the state streams at the control rate, the others as BRIDGE_RATES_HZ."""
+    return {**{name: control_rate_hz for name in BRIDGE_CONTROL_RATE_STREAMS}, **BRIDGE_RATES_HZ}
 
 
 def default_link_specs(gcs: str = DEFAULT_GCS, api: str = DEFAULT_API, bridge: str = DEFAULT_BRIDGE_OUT,
-                       extra: tuple[str, ...] = (), instance: int = 0) -> list[LinkSpec]:
+                       extra: tuple[str, ...] = (), instance: int = 0,
+                       control_rate_hz: float = 125.0) -> list[LinkSpec]:
     """The autopilot's endpoints from the `--gcs/--api/--bridge-out/--mavlink-out` flags, +instance on every port."""
     def url(u: str) -> str:
         return str(parse_url(u).with_port_offset(instance))
-    specs = [LinkSpec("gcs", url(gcs)), LinkSpec("api", url(api)), LinkSpec("bridge", url(bridge), BRIDGE_RATES_HZ)]
+    specs = [LinkSpec("gcs", url(gcs)), LinkSpec("api", url(api)),
+             LinkSpec("bridge", url(bridge), bridge_rates(control_rate_hz))]
     specs += [LinkSpec(f"out{i}", url(u)) for i, u in enumerate(extra)]
     return specs
 

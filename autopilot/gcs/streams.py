@@ -234,7 +234,8 @@ MESSAGES: dict[int, tuple[str, Builder, float]] = {
     46005: ("AVVMS_DOMAIN_STATUS", domain_status, 2.0),
 }
 _ID_BY_NAME = {name: mid for mid, (name, _b, _r) in MESSAGES.items()}
-MAX_RATE_HZ = 200.0
+MAX_RATE_HZ = 1000.0  # the server steps once per control period, so the control rate caps any stream
+TIME_TOLERANCE_S = 1e-6  # vehicle times are whole microseconds: a stream at the control rate is due every step
 
 
 class StreamService:
@@ -298,7 +299,7 @@ class StreamService:
             if hz <= 0 or msgid == 435:
                 continue
             period, t = 1.0 / hz, nxt.get(msgid)
-            if t is not None and t - period <= snap.time_s < t:
+            if t is not None and t - period <= snap.time_s < t - TIME_TOLERANCE_S:
                 continue  # not due yet (a jump back in time falls through and restarts the schedule)
             late = t is None or snap.time_s - t > period or snap.time_s < t - period
             nxt[msgid] = snap.time_s + period if late else t + period

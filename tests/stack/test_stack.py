@@ -160,11 +160,8 @@ def test_no_loss_on_pose_at_250_hz_control_rate(stack):
         assert len(got) == round(span / period) + 1, (key, len(got), span, period)
 
 
-@pytest.mark.xfail(strict=True, reason="the autopilot streams ATTITUDE_QUATERNION, LOCAL_POSITION_NED, "
-                   "AVVMS_JOINT_STATE and AVVMS_END_EFFECTOR to the bridge at 50 Hz (BRIDGE_RATES_HZ in "
-                   "autopilot/gcs/dispatcher.py; SET_MESSAGE_INTERVAL is capped at MAX_RATE_HZ = 200 Hz), not at "
-                   "the control rate DESIGN.md §5 asks for pose, joints and ee")
 def test_pose_joints_ee_at_control_rate(stack):
+    """DESIGN.md §5: pose, joints and ee on Zenoh at the control rate."""
     c, since = stack.collector, time.monotonic()
     for key in HIGH_RATE:
         got = _window(c, f"avvms/1/{key}", since, 1.0, 30.0)

@@ -6,7 +6,7 @@ import time
 
 from pymavlink import mavutil
 
-from autopilot.gcs.dispatcher import BRIDGE_RATES_HZ, Dispatcher, LinkSpec, default_link_specs
+from autopilot.gcs.dispatcher import Dispatcher, LinkSpec, bridge_rates, default_link_specs
 from mav_bridge import dialect
 from tests.autopilot.gcs.conftest import free_udp_port
 
@@ -16,7 +16,8 @@ def test_default_link_specs_with_instance_offset():
     assert [(s.name, s.url) for s in specs] == [
         ("gcs", "udpout://127.0.0.1:14552"), ("api", "udpout://127.0.0.1:14542"),
         ("bridge", "udpout://127.0.0.1:14562"), ("out0", "udpout://127.0.0.1:15002")]
-    assert specs[2].stream_rates_hz == BRIDGE_RATES_HZ
+    assert specs[2].stream_rates_hz == bridge_rates(125.0)
+    assert specs[2].stream_rates_hz["ATTITUDE_QUATERNION"] == 125.0
 
 
 def test_udpin_link_receives_routes_and_replies_to_sender():
