@@ -20,7 +20,7 @@ from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
-from autopilot.gcs.vehicle_api import Result, VehicleCommander, VehicleSnapshot
+from autopilot.gcs.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MissionStore
 from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
 from autopilot.modes.navigation import HOLD, Domain, MainMode
@@ -159,18 +159,22 @@ class GcsServer:
                               snap.battery.remaining)
 
     def _apply_failsafe(self, event: FailsafeEvent, snap: VehicleSnapshot) -> None:
-        self.statustext(SEVERITY_INFO if event.cleared else SEVERITY_CRITICAL, event.text)
+        """Act first, then announce (a client reading the STATUSTEXT sees the new mode already)."""
         if event.cleared or event.action == FailsafeAction.WARN or not snap.armed:
+            self.statustext(SEVERITY_INFO if event.cleared else SEVERITY_CRITICAL, event.text)
             return
-        c = self.commander
-        if event.action == FailsafeAction.RTL:
-            outcome = c.rtl()
-        elif event.action == FailsafeAction.LAND and snap.domain == Domain.FLY:
-            outcome = c.land()
-        else:  # HOLD, or LAND outside FLY: stop where we are
-            outcome = c.set_mode(HOLD, None)
+        outcome = self._failsafe_action(event, snap)
+        self.statustext(SEVERITY_CRITICAL, event.text)
         if outcome.result not in (Result.ACCEPTED, Result.IN_PROGRESS):
             self.statustext(SEVERITY_CRITICAL, f"Failsafe action {event.action.name} refused: {outcome.reason}")
+
+    def _failsafe_action(self, event: FailsafeEvent, snap: VehicleSnapshot) -> Outcome:
+        c = self.commander
+        if event.action == FailsafeAction.RTL:
+            return c.rtl()
+        if event.action == FailsafeAction.LAND and snap.domain == Domain.FLY:
+            return c.land()
+        return c.set_mode(HOLD, None)  # HOLD, or LAND outside FLY: stop where we are
 
     def _send_events(self, snap: VehicleSnapshot, domain_changed: bool) -> None:
         """Messages sent on change as well as periodically: CURRENT_MODE, the modes monitor, HOME_POSITION."""
