@@ -109,9 +109,15 @@ class AutopilotLoop:
         return out.motor, out.bevel_rad, out.joint_torque
 
     def _param_changed(self, name: str, value: float) -> None:
-        """Parameters read each use (speeds, radii, failsafes) need nothing; the controller is chosen at start."""
-        if name == "CTRL_TYPE" or name.startswith(("SMC_", "PID_")):
-            self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next autopilot start")
+        """Parameters read at each use (speeds, radii, altitudes, failsafes) need nothing here.
+
+        CTRL_TYPE picks the controller when the autopilot starts without --controller; the SMC_*/PID_* gains
+        are stored but not yet wired to the controllers (they keep MATH.md's per-medium values).
+        """
+        if name == "CTRL_TYPE":
+            self.gcs.statustext(SEVERITY_INFO, f"CTRL_TYPE = {value:g}: applies at the next start without --controller")
+        elif name.startswith(("SMC_", "PID_")):
+            self.gcs.statustext(SEVERITY_INFO, f"{name} stored; controller gains are not applied at run time")
 
     def _record(self, est: VehicleEstimate, reference: Reference, out) -> None:
         ee = end_effector_pose(self._fk_model, self._fk_data, est.state.q)
