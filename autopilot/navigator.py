@@ -3,7 +3,8 @@
 Each navigation mode becomes tasks for the commander, per domain (DESIGN.md §3): HOLD holds the pose,
 TAKEOFF/LAND (FLY only) climb to MIS_TAKEOFF_ALT / descend until contact or water, RTL climbs to
 RTL_RETURN_ALT and lands (FLY), drives home (DRIVE) or surfaces first and swims home (SWIM), MISSION runs
-the `MissionExecutor`, OFFBOARD and MANUAL/POSCTL move a `SetpointTask` from setpoints / sticks.
+the `MissionExecutor`, OFFBOARD and MANUAL/POSCTL move a `SetpointTask` from setpoints / sticks (an
+`AttitudeTask` for SET_ATTITUDE_TARGET in FLY and SWIM; refused in DRIVE).
 Motion is a `LegSequence` (autopilot/guidance/legs.py): each leg starts a task when the previous one ends, so a DRIVE
 leg turns in place before it drives. Vehicle time (s) from the estimate; world NED, body FRD.
 """
@@ -30,6 +31,7 @@ from autopilot.gcs.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
+from autopilot.guidance.attitude import AttitudeTask, max_collective_n
 from autopilot.guidance.legs import Leg, LegSequence
 from autopilot.guidance.motion import (
     DescendTask,
@@ -73,7 +75,8 @@ class Navigator:
         self.est: VehicleEstimate | None = None
         self.legs = LegSequence()
         self._pending: tuple[NavMode, Domain] | None = None
-        self._setpoint: SetpointTask | None = None
+        self._setpoint: SetpointTask | AttitudeTask | None = None
+        self._attitude_refused = False
         self._sticks: StickInput | None = None
         self._last_setpoint: Setpoint | None = None
         self._ik = None
@@ -291,13 +294,26 @@ class Navigator:
         self.announce("Autopilot restarted (navigation state reset)")
         return Outcome.accepted()
 
-    def set_offboard_setpoint(self, setpoint: Setpoint | AttitudeSetpoint) -> None:
-        if isinstance(setpoint, AttitudeSetpoint):
-            log.debug("attitude setpoints are not tracked; holding the position setpoint")
-            return
-        if self._setpoint is not None and self.mode == nav.OFFBOARD:
-            self._setpoint.set_target(setpoint)
+    def set_offboard_setpoint(self, setpoint: Setpoint | AttitudeSetpoint) -> Outcome | None:
+        """Track a position/velocity or an attitude set-point in OFFBOARD (switching the task when the kind changes).
+
+        SET_ATTITUDE_TARGET is refused in DRIVE (a rover has no attitude or thrust to give): announced once per
+        refused stream, and a refused set-point does not keep OFFBOARD alive.
+        """
+        attitude = isinstance(setpoint, AttitudeSetpoint)
+        if attitude and self.c.domain == Domain.DRIVE:
+            if not self._attitude_refused:
+                self.announce("SET_ATTITUDE_TARGET denied in DRIVE (use SET_POSITION_TARGET_*)")
+            self._attitude_refused = True
+            return Outcome.denied("attitude set-points need FLY or SWIM")
+        self._attitude_refused = False
         self._last_setpoint = setpoint
+        if self.mode == nav.OFFBOARD and self.est is not None:
+            if isinstance(self._setpoint, AttitudeTask) != attitude:
+                self._start_offboard_task(self.est)
+            else:
+                self._setpoint.set_target(setpoint)
+        return None
 
     def set_manual_input(self, sticks: StickInput) -> None:
         self._sticks = sticks
@@ -318,7 +334,9 @@ class Navigator:
                 self.announce(f"Domain change to {domain.name} failed")
         if self.mode in (nav.MANUAL, nav.POSCTL) and self._setpoint is not None:
             self._setpoint.set_sticks(self._sticks, est, self.c.domain)
-        if self._setpoint is not None and self.c.task is self._setpoint:
+        if isinstance(self._setpoint, AttitudeTask) and self.c.task is self._setpoint:
+            self._setpoint.advance(est, self.dt_s)
+        elif self._setpoint is not None and self.c.task is self._setpoint:
             self._setpoint.advance(est.t, self.dt_s)
         self._advance_legs(est)
         self.mission.step(est)
@@ -345,11 +363,25 @@ class Navigator:
         self._setpoint = None
         if mode == nav.HOLD:
             self.c.hold_here()
-        elif mode in (nav.OFFBOARD, nav.MANUAL, nav.POSCTL) and self.est is not None:
+        elif mode == nav.OFFBOARD and self.est is not None:
+            self._start_offboard_task(self.est)
+        elif mode in (nav.MANUAL, nav.POSCTL) and self.est is not None:
             self._setpoint = SetpointTask.at(self._q_here(self.est), self.speed())
-            if mode == nav.OFFBOARD and self._last_setpoint is not None:
-                self._setpoint.set_target(self._last_setpoint)
             self.c.start_task(self._setpoint)
+
+    def _start_offboard_task(self, est: VehicleEstimate) -> None:
+        """OFFBOARD task from where the vehicle is: an AttitudeTask for attitude set-points, else a SetpointTask."""
+        sp = self._last_setpoint
+        if isinstance(sp, AttitudeSetpoint):
+            q = est.state.q.copy()
+            if self.c.domain != Domain.SWIM:
+                q[7:] = self.c.q_stow
+            self._setpoint = AttitudeTask(q, max_collective_n(self.c.desc, self.c.domain), self.c.domain)
+        else:
+            self._setpoint = SetpointTask.at(self._q_here(est), self.speed())
+        if sp is not None:
+            self._setpoint.set_target(sp)
+        self.c.start_task(self._setpoint)
 
     def _set_home_here(self) -> None:
         self.home = Home(self.home.origin, tuple(float(v) for v in self.est.position_ned))

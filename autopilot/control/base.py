@@ -59,11 +59,16 @@ class StateEstimate:
 
 @dataclass(frozen=True)
 class Reference:
-    """Desired ξ_d, ζ_d, ζ̇_d: q_d (13), v_d (12) and a_d (12) in the desired body frame (see module doc)."""
+    """Desired ξ_d, ζ_d, ζ̇_d: q_d (13), v_d (12) and a_d (12) in the desired body frame (see module doc).
+
+    `force_body_n` (3, FRD, N), when set, fixes the body force the stack commands (an offboard collective
+    thrust): the controller's force rows are replaced, its moment and joint rows kept.
+    """
 
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
+    force_body_n: np.ndarray | None = None
 
     @classmethod
     def hold(cls, q_d: np.ndarray) -> Reference:

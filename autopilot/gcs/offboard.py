@@ -1,7 +1,8 @@
 """Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT and SET_ATTITUDE_TARGET → setpoint objects.
 
 Masked-out fields become NaN ("not controlled"); a used field that is NaN or inf rejects the message
-(the previous setpoint stays). Local frames: LOCAL_NED (1), LOCAL_OFFSET_NED (7, relative to the
+(the previous setpoint stays); so does one the commander refuses (it returns a non-ACCEPTED `Outcome`,
+e.g. SET_ATTITUDE_TARGET in DRIVE). Local frames: LOCAL_NED (1), LOCAL_OFFSET_NED (7, relative to the
 current position), BODY_NED (8: velocity/acceleration rotated by the heading), BODY_OFFSET_NED (9).
 Global setpoints are converted to local NED around home. The time of the last accepted setpoint
 (vehicle time) is what the offboard-loss failsafe watches.
@@ -17,6 +18,7 @@ from autopilot.gcs.streams import euler_from_q
 from autopilot.gcs.vehicle_api import (
     AttitudeSetpoint,
     GeoPoint,
+    Result,
     Setpoint,
     VehicleCommander,
     VehicleSnapshot,
@@ -148,8 +150,12 @@ class OffboardService:
             self.rejected += 1
             log.warning("%s rejected: %s", kind, sp)
             return
+        refused = self.commander.set_offboard_setpoint(sp)
+        if refused is not None and refused.result != Result.ACCEPTED:
+            self.rejected += 1
+            log.warning("%s refused: %s", kind, refused.reason)
+            return
         self.last_setpoint_s = snap.time_s
-        self.commander.set_offboard_setpoint(sp)
 
     def ready(self, now_s: float) -> bool:
         """A setpoint arrived within the loss timeout (OFFBOARD may be entered)."""

@@ -1,0 +1,90 @@
+"""SET_ATTITUDE_TARGET against the real sitl + autopilot in FLY (issue 4 item 5): hovering in OFFBOARD, a
+30 deg yaw at hover thrust is tracked (ATTITUDE converges, altitude roughly kept by the open-loop collective);
+when the set-points stop, the offboard-loss failsafe holds (COM_OBL_ACT = HOLD)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from autopilot.guidance.attitude import max_collective_n
+from autopilot.modes.navigation import Domain, decode_custom_mode
+from autopilot.vehicle.loader import load_description
+from tests.e2e.conftest import Gcs, start_stack
+
+YAW_RAD = math.radians(30.0)
+IGNORE_BODY_RATES = 0b111
+
+
+@pytest.fixture(scope="module")
+def fly_gcs(tmp_path_factory):
+    stack = start_stack(tmp_path_factory.mktemp("att"), domain="fly")
+    g = Gcs(stack.gcs_port)
+    try:
+        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=60.0), stack.autopilot_log()[-3000:]
+        yield g
+    finally:
+        g.close()
+        stack.stop()
+
+
+def _mode(gcs: Gcs, main_sub: tuple[int, int], timeout: float):
+    return gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == main_sub,
+                    timeout=timeout)
+
+
+def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs):
+    gcs = fly_gcs
+    desc = load_description()
+    hover = desc.total_mass_kg * 9.81 / max_collective_n(desc, Domain.FLY)
+    assert 0.3 < hover < 0.9
+    ground_z = gcs.wait("LOCAL_POSITION_NED").z
+    assert gcs.command(400, 1).result == 0
+    assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
+    assert gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, timeout=25.0)  # airborne
+    assert _mode(gcs, (4, 3), 10.0)  # take-off ends in HOLD
+    time.sleep(1.0)
+    gcs.drain()
+    z0 = gcs.wait("LOCAL_POSITION_NED").z
+    q = (math.cos(YAW_RAD / 2), 0.0, 0.0, math.sin(YAW_RAD / 2))  # w, x, y, z
+    state = {"z": z0, "vz": 0.0}
+
+    def stream(seconds: float, thrust) -> list[float]:
+        """SET_ATTITUDE_TARGET at 20 Hz; `thrust(z, vz)` is the client's collective (its own altitude loop)."""
+        sent, deadline = [], time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            while (m := gcs.conn.recv_match(type="LOCAL_POSITION_NED", blocking=False)) is not None:
+                state.update(z=m.z, vz=m.vz)
+            sent.append(thrust(state["z"], state["vz"]))
+            gcs.mav.set_attitude_target_send(0, 1, 1, IGNORE_BODY_RATES, q, 0.0, 0.0, 0.0, sent[-1])
+            time.sleep(0.05)
+        return sent
+
+    def hold_altitude(z: float, vz: float) -> float:  # the plant is perturbed: the nominal hover is not exact
+        return min(1.0, max(0.0, hover + 0.08 * (z - z0) + 0.1 * vz))
+    stream(0.3, hold_altitude)
+    assert gcs.command(176, 1, 6, 0).result == 0  # OFFBOARD
+    sent = stream(5.0, hold_altitude)
+    gcs.drain()
+    att = gcs.wait("ATTITUDE")
+    p = gcs.wait("LOCAL_POSITION_NED")
+    print(f"yaw {math.degrees(att.yaw):.2f} deg, roll {math.degrees(att.roll):.2f}, "
+          f"pitch {math.degrees(att.pitch):.2f}, "
+          f"dz {p.z - z0:+.3f} m, vz {p.vz:+.3f} m/s, nominal hover thrust {hover:.3f}, held at {sent[-1]:.3f}")
+    assert abs(att.yaw - YAW_RAD) < math.radians(3.0), math.degrees(att.yaw)
+    assert abs(att.roll) < math.radians(3.0) and abs(att.pitch) < math.radians(3.0)
+    assert abs(p.z - z0) < 0.5
+    held = sum(sent[-20:]) / 20
+    stream(1.0, lambda z, vz: held + 0.1)  # more collective: climbs (the thrust is the force, not a request)
+    gcs.drain()
+    p1 = gcs.wait("LOCAL_POSITION_NED")
+    print(f"after 1 s at +0.1 thrust: dz {p1.z - p.z:+.3f} m, vz {p1.vz:+.3f} m/s")
+    assert p1.z < p.z - 0.2 and p1.vz < -0.3
+    assert _mode(gcs, (4, 3), 5.0)  # set-points stopped: HOLD after COM_OF_LOSS_T
+    time.sleep(1.5)
+    gcs.drain()
+    assert abs(gcs.wait("LOCAL_POSITION_NED").vz) < 0.3  # HOLD holds the altitude
+    assert gcs.command(21).result == 0  # land (disarms on the ground)
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
