@@ -19,9 +19,10 @@ import numpy as np
 
 from autopilot.commander import Commander
 from autopilot.control.base import Reference
+from autopilot.control.gains import CONTROLLER_KINDS, gains_from_params
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.estimation.truth import TruthEstimator
-from autopilot.gcs.server import SEVERITY_INFO, GcsServer
+from autopilot.gcs.server import SEVERITY_INFO, SEVERITY_WARNING, GcsServer
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.gcs.vehicle_api import GeoPoint
 from autopilot.hil_client import HilClient
@@ -74,14 +75,17 @@ class AutopilotLoop:
         self.desc = desc
         self.config = config
         self.estimator = TruthEstimator(GeodeticOrigin(*config.home))
-        self.stack = ControlStack(desc, controller=config.controller, dt_s=config.control_period_s)
+        self.params = ParamStore(default_specs(), config.params_path)
+        self.stack = ControlStack(desc, dt_s=config.control_period_s,
+                                  gains=gains_from_params(self.params, config.control_period_s, config.controller))
         self.commander = Commander(desc, self.stack, config.domain)
+        self._gains_pending = False
+        self._controller_kind = config.controller  # --controller (or CTRL_TYPE at start); a CTRL_TYPE set changes it
         self.script = script
         self.recorder = Recorder(config.record_path) if config.record_path else None
         self._fk_model = build_model(desc)
         self._fk_data = self._fk_model.createData()
         self._idle = (np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
-        self.params = ParamStore(default_specs(), config.params_path)
         self.navigator = Navigator(self.commander, self.params, MissionStore(config.mission_path),
                                    GeoPoint(*config.home), config.control_period_s)
         self.gcs: GcsServer | None = None
@@ -100,6 +104,8 @@ class AutopilotLoop:
             return self._idle
         if self.script is not None and not self.script.finished:
             self.script.update(est, self.commander)
+        if self._gains_pending and not self.commander.armed and self.commander.transition is None:
+            self._rebuild_controllers()
         self.navigator.step(est)
         out, reference = self.commander.step(est)
         if self.gcs is not None:
@@ -111,13 +117,33 @@ class AutopilotLoop:
     def _param_changed(self, name: str, value: float) -> None:
         """Parameters read at each use (speeds, radii, altitudes, failsafes) need nothing here.
 
-        CTRL_TYPE picks the controller when the autopilot starts without --controller; the SMC_*/PID_* gains
-        are stored but not yet wired to the controllers (they keep MATH.md's per-medium values).
+        CTRL_TYPE and the SMC_*/PID_* gains rebuild the FLY/SWIM/DRIVE controllers (`ControlStack.rebuild`) at
+        once when disarmed; armed (or turning bevels) the value is stored and applied at the next disarm, so a
+        controller never changes under a flying vehicle. A CTRL_TYPE set overrides --controller from then on.
         """
+        if name != "CTRL_TYPE" and not name.startswith(("SMC_", "PID_")):
+            return
         if name == "CTRL_TYPE":
-            self.gcs.statustext(SEVERITY_INFO, f"CTRL_TYPE = {value:g}: applies at the next start without --controller")
-        elif name.startswith(("SMC_", "PID_")):
-            self.gcs.statustext(SEVERITY_INFO, f"{name} stored; controller gains are not applied at run time")
+            self._controller_kind = CONTROLLER_KINDS[int(value)]
+        if self.commander.armed or self.commander.transition is not None:
+            self._gains_pending = True
+            self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next disarm")
+        else:
+            self._rebuild_controllers()
+
+    def _rebuild_controllers(self) -> None:
+        self._gains_pending = False
+        try:
+            gains = gains_from_params(self.params, self.config.control_period_s, self._controller_kind)
+            self.stack.rebuild(gains)
+        except ValueError as exc:
+            log.warning("controller rebuild refused: %s", exc)
+            if self.gcs is not None:
+                self.gcs.statustext(SEVERITY_WARNING, f"Gains refused ({exc}); kept {self.stack.kind.upper()}")
+            return
+        log.info("controllers rebuilt: %s", gains)
+        if self.gcs is not None:
+            self.gcs.statustext(SEVERITY_INFO, f"Ctrl rebuilt: {gains.summary()}")
 
     def _record(self, est: VehicleEstimate, reference: Reference, out) -> None:
         ee = end_effector_pose(self._fk_model, self._fk_data, est.state.q)

@@ -10,7 +10,7 @@ allocator; the controller only asks for a wrench). During a domain transition th
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -22,10 +22,11 @@ from autopilot.allocation.effectiveness import (
 )
 from autopilot.allocation.qp import QpAllocator
 from autopilot.control.base import Controller, ControlOutput, Reference
+from autopilot.control.gains import ControllerGains
 from autopilot.control.land_pid import LandPidController, LandPidParams
 from autopilot.control.land_smc import LandSmcController, LandSmcParams
 from autopilot.control.pid import PidController, PidParams
-from autopilot.control.smc import SmcController, smc_params_for
+from autopilot.control.smc import SmcController
 from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
@@ -51,28 +52,39 @@ class StackOutput:
 
 
 class ControlStack:
-    """Owns one controller per domain (built once) and the allocator; `step` is the hot path."""
+    """Owns one controller per domain and the allocator; `step` is the hot path. `rebuild(gains)` swaps the
+    controllers (new gains or SMC/PID) reusing the nominal models; the autopilot does it only while disarmed."""
 
     def __init__(self, desc: VehicleDescription, *, controller: str = "smc", dt_s: float = 0.008,
-                 pid: PidParams | None = None):
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+                 pid: PidParams | None = None, gains: ControllerGains | None = None):
+        if gains is None:
+            gains = ControllerGains.defaults(controller, dt_s)
+            if pid is not None:
+                gains = replace(gains, pid=pid)
         self.desc = desc
-        self.kind = controller
+        self.dt_s = dt_s
         self.failed = np.zeros(6, dtype=bool)
-        q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
-        air, water = build_nominal_model(desc, "air"), build_nominal_model(desc, "water")
-        land_nm = build_nominal_model(desc, "land")
-        land = (LandSmcController(land_nm, desc.drives, q0, LandSmcParams(dt_s=dt_s)) if controller == "smc"
-                else LandPidController(land_nm, desc.drives, q0, LandPidParams(dt_s=dt_s)))
-        self.controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
-        if controller == "smc":
-            self.controllers[Domain.FLY] = SmcController(air, q0, smc_params_for("air", dt_s=dt_s), mode="vehicle")
-            self.controllers[Domain.SWIM] = SmcController(water, q0, smc_params_for("water", dt_s=dt_s), mode="full")
-        else:
-            self.controllers[Domain.FLY] = PidController(air, q0, pid)
-            self.controllers[Domain.SWIM] = PidController(water, q0, pid)
+        self._q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
+        self._nominal = {m: build_nominal_model(desc, m) for m in ("air", "water", "land")}
         self.allocator = QpAllocator()
+        self._saturated = False
+        self.rebuild(gains)
+
+    def rebuild(self, gains: ControllerGains) -> None:
+        """(Re)build every domain's controller from `gains` (raises ValueError on gains the laws refuse)."""
+        if gains.kind not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {gains.kind!r}")
+        q0, nm, dt_s = self._q0, self._nominal, self.dt_s
+        land = (LandSmcController(nm["land"], self.desc.drives, q0, LandSmcParams(dt_s=dt_s)) if gains.kind == "smc"
+                else LandPidController(nm["land"], self.desc.drives, q0, LandPidParams(dt_s=dt_s)))
+        controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
+        if gains.kind == "smc":
+            controllers[Domain.FLY] = SmcController(nm["air"], q0, gains.smc_air, mode="vehicle")
+            controllers[Domain.SWIM] = SmcController(nm["water"], q0, gains.smc_water, mode="full")
+        else:
+            controllers[Domain.FLY] = PidController(nm["air"], q0, gains.pid)
+            controllers[Domain.SWIM] = PidController(nm["water"], q0, gains.pid)
+        self.controllers, self.gains, self.kind = controllers, gains, gains.kind
         self._saturated = False
 
     def reset(self) -> None:

@@ -197,7 +197,7 @@ _ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
 
 
 def default_specs() -> list[ParamSpec]:
-    """The autopilot's parameters. Gains follow MATH.md §6 (SMC) and §8 (PID); the loop wires them."""
+    """The autopilot's parameters. Gains follow MATH.md §6 (SMC) and §8 (PID) as `autopilot.control.gains` maps them."""
     return [
         # take-off, return, navigation (PX4 names: MAVSDK reads MIS_TAKEOFF_ALT and RTL_RETURN_ALT)
         ParamSpec("MIS_TAKEOFF_ALT", _R, 2.5, 0.5, 100.0, "take-off altitude above home, m"),
@@ -213,26 +213,25 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("BAT_LOW_THR", _R, 0.15, 0.05, 0.5, "low battery warning, fraction"),
         ParamSpec("BAT_CRIT_THR", _R, 0.07, 0.01, 0.5, "critical battery, fraction"),
         ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
-        # controller selection and gains (placeholders until the loop reads them)
+        # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
+        # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
         ParamSpec("CTRL_TYPE", _I, 0, 0, 1, "dynamic controller: 0 SMC, 1 PID"),
-        ParamSpec("SMC_LAM_P", _R, 1.0, 0.0, 100.0, "Lambda_p, position, 1/s (MATH.md §6 C2)"),
-        ParamSpec("SMC_LAM_O", _R, 1.0, 0.0, 100.0, "Lambda_o, orientation, 1/s"),
-        ParamSpec("SMC_LAM_Q", _R, 2.0, 0.0, 100.0, "Lambda_q, joints, 1/s"),
-        ParamSpec("SMC_KD_SCALE", _R, 5.0, 0.0, 100.0, "K_D = scale * diag(M(q0)), 1/s"),
-        ParamSpec("SMC_KS_F", _R, 30.0, 0.0, 500.0, "K_s vehicle force, N"),
-        ParamSpec("SMC_KS_M", _R, 2.0, 0.0, 100.0, "K_s vehicle moment, N m"),
-        ParamSpec("SMC_KS_JSCALE", _R, 1.0, 0.0, 100.0, "K_s joints, multiplier of MATH.md §6 values"),
-        ParamSpec("SMC_PHI_LIN", _R, 0.05, 0.001, 10.0, "boundary layer, vehicle linear"),
-        ParamSpec("SMC_PHI_ANG", _R, 0.1, 0.001, 10.0, "boundary layer, vehicle angular"),
-        ParamSpec("SMC_PHI_JNT", _R, 0.1, 0.001, 10.0, "boundary layer, joints"),
-        ParamSpec("PID_KP_POS", _R, 1.0, 0.0, 1000.0, "PID position P, scale on M(q0) (MATH.md §8)"),
-        ParamSpec("PID_KI_POS", _R, 0.1, 0.0, 1000.0, "PID position I"),
-        ParamSpec("PID_KD_POS", _R, 1.0, 0.0, 1000.0, "PID position D"),
-        ParamSpec("PID_KP_ATT", _R, 1.0, 0.0, 1000.0, "PID attitude P"),
-        ParamSpec("PID_KI_ATT", _R, 0.1, 0.0, 1000.0, "PID attitude I"),
-        ParamSpec("PID_KD_ATT", _R, 1.0, 0.0, 1000.0, "PID attitude D"),
-        ParamSpec("PID_KP_JNT", _R, 1.0, 0.0, 1000.0, "PID joint P"),
-        ParamSpec("PID_KI_JNT", _R, 0.1, 0.0, 1000.0, "PID joint I"),
-        ParamSpec("PID_KD_JNT", _R, 1.0, 0.0, 1000.0, "PID joint D"),
-        ParamSpec("PID_I_MAX", _R, 1.0, 0.0, 1000.0, "anti-windup clamp on the integral"),
+        ParamSpec("SMC_LAM_P", _R, 4.0, 0.1, 50.0, "Lambda_p, position error -> velocity, 1/s (MATH.md §6 C2)"),
+        ParamSpec("SMC_LAM_O", _R, 8.0, 0.1, 50.0, "Lambda_o, attitude error -> rate, 1/s"),
+        ParamSpec("SMC_LAM_Q", _R, 8.0, 0.1, 50.0, "Lambda_q, joint error -> rate, 1/s"),
+        ParamSpec("SMC_KD", _R, 5.0, 0.0, 50.0, "K_D = SMC_KD * diag(M(q0)), 1/s"),
+        ParamSpec("SMC_AIR_KS_F", _R, 12.0, 0.0, 500.0, "K_s vehicle force in FLY, N"),
+        ParamSpec("SMC_AIR_KS_M", _R, 1.0, 0.0, 100.0, "K_s vehicle moment in FLY, N m"),
+        ParamSpec("SMC_WAT_KS_F", _R, 30.0, 0.0, 500.0, "K_s vehicle force in SWIM, N"),
+        ParamSpec("SMC_WAT_KS_M", _R, 2.0, 0.0, 100.0, "K_s vehicle moment in SWIM, N m"),
+        ParamSpec("SMC_KS_JSCALE", _R, 1.0, 0.0, 100.0, "K_s joints, multiplier of MATH.md §6 C8 values"),
+        ParamSpec("SMC_LAYER_RAT", _R, 1.0, 0.05, 1.9, "boundary layer: dt * lambda_max loop gain (Phi derived)"),
+        ParamSpec("SMC_JHOLD_W", _R, 20.0, 1.0, 100.0, "FLY: arm hold PD bandwidth, rad/s"),
+        ParamSpec("PID_W_POS", _R, 4.0, 0.1, 50.0, "PID bandwidth, position, rad/s (MATH.md §8)"),
+        ParamSpec("PID_W_ATT", _R, 8.0, 0.1, 50.0, "PID bandwidth, attitude, rad/s"),
+        ParamSpec("PID_W_JNT", _R, 8.0, 0.1, 50.0, "PID bandwidth, joints, rad/s"),
+        ParamSpec("PID_DAMP", _R, 1.0, 0.05, 10.0, "PID damping ratio"),
+        ParamSpec("PID_KI_RAT", _R, 0.2, 0.0, 10.0, "PID K_I = PID_KI_RAT * w * K_p"),
+        ParamSpec("PID_I_MSCALE", _R, 1.0, 0.0, 100.0, "PID anti-windup margin, multiplier"),
+        ParamSpec("PID_GRAV_FF", _I, 0, 0, 1, "PID gravity/buoyancy feed-forward: 0 off, 1 on"),
     ]

@@ -5,6 +5,7 @@ when the set-points stop, the offboard-loss failsafe holds (COM_OBL_ACT = HOLD).
 from __future__ import annotations
 
 import math
+import struct
 import time
 
 import pytest
@@ -88,3 +89,35 @@ def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs):
     assert abs(gcs.wait("LOCAL_POSITION_NED").vz) < 0.3  # HOLD holds the altitude
     assert gcs.command(21).result == 0  # land (disarms on the ground)
     assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
+
+
+def _set_param(gcs: Gcs, name: str, value: float, ptype: int = 9) -> float:
+    gcs.mav.param_set_send(1, 1, name.encode(), value, ptype)
+    return gcs.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout=3.0).param_value
+
+
+def _text(gcs: Gcs, needle: str, timeout: float = 3.0):
+    return gcs.wait("STATUSTEXT", lambda m: needle in m.text, timeout=timeout)
+
+
+def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(fly_gcs):
+    gcs = fly_gcs
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=5.0)
+    gcs.drain()
+    assert _set_param(gcs, "SMC_AIR_KS_F", 20.0) == 20.0
+    rebuilt = _text(gcs, "Ctrl rebuilt: SMC")
+    assert rebuilt is not None and "KsA20/1" in rebuilt.text and "KsW30/2" in rebuilt.text, rebuilt
+    gcs.mav.param_request_read_send(1, 1, b"SMC_AIR_KS_F", -1)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_AIR_KS_F", timeout=3.0).param_value == 20.0
+    assert gcs.command(400, 1).result == 0  # armed: a controller change waits for the disarm
+    gcs.drain()
+    ctrl_type_pid = struct.unpack("<f", struct.pack("<i", 1))[0]  # INT32, bytewise
+    gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", ctrl_type_pid, 6)
+    assert _text(gcs, "CTRL_TYPE = 1: applies at the next disarm") is not None
+    assert gcs.command(400, 0).result == 0
+    rebuilt = _text(gcs, "Ctrl rebuilt: PID")
+    assert rebuilt is not None and "w4/8/8" in rebuilt.text
+    gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", 0.0, 6)  # back to SMC with the default gains
+    assert _text(gcs, "Ctrl rebuilt: SMC") is not None
+    assert _set_param(gcs, "SMC_AIR_KS_F", 12.0) == 12.0
+    assert "KsA12/1" in _text(gcs, "Ctrl rebuilt: SMC").text

@@ -25,7 +25,7 @@ def test_request_list_delivers_every_parameter(harness):
     assert len(seen) == len(harness.params)
     assert all(m.param_count == len(harness.params) for m in seen.values())
     names = {_name(m) for m in seen.values()}
-    assert {"MIS_TAKEOFF_ALT", "RTL_RETURN_ALT", "COM_DL_LOSS_T", "NAV_DLL_ACT", "SMC_KS_F", "PID_KP_POS"} <= names
+    assert {"MIS_TAKEOFF_ALT", "RTL_RETURN_ALT", "COM_DL_LOSS_T", "NAV_DLL_ACT", "SMC_WAT_KS_F", "PID_W_POS"} <= names
 
 
 def test_read_by_name_and_index_int_is_bytewise(harness):
@@ -103,10 +103,10 @@ def test_on_param_change_called_for_accepted_sets_only(tmp_path):
     h = Harness(tmp_path, on_param_change=lambda name, value: changes.append((name, value)))
     try:
         h.drain()
-        h.mav.param_set_send(1, 1, b"SMC_KS_F", 40.0, 9)
-        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_KS_F") is not None
-        h.mav.param_set_send(1, 1, b"SMC_KS_F", -1.0, 9)  # out of range
-        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_KS_F") is not None
+        h.mav.param_set_send(1, 1, b"SMC_WAT_KS_F", 40.0, 9)
+        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_WAT_KS_F") is not None
+        h.mav.param_set_send(1, 1, b"SMC_WAT_KS_F", -1.0, 9)  # out of range
+        assert h.wait("PARAM_VALUE", lambda m: _name(m) == "SMC_WAT_KS_F") is not None
     finally:
         h.close()
-    assert changes == [("SMC_KS_F", 40.0)]
+    assert changes == [("SMC_WAT_KS_F", 40.0)]

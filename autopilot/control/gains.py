@@ -1,0 +1,67 @@
+"""Controller gains from the parameter store: the SMC_* / PID_* parameters → `SmcParams` (per medium) and `PidParams`.
+
+The parameter defaults are the values the controllers use by default (`smc_params_for("air"|"water")`,
+`PidParams()`), so a store at its defaults builds exactly the default controllers (MATH.md §6 C8, §8).
+The SMC switching gain K_s differs per medium (air: the weight-mismatch bound; water: the current drag),
+hence SMC_AIR_KS_* / SMC_WAT_KS_*; the joint rows of K_s scale by SMC_KS_JSCALE. The boundary layer Φ is
+derived from the sample rate (`smc.boundary_layer`); its parameter is the loop ratio SMC_LAYER_RAT.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.pid import PidParams
+from autopilot.control.smc import AIR_K_S, SmcParams, smc_params_for
+
+CONTROLLER_KINDS = ("smc", "pid")  # CTRL_TYPE 0, 1
+WATER_K_S = SmcParams().k_s
+JOINT_K_S = tuple(WATER_K_S[6:])
+if tuple(AIR_K_S[6:]) != JOINT_K_S:
+    raise ImportError("SMC_KS_JSCALE assumes the same joint K_s in air and water")
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """What the control stack builds its FLY/SWIM controllers from (the DRIVE law keeps its own defaults)."""
+
+    kind: str  # "smc" | "pid"
+    smc_air: SmcParams
+    smc_water: SmcParams
+    pid: PidParams
+
+    @classmethod
+    def defaults(cls, kind: str, dt_s: float) -> ControllerGains:
+        return cls(kind, smc_params_for("air", dt_s=dt_s), smc_params_for("water", dt_s=dt_s), PidParams(dt_s=dt_s))
+
+    def summary(self) -> str:
+        """Short text naming the controller and its main gains (fits one 50-character STATUSTEXT with a prefix)."""
+        if self.kind == "smc":
+            a, w = self.smc_air, self.smc_water
+            return f"SMC L{a.lambda_p:g}/{a.lambda_o:g}/{a.lambda_q:g} KD{a.k_d:g} KsA{a.k_s[0]:g}/{a.k_s[3]:g} " \
+                   f"KsW{w.k_s[0]:g}/{w.k_s[3]:g}"
+        p = self.pid
+        w = np.broadcast_to(np.asarray(p.bandwidth_rad_s, float), (12,))
+        return f"PID w{w[0]:g}/{w[3]:g}/{w[6]:g} z{p.damping_ratio:g} ki{p.integral_ratio:g}"
+
+
+def _k_s(force: float, moment: float, joint_scale: float) -> tuple[float, ...]:
+    return (force,) * 3 + (moment,) * 3 + tuple(joint_scale * k for k in JOINT_K_S)
+
+
+def gains_from_params(store, dt_s: float, kind: str | None = None) -> ControllerGains:
+    """Gains of the parameter store (`kind` None: CTRL_TYPE). Defaults give `ControllerGains.defaults`."""
+    g = store.get
+    kind = kind if kind is not None else CONTROLLER_KINDS[int(g("CTRL_TYPE"))]
+    common = {"lambda_p": g("SMC_LAM_P"), "lambda_o": g("SMC_LAM_O"), "lambda_q": g("SMC_LAM_Q"), "k_d": g("SMC_KD"),
+              "layer_ratio": g("SMC_LAYER_RAT"), "joint_hold_bandwidth_rad_s": g("SMC_JHOLD_W"), "dt_s": dt_s}
+    js = g("SMC_KS_JSCALE")
+    air = smc_params_for("air", k_s=_k_s(g("SMC_AIR_KS_F"), g("SMC_AIR_KS_M"), js), **common)
+    water = smc_params_for("water", k_s=_k_s(g("SMC_WAT_KS_F"), g("SMC_WAT_KS_M"), js), **common)
+    margin = tuple(g("PID_I_MSCALE") * m for m in PidParams().integral_margin)
+    pid = PidParams(bandwidth_rad_s=(g("PID_W_POS"),) * 3 + (g("PID_W_ATT"),) * 3 + (g("PID_W_JNT"),) * 6,
+                    damping_ratio=g("PID_DAMP"), integral_ratio=g("PID_KI_RAT"), integral_margin=margin,
+                    gravity_feedforward=bool(g("PID_GRAV_FF")), dt_s=dt_s)
+    return ControllerGains(kind, air, water, pid)
