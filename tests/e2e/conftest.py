@@ -53,9 +53,9 @@ class Stack:
 
 
 def start_stack(log_dir: Path, *, speed: str = "1", domain: str = "drive", world: str = "amphibious",
-                autopilot_args: tuple[str, ...] = ()) -> Stack:
+                autopilot_args: tuple[str, ...] = (), sitl_args: tuple[str, ...] = ()) -> Stack:
     log_dir.mkdir(parents=True, exist_ok=True)
-    sitl = start_sitl(["--speed", speed, "--domain", domain, "--world", world], log_dir / "sitl")
+    sitl = start_sitl(["--speed", speed, "--domain", domain, "--world", world, *sitl_args], log_dir / "sitl")
     ports = [free_udp_port() for _ in range(3)]
     cmd = [sys.executable, "-m", "avvms", "autopilot", "--hil", sitl.url, "--domain", domain,
            "--gcs", f"udpout://127.0.0.1:{ports[0]}", "--api", f"udpout://127.0.0.1:{ports[1]}",
