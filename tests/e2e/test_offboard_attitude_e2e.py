@@ -1,6 +1,8 @@
-"""SET_ATTITUDE_TARGET against the real sitl + autopilot in FLY (issue 4 item 5): hovering in OFFBOARD, a
-30 deg yaw at hover thrust is tracked (ATTITUDE converges, altitude roughly kept by the open-loop collective);
-when the set-points stop, the offboard-loss failsafe holds (COM_OBL_ACT = HOLD)."""
+"""FLY against the real sitl + autopilot, in file order on one vehicle: SET_ATTITUDE_TARGET (issue 4 item 5):
+hovering in OFFBOARD, a 30 deg yaw is tracked while the client's own altitude loop sets the collective, more
+thrust climbs, and when the set-points stop the offboard-loss failsafe holds; controller gains as parameters
+(item 3): a PARAM_SET rebuilds the controller when disarmed, CTRL_TYPE while armed waits for the disarm;
+MANUAL_CONTROL (item 6) in POSCTL and MANUAL moves, climbs and turns the vehicle."""
 
 from __future__ import annotations
 
@@ -121,3 +123,52 @@ def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(f
     assert _text(gcs, "Ctrl rebuilt: SMC") is not None
     assert _set_param(gcs, "SMC_AIR_KS_F", 12.0) == 12.0
     assert "KsA12/1" in _text(gcs, "Ctrl rebuilt: SMC").text
+
+
+def _sticks(gcs: Gcs, seconds: float, x: int = 0, y: int = 0, z: int = 500, r: int = 0) -> None:
+    """MANUAL_CONTROL at 20 Hz (x forward, y right, z throttle 0..1000 with 500 = hold, r yaw)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        gcs.mav.manual_control_send(1, x, y, z, r, 0)
+        time.sleep(0.05)
+
+
+def heading_frame(gcs: Gcs, p0, p1) -> tuple[float, float]:
+    """Displacement p0 -> p1 (LOCAL_POSITION_NED) as (forward, right) in the current heading frame (m)."""
+    yaw = gcs.wait("ATTITUDE").yaw
+    dx, dy = p1.x - p0.x, p1.y - p0.y
+    return dx * math.cos(yaw) + dy * math.sin(yaw), -dx * math.sin(yaw) + dy * math.cos(yaw)
+
+
+def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs):
+    gcs = fly_gcs
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=5.0)
+    ground_z = gcs.wait("LOCAL_POSITION_NED").z
+    assert gcs.command(400, 1).result == 0
+    assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
+    assert gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, timeout=25.0)
+    assert _mode(gcs, (4, 3), 10.0)
+    assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
+    gcs.drain()
+    p0 = gcs.wait("LOCAL_POSITION_NED")
+    _sticks(gcs, 3.0, x=500, y=-500)  # half forward, half left
+    gcs.drain()
+    p1 = gcs.wait("LOCAL_POSITION_NED")
+    fwd, right = heading_frame(gcs, p0, p1)
+    print(f"POSCTL: forward {fwd:+.2f} right {right:+.2f} dz {p1.z - p0.z:+.2f} m")
+    assert fwd > 1.0 and right < -1.0 and abs(p1.z - p0.z) < 0.3  # forward, left, altitude kept
+    assert gcs.command(176, 1, 1, 0).result == 0  # MANUAL
+    gcs.drain()
+    yaw0 = gcs.wait("ATTITUDE").yaw
+    _sticks(gcs, 2.0, r=500)  # yaw right
+    gcs.drain()
+    att = gcs.wait("ATTITUDE")
+    _sticks(gcs, 1.5, z=800)  # throttle up
+    gcs.drain()
+    p2 = gcs.wait("LOCAL_POSITION_NED")
+    print(f"MANUAL: dyaw {math.degrees(att.yaw - yaw0):+.1f} deg, dz {p2.z - p1.z:+.2f} m")
+    # the reference turns 0.4 rad/s x 2 s = 46 deg; the FLY yaw loop lags it (about 24 deg measured)
+    assert att.yaw - yaw0 > math.radians(15) and p2.z < p1.z - 0.4  # turned clockwise, climbed
+    _sticks(gcs, 1.0)  # centred: stops
+    assert gcs.command(21).result == 0
+    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
