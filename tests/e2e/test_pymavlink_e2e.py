@@ -143,6 +143,17 @@ def test_posctl_sticks_drive_the_rover(gcs):
     assert abs(v.vx) < 0.15
 
 
+def test_attitude_target_denied_while_driving(gcs):
+    """SET_ATTITUDE_TARGET has no meaning for the rover: refused with a STATUSTEXT, and it does not enable OFFBOARD."""
+    gcs.drain()
+    for _ in range(10):
+        gcs.mav.set_attitude_target_send(0, 1, 1, 0b111, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.5)
+        time.sleep(0.05)
+    assert gcs.wait("STATUSTEXT", lambda m: "SET_ATTITUDE_TARGET denied in DRIVE" in m.text, timeout=3.0)
+    ack = gcs.command(176, 1, 6, 0)  # OFFBOARD without an accepted set-point
+    assert ack is not None and ack.result != 0
+
+
 def test_change_speed_then_reposition_while_driving(gcs):
     assert gcs.command(178, 1, 0.3).result == 0  # DO_CHANGE_SPEED 0.3 m/s
     gcs.drain()
