@@ -372,6 +372,8 @@ class Navigator:
     def _start_offboard_task(self, est: VehicleEstimate) -> None:
         """OFFBOARD task from where the vehicle is: an AttitudeTask for attitude set-points, else a SetpointTask."""
         sp = self._last_setpoint
+        if isinstance(sp, AttitudeSetpoint) and self.c.domain == Domain.DRIVE:
+            sp = None  # e.g. OFFBOARD asked with a domain change to DRIVE: hold until a position set-point comes
         if isinstance(sp, AttitudeSetpoint):
             q = est.state.q.copy()
             if self.c.domain != Domain.SWIM:
