@@ -10,11 +10,11 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass, replace
 from enum import IntEnum
 from pathlib import Path
+
+from autopilot.persistence import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -163,19 +163,9 @@ class MissionStore:
     def _persist(self) -> None:
         if self._path is None:
             return
-        self._path.parent.mkdir(parents=True, exist_ok=True)
         data = {str(t): [asdict(it) for it in items] for t, items in self._lists.items()}
         text = json.dumps(data, indent=1).replace("NaN", "null")
-        fd, tmp = tempfile.mkstemp(dir=self._path.parent, prefix=self._path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self._path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write_text(self._path, text)
 
     def _load(self) -> None:
         assert self._path is not None

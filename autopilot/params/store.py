@@ -11,12 +11,12 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import struct
-import tempfile
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
+
+from autopilot.persistence import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -149,18 +149,8 @@ class ParamStore:
     def save(self, path: str | Path) -> None:
         """Atomic write: temporary file in the same directory, fsync, rename."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         data = {n: (int(v) if self._specs[n].type != ParamType.REAL32 else v) for n, v in self._values.items()}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(data, f, indent=1, sort_keys=True)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write_text(path, json.dumps(data, indent=1, sort_keys=True))
 
     def _load(self) -> None:
         assert self._path is not None
