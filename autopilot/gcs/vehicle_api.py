@@ -14,8 +14,9 @@ from enum import IntEnum
 from typing import Protocol
 
 from autopilot.modes.navigation import Domain, NavMode
+from autopilot.modes.transition import TransitionState
+from mav_bridge.hil import EARTH_RADIUS_M, GeodeticOrigin  # noqa: F401 - EARTH_RADIUS_M re-exported
 
-EARTH_RADIUS_M = 6378137.0
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
@@ -41,15 +42,6 @@ class MissionState(IntEnum):
     COMPLETE = 5
 
 
-class TransitionState(IntEnum):
-    """AVVMS_TRANSITION_STATE."""
-
-    IDLE = 0
-    IN_PROGRESS = 1
-    DONE = 2
-    FAILED = 3
-
-
 @dataclass(frozen=True)
 class GeoPoint:
     """Latitude/longitude (deg) and altitude (m AMSL)."""
@@ -72,17 +64,14 @@ class Home:
 
 
 def ned_to_geo(origin: GeoPoint, ned: Vec3) -> GeoPoint:
-    """Flat-earth NED (m) → geodetic around `origin`."""
-    lat = origin.lat_deg + math.degrees(ned[0] / EARTH_RADIUS_M)
-    lon = origin.lon_deg + math.degrees(ned[1] / (EARTH_RADIUS_M * math.cos(math.radians(origin.lat_deg))))
-    return GeoPoint(lat, lon, origin.alt_m - ned[2])
+    """Flat-earth NED (m) → geodetic around `origin` (the HIL link's conversion, mav_bridge.hil.GeodeticOrigin)."""
+    return GeoPoint(*GeodeticOrigin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_geodetic(ned))
 
 
 def geo_to_ned(origin: GeoPoint, point: GeoPoint) -> Vec3:
     """Geodetic → flat-earth NED (m) around `origin` (inverse of `ned_to_geo`)."""
-    north = math.radians(point.lat_deg - origin.lat_deg) * EARTH_RADIUS_M
-    east = math.radians(point.lon_deg - origin.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(origin.lat_deg))
-    return (north, east, origin.alt_m - point.alt_m)
+    ned = GeodeticOrigin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_ned(point.lat_deg, point.lon_deg, point.alt_m)
+    return (float(ned[0]), float(ned[1]), float(ned[2]))
 
 
 @dataclass(frozen=True)

@@ -7,24 +7,14 @@ import pinocchio as pin
 
 from autopilot.control.base import ControlOutput, Reference, StateEstimate, quat_error
 from autopilot.dynamics.nominal import NominalModel, forward_dynamics
+from sitl import integrator
 
 
 def rk4_step(plant: NominalModel, data, q, v, tau, current, dt):
-    """One RK4 step on SE(3) x R^6 (stage configurations by pin.integrate), τ held constant."""
-    model = plant.pin_model
-
-    def acc(qq, vv):
-        return forward_dynamics(plant, data, qq, vv, tau, current)
-
-    a1 = acc(q, v)
-    v2 = v + 0.5 * dt * a1
-    a2 = acc(pin.integrate(model, q, 0.5 * dt * v), v2)
-    v3 = v + 0.5 * dt * a2
-    a3 = acc(pin.integrate(model, q, 0.5 * dt * v2), v3)
-    v4 = v + dt * a3
-    a4 = acc(pin.integrate(model, q, dt * v3), v4)
-    q_next = pin.integrate(model, q, dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4))
-    return q_next, v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+    """One RK4 step of the nominal model (sitl.integrator.rk4_step), τ held constant."""
+    q_next, v_next, _ = integrator.rk4_step(plant.pin_model, q, v, dt,
+                                            lambda qq, vv: forward_dynamics(plant, data, qq, vv, tau, current))
+    return q_next, v_next
 
 
 def _rotation(t: float, yaw_amp: float, tilt_amp: float) -> np.ndarray:
