@@ -24,7 +24,6 @@ from autopilot.estimation.base import VehicleEstimate
 from autopilot.estimation.truth import TruthEstimator
 from autopilot.gcs.server import SEVERITY_INFO, SEVERITY_WARNING, GcsServer
 from autopilot.gcs.tlog import TlogWriter
-from autopilot.gcs.vehicle_api import GeoPoint
 from autopilot.hil_client import HilClient
 from autopilot.mission.store import MissionStore
 from autopilot.modes.navigation import Domain
@@ -35,6 +34,7 @@ from autopilot.snapshot import battery_of, build_snapshot
 from autopilot.stack import ControlStack
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model, end_effector_pose
+from autopilot.vehicle_api import GeoPoint
 from mav_bridge.hil import GeodeticOrigin, SensorFrame
 
 log = logging.getLogger(__name__)

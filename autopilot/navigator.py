@@ -19,18 +19,6 @@ import numpy as np
 
 from autopilot.commander import Commander
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.gcs.vehicle_api import (
-    AttitudeSetpoint,
-    GeoPoint,
-    Home,
-    Outcome,
-    RepositionTarget,
-    Result,
-    Setpoint,
-    StickInput,
-    VehicleSnapshot,
-    geo_to_ned,
-)
 from autopilot.guidance.attitude import AttitudeTask, max_collective_n
 from autopilot.guidance.legs import Leg, LegSequence
 from autopilot.guidance.motion import (
@@ -47,6 +35,18 @@ from autopilot.modes import navigation as nav
 from autopilot.modes.navigation import Domain, NavMode
 from autopilot.modes.transition import TransitionState
 from autopilot.params.store import ParamStore
+from autopilot.vehicle_api import (
+    AttitudeSetpoint,
+    GeoPoint,
+    Home,
+    Outcome,
+    RepositionTarget,
+    Result,
+    Setpoint,
+    StickInput,
+    VehicleSnapshot,
+    geo_to_ned,
+)
 
 log = logging.getLogger(__name__)
 

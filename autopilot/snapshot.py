@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from autopilot import vehicle_api as api
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.gcs import vehicle_api as api
 from autopilot.modes import navigation as nav
 from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import TransitionState

@@ -15,7 +15,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.gcs.streams import StreamService
-from autopilot.gcs.vehicle_api import (
+from autopilot.mission.store import MissionStore
+from autopilot.modes import navigation as nav
+from autopilot.modes.domain import DomainSituation, check_transition
+from autopilot.params.store import ParamStore
+from autopilot.vehicle_api import (
     GeoPoint,
     LandedState,
     Outcome,
@@ -26,10 +30,6 @@ from autopilot.gcs.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
-from autopilot.mission.store import MissionStore
-from autopilot.modes import navigation as nav
-from autopilot.modes.domain import DomainSituation, check_transition
-from autopilot.params.store import ParamStore
 from mav_bridge import dialect
 
 log = logging.getLogger(__name__)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from autopilot.gcs.vehicle_api import VehicleSnapshot
 from autopilot.modes.navigation import Domain, MainMode, encode_custom_mode
+from autopilot.vehicle_api import VehicleSnapshot
 from mav_bridge import dialect
 
 MAV_TYPE_BY_DOMAIN = {Domain.DRIVE: 10, Domain.FLY: 13, Domain.SWIM: 12}  # GROUND_ROVER, HEXAROTOR, SUBMARINE

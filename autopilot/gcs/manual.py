@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import logging
 
-from autopilot.gcs.vehicle_api import StickInput, VehicleCommander, VehicleSnapshot
 from autopilot.modes.navigation import MainMode
+from autopilot.vehicle_api import StickInput, VehicleCommander, VehicleSnapshot
 
 log = logging.getLogger(__name__)
 

@@ -14,8 +14,8 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot.gcs.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MAX_ITEMS, MissionItem, MissionResult, MissionStore, validate_item, xy_scale
+from autopilot.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
 
 log = logging.getLogger(__name__)

@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable
 
 from autopilot.gcs.streams import euler_from_q
-from autopilot.gcs.vehicle_api import (
+from autopilot.vehicle_api import (
     AttitudeSetpoint,
     GeoPoint,
     Result,

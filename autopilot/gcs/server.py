@@ -20,11 +20,11 @@ from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
-from autopilot.gcs.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from autopilot.mission.store import MissionStore
 from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
 from autopilot.modes.navigation import HOLD, Domain, MainMode
 from autopilot.params.store import ParamStore, default_specs, failsafe_settings
+from autopilot.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
 
 log = logging.getLogger(__name__)

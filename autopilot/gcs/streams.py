@@ -13,8 +13,8 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.gcs.vehicle_api import VehicleSnapshot
 from autopilot.modes import navigation as nav
+from autopilot.vehicle_api import VehicleSnapshot
 from mav_bridge import dialect
 
 log = logging.getLogger(__name__)

@@ -18,11 +18,11 @@ import numpy as np
 from autopilot.allocation.effectiveness import thrust_limits
 from autopilot.control.base import Reference, quat_to_matrix
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.gcs.vehicle_api import AttitudeSetpoint
 from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import DOMAIN_KEYS
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.geometry import unit_axes_frd
+from autopilot.vehicle_api import AttitudeSetpoint
 
 ZEROS3, ZEROS6 = np.zeros(3), np.zeros(6)
 

@@ -14,12 +14,12 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.control.base import Reference
-from autopilot.gcs.vehicle_api import Setpoint, StickInput
 from autopilot.guidance.legs import Leg
 from autopilot.guidance.tasks import EndEffectorTask, JointTrajectoryTask, VehicleTrajectoryTask, yaw_of
 from autopilot.modes.navigation import Domain
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
+from autopilot.vehicle_api import Setpoint, StickInput
 
 if TYPE_CHECKING:
     from autopilot.navigator import Navigator

@@ -17,10 +17,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.gcs.vehicle_api import GeoPoint, MissionState, Outcome, geo_to_ned
 from autopilot.mission.store import GLOBAL_FRAMES, Cmd, MissionItem, MissionStore
 from autopilot.modes.navigation import MISSION as MISSION_MODE
 from autopilot.modes.navigation import Domain
+from autopilot.vehicle_api import GeoPoint, MissionState, Outcome, geo_to_ned
 
 if TYPE_CHECKING:
     from autopilot.navigator import Navigator

@@ -21,8 +21,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from autopilot.gcs.vehicle_api import GeoPoint, ned_to_geo
 from autopilot.mission.store import Cmd, Frame, MissionItem
+from autopilot.vehicle_api import GeoPoint, ned_to_geo
 
 WORLD_ORIGIN = GeoPoint(47.397742, 8.545594, 488.0)
 REL = Frame.GLOBAL_RELATIVE_ALT_INT

@@ -10,8 +10,8 @@ import subprocess
 import sys
 import time
 
-from autopilot.gcs.vehicle_api import EARTH_RADIUS_M
 from autopilot.modes.navigation import decode_custom_mode
+from autopilot.vehicle_api import EARTH_RADIUS_M
 from tests.helpers import REPO_ROOT, subprocess_env
 
 ORIGIN_LAT, ORIGIN_LON = 47.397742, 8.545594

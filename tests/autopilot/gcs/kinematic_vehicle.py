@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import math
 
-from autopilot.gcs.vehicle_api import (
+from autopilot.mission.store import GLOBAL_FRAMES, Cmd, MissionStore
+from autopilot.modes import navigation as nav
+from autopilot.modes.navigation import Domain, NavMode
+from autopilot.params.store import ParamStore
+from autopilot.vehicle_api import (
     Battery,
     DomainTransition,
     GeoPoint,
@@ -25,10 +29,6 @@ from autopilot.gcs.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
-from autopilot.mission.store import GLOBAL_FRAMES, Cmd, MissionStore
-from autopilot.modes import navigation as nav
-from autopilot.modes.navigation import Domain, NavMode
-from autopilot.params.store import ParamStore
 
 TRANSITION_S = 1.0
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)

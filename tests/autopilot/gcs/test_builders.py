@@ -7,8 +7,8 @@ import math
 import pytest
 
 from autopilot.gcs import streams
-from autopilot.gcs.vehicle_api import Battery, GeoPoint, Home, LandedState, VehicleSnapshot, geo_to_ned, ned_to_geo
 from autopilot.modes import navigation as nav
+from autopilot.vehicle_api import Battery, GeoPoint, Home, LandedState, VehicleSnapshot, geo_to_ned, ned_to_geo
 
 ORIGIN = GeoPoint(47.397742, 8.545594, 488.0)
 

@@ -167,7 +167,7 @@ def test_ee_pose_and_reboot(harness):
 
 
 def test_arm_denied_when_prearm_fails_force_disarm(harness):
-    from autopilot.gcs.vehicle_api import SensorHealth
+    from autopilot.vehicle_api import SensorHealth
     with harness.lock:
         harness.vehicle.health = SensorHealth(prearm=False)
     ack, _ = harness.command(400, 1, 0)

@@ -61,7 +61,7 @@ def test_streams_present_with_consistent_values(harness):
 
 
 def test_sys_status_underwater_reports_local_position_not_gps(harness):
-    from autopilot.gcs.vehicle_api import SensorHealth
+    from autopilot.vehicle_api import SensorHealth
     with harness.lock:
         harness.vehicle.health = SensorHealth(gps=False, local_position=True)
     ss = harness.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & 0x20)

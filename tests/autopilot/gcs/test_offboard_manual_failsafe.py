@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from autopilot.gcs.vehicle_api import AttitudeSetpoint, Setpoint
 from autopilot.modes import navigation as nav
+from autopilot.vehicle_api import AttitudeSetpoint, Setpoint
 from tests.autopilot.gcs.conftest import Harness
 
 NAN = math.nan

@@ -10,12 +10,12 @@ import pytest
 
 from autopilot.control.base import StateEstimate
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.gcs.vehicle_api import AttitudeSetpoint
 from autopilot.guidance.attitude import AttitudeTask, max_collective_n
 from autopilot.guidance.tasks import yaw_of
 from autopilot.modes.navigation import Domain
 from autopilot.stack import ControlStack
 from autopilot.vehicle.loader import load_description
+from autopilot.vehicle_api import AttitudeSetpoint
 
 DESC = load_description()
 NAN3 = (math.nan,) * 3
