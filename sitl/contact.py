@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.vehicle.description import DrivesDescription
+from autopilot.vehicle.domains import DriveRole
 from autopilot.vehicle.hydrodynamics import cross
-from sitl.model import ROLE_WHEEL, ContactParameters
+from sitl.model import ContactParameters
 from sitl.world import World
 
 CLEARANCE_M = 0.2  # contact points higher than this above the ground cannot touch it within a substep
@@ -71,7 +72,7 @@ class GroundContact:
         normal = np.zeros((6, 3))
         normal[:, 0] = slope * inv
         normal[:, 2] = -inv
-        wheel = roles == ROLE_WHEEL
+        wheel = roles == DriveRole.WHEEL
         forward = np.where(wheel[:, None], _E_X - unit_axes_frd[:, :1] * unit_axes_frd, _E_X) @ rotation.T
         forward = forward - (forward * normal).sum(axis=1)[:, None] * normal
         norm = np.sqrt((forward * forward).sum(axis=1))

@@ -23,8 +23,6 @@ RIGID_SPREAD = 0.2
 HYDRO_SPREAD = 0.3
 BUOYANCY_CENTRE_SPREAD_M = 0.005
 
-ROLE_TRANSITION, ROLE_ROTOR, ROLE_WHEEL, ROLE_THRUSTER = 0, 1, 2, 3  # = dialect enum AVVMS_DRIVE_ROLE
-
 
 @dataclass(frozen=True)
 class PhysicsSwitches:

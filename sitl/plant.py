@@ -15,9 +15,12 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from autopilot.vehicle.angles import wrap_angle
+from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
-from sitl.drives import DriveUnits, JointMotors, wrap_angle
+from sitl.drives import DriveUnits, JointMotors
 from sitl.drives.unit import MOTOR_EFFICIENCY
 from sitl.dynamics import BodyKinematics, RigidBodyDynamics
 from sitl.integrator import INTEGRATORS
@@ -25,12 +28,9 @@ from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
 from sitl.model import ActuatorCommand, PlantData, PlantModel
 from sitl.world import NO_GROUND_Z, World
 
-__all__ = ["ActuatorCommand", "DOMAINS", "PhysicsError", "Plant", "PlantData", "PlantModel"]
+__all__ = ["ActuatorCommand", "PhysicsError", "Plant", "PlantData", "PlantModel"]
 
 log = logging.getLogger(__name__)
-
-DOMAINS = ("drive", "fly", "swim")
-
 
 class PhysicsError(RuntimeError):
     """The integration produced a non-finite state; the plant keeps the state from before the step."""
@@ -39,7 +39,8 @@ class PhysicsError(RuntimeError):
 class Plant:
     """The vehicle in its world, advanced one control period per `step`."""
 
-    def __init__(self, model: PlantModel, world: World, *, domain: str = "drive", control_period_s: float = 0.008,
+    def __init__(self, model: PlantModel, world: World, *, domain: Domain | str = Domain.DRIVE,
+                 control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
                  physics_rate_hz: float = 500.0, integrator: str = "heun"):
         substeps = physics_rate_hz * control_period_s
         if control_period_s <= 0 or substeps < 1 - 1e-9 or abs(substeps - round(substeps)) > 1e-6:
@@ -76,15 +77,15 @@ class Plant:
         self.reset(domain)
 
     # ----------------------------------------------------------------------------------------- lifecycle
-    def reset(self, domain: str) -> None:
-        """Start pose of `domain`: drive/fly at rest on the land plateau, swim floating in the basin."""
-        if domain not in DOMAINS:
-            raise ValueError(f"unknown domain {domain!r}; expected one of {DOMAINS}")
+    def reset(self, domain: Domain | str) -> None:
+        """Start pose of `domain` (a `Domain` or its flag name): drive/fly at rest on the land plateau, swim
+        floating in the basin. Raises ValueError for an unknown domain."""
+        domain = Domain.parse(domain)
         desc = self.model.description
         beta = wrap_angle(desc.drives.bevel_for_domain(domain))
         d = PlantData(beta=beta, beta_cmd=beta.copy())
         q_arm = np.array(desc.arm.stow_rad)
-        if domain == "swim":
+        if domain == Domain.SWIM:
             x, y = self.world.water_start_xy
             q = neutral_configuration(self.model.pin_model, np.array([x, y, self._floating_z(x, y, q_arm)]), q_arm)
         else:

@@ -11,13 +11,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-
-class Domain(IntEnum):
-    """Bevel configuration of the vehicle (the dialect's AVVMS_DOMAIN)."""
-
-    DRIVE = 1
-    FLY = 2
-    SWIM = 3
+from autopilot.vehicle.domains import Domain
 
 
 class MainMode(IntEnum):

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.vehicle.domains import Domain
+
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
@@ -73,9 +75,10 @@ class DrivesDescription:
             [self.arm_length_m * np.cos(az), self.arm_length_m * np.sin(az), np.full(az.shape, self.unit_z_m)]
         )
 
-    def bevel_for_domain(self, domain: str) -> np.ndarray:
-        """Bevel angles (rad) of the named domain ("drive", "fly" or "swim")."""
-        return np.array({"drive": self.bevel_drive_rad, "fly": self.bevel_fly_rad, "swim": self.bevel_swim_rad}[domain])
+    def bevel_for_domain(self, domain: Domain | str) -> np.ndarray:
+        """Bevel angles (rad) of a domain, given as a `Domain` or its flag name ("drive", "fly", "swim")."""
+        bevels = {Domain.DRIVE: self.bevel_drive_rad, Domain.FLY: self.bevel_fly_rad, Domain.SWIM: self.bevel_swim_rad}
+        return np.array(bevels[Domain.parse(domain)])
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Drive units of the plant: bevel servo, motor lag and the unit's role/medium-scaled forces."""
 
 from sitl.drives.motor import JointMotors, MotorLag
-from sitl.drives.servo import BevelServo, wrap_angle
+from sitl.drives.servo import BevelServo
 from sitl.drives.unit import DriveUnits, UnitLoads
 
-__all__ = ["BevelServo", "DriveUnits", "JointMotors", "MotorLag", "UnitLoads", "wrap_angle"]
+__all__ = ["BevelServo", "DriveUnits", "JointMotors", "MotorLag", "UnitLoads"]

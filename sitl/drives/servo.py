@@ -6,10 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi)."""
-    return np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+from autopilot.vehicle.angles import wrap_angle
 
 
 @dataclass(frozen=True)

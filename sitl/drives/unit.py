@@ -1,6 +1,6 @@
 """The six bevel-variant drive units: role from bevel and medium, motor setpoints, medium-scaled thrust.
 
-Role of a unit (ints as the dialect's AVVMS_DRIVE_ROLE): TRANSITION while its servo is still turning
+Role of a unit (`DriveRole`, the dialect's AVVMS_DRIVE_ROLE): TRANSITION while its servo is still turning
 towards the command (motor stopped), THRUSTER when more than half submerged, WHEEL when its axle is
 lateral (β within WHEEL_TOLERANCE_RAD of π), ROTOR otherwise. Thrust and drag torque blend the air
 rotor (T = k_f ω|ω|, Q = κ T) and the water propeller (T = k_w ω|ω|) by the unit's submerged fraction
@@ -15,11 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.description import DrivesDescription
+from autopilot.vehicle.domains import DriveRole
 from autopilot.vehicle.hydrodynamics import cross
 from sitl.drives.motor import MotorLag
-from sitl.drives.servo import BevelServo, wrap_angle
-from sitl.model import ROLE_ROTOR, ROLE_THRUSTER, ROLE_TRANSITION, ROLE_WHEEL
+from sitl.drives.servo import BevelServo
 
 TRANSITION_TOLERANCE_RAD = np.deg2rad(2.0)  # servo error above which the unit is "in transition"
 WHEEL_TOLERANCE_RAD = np.deg2rad(10.0)
@@ -63,11 +64,12 @@ class DriveUnits:
         return out
 
     def roles(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, submerged: np.ndarray) -> np.ndarray:
-        """(6,) role per unit (ROLE_* ints)."""
+        """(6,) role per unit (`DriveRole` values as int64)."""
         moving = np.abs(wrap_angle(beta_cmd_rad - beta_rad)) > TRANSITION_TOLERANCE_RAD
         wheel = np.abs(wrap_angle(beta_rad - np.pi)) < WHEEL_TOLERANCE_RAD
-        role = np.where(submerged > THRUSTER_FRACTION, ROLE_THRUSTER, np.where(wheel, ROLE_WHEEL, ROLE_ROTOR))
-        return np.where(moving, ROLE_TRANSITION, role).astype(np.int64)
+        role = np.where(submerged > THRUSTER_FRACTION, DriveRole.THRUSTER,
+                        np.where(wheel, DriveRole.WHEEL, DriveRole.ROTOR))
+        return np.where(moving, DriveRole.TRANSITION, role).astype(np.int64)
 
     def speed_setpoints(self, motor_cmd: np.ndarray, roles: np.ndarray) -> np.ndarray:
         """(6,) motor speed setpoints (rad/s) from the normalized command, by role."""
@@ -75,14 +77,14 @@ class DriveUnits:
         rotor = np.clip(motor_cmd, 0.0, 1.0) * d.rotor_max_speed_rad_s
         thruster = motor_cmd * d.water_max_speed_rad_s
         wheel = motor_cmd * d.wheel_max_speed_rad_s
-        return np.where(roles == ROLE_ROTOR, rotor, np.where(roles == ROLE_THRUSTER, thruster,
-                                                             np.where(roles == ROLE_WHEEL, wheel, 0.0)))
+        return np.where(roles == DriveRole.ROTOR, rotor, np.where(roles == DriveRole.THRUSTER, thruster,
+                                                             np.where(roles == DriveRole.WHEEL, wheel, 0.0)))
 
     def speed_limits(self, roles: np.ndarray, submerged: np.ndarray) -> np.ndarray:
         """(6,) attainable motor speed (rad/s): the wheel limit in wheel role, else air/water blended."""
         d = self.drives
         prop = (1.0 - submerged) * d.rotor_max_speed_rad_s + submerged * d.water_max_speed_rad_s
-        return np.where(roles == ROLE_WHEEL, d.wheel_max_speed_rad_s, prop)
+        return np.where(roles == DriveRole.WHEEL, d.wheel_max_speed_rad_s, prop)
 
     def loads(self, axes: np.ndarray, speed: np.ndarray, roles: np.ndarray, submerged: np.ndarray,
               twist_body: np.ndarray, air_velocity_body: np.ndarray) -> UnitLoads:
@@ -94,13 +96,13 @@ class DriveUnits:
         """
         d = self.drives
         dry = 1.0 - submerged
-        w2 = np.where(roles == ROLE_WHEEL, 0.0, speed * np.abs(speed))
+        w2 = np.where(roles == DriveRole.WHEEL, 0.0, speed * np.abs(speed))
         thrust = (dry * d.rotor_thrust_coefficient + submerged * d.water_thrust_coefficient) * w2
         torque = (dry * d.rotor_thrust_coefficient * d.rotor_moment_constant_m
                   + submerged * d.water_thrust_coefficient * d.water_moment_constant_m) * w2
         force = axes * thrust[:, None]
         # RotorS rotor drag on the airspeed perpendicular to the axis (MATH.md §4.1)
-        drag = np.where(roles == ROLE_WHEEL, 0.0, d.rotor_drag_coefficient * dry * np.abs(speed))
+        drag = np.where(roles == DriveRole.WHEEL, 0.0, d.rotor_drag_coefficient * dry * np.abs(speed))
         if np.count_nonzero(drag):
             v_hub = twist_body[:3] + cross(twist_body[3:], self.positions_m) - air_velocity_body
             force = force - drag[:, None] * (v_hub - (v_hub * axes).sum(axis=1)[:, None] * axes)

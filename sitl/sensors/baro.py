@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from mav_bridge.defaults import DEFAULT_HOME
+
 P0_PA = 101325.0
 _ISA_K = 2.25577e-5
 _ISA_EXP = 5.25588
@@ -31,7 +33,7 @@ def isa_altitude_m(pressure_pa: float) -> float:
 class BaroParams:
     """Home altitude (m AMSL at NED z = 0), water surface (NED z; huge = no water), water density and gravity."""
 
-    home_alt_m: float = 488.0
+    home_alt_m: float = DEFAULT_HOME[2]
     water_surface_z: float = 1.0e9
     water_density_kg_m3: float = 1000.0
     gravity_m_s2: float = 9.81

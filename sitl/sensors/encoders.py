@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.vehicle.angles import wrap_angle
 from mav_bridge.hil import DriveState, JointState
 
 
@@ -27,11 +28,6 @@ def quantise(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
     return np.round(np.asarray(angle_rad) / resolution_rad) * resolution_rad
 
 
-def wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def read_joints(data: Any, params: EncoderParams, rng: np.random.Generator) -> JointState:
     """Arm joint encoders of the plant snapshot (q[7:13], v[6:12], joint_effort)."""
     noise = rng.standard_normal((3, 6))
@@ -45,5 +41,5 @@ def read_drives(data: Any, params: EncoderParams, rng: np.random.Generator) -> D
     """Bevel encoders (wrapped to [-pi, pi)), motor speeds, thrusts and roles of the six drive units."""
     beta = quantise(np.asarray(data.beta) + params.bevel_noise_sigma_rad * rng.standard_normal(6),
                     params.bevel_resolution_rad)
-    return DriveState(wrap_pi(beta), np.asarray(data.motor_speed, dtype=float), np.asarray(data.thrust, dtype=float),
+    return DriveState(wrap_angle(beta), np.asarray(data.motor_speed, dtype=float), np.asarray(data.thrust, dtype=float),
                       tuple(int(r) for r in data.role))

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from mav_bridge.defaults import DEFAULT_HOME
 from mav_bridge.hil import GPS_FIX_3D, GPS_FIX_NONE, GeodeticOrigin, GpsFix
 from sitl.sensors.imu import rotation_body_to_ned
 
@@ -15,7 +16,7 @@ from sitl.sensors.imu import rotation_body_to_ned
 class GpsParams:
     """Home, water surface (NED z; the antenna at the body origin deeper than it has no fix), noise sigmas."""
 
-    origin: GeodeticOrigin = GeodeticOrigin(47.397742, 8.545594, 488.0)
+    origin: GeodeticOrigin = GeodeticOrigin(*DEFAULT_HOME)
     water_surface_z: float = 1.0e9
     horizontal_sigma_m: float = 0.2
     vertical_sigma_m: float = 0.3

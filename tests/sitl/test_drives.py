@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from autopilot.vehicle.angles import wrap_angle
+from autopilot.vehicle.domains import DriveRole as R
 from autopilot.vehicle.loader import load_description
-from sitl.drives import BevelServo, DriveUnits, JointMotors, MotorLag, wrap_angle
-from sitl.model import ROLE_ROTOR, ROLE_THRUSTER, ROLE_TRANSITION, ROLE_WHEEL
+from sitl.drives import BevelServo, DriveUnits, JointMotors, MotorLag
 
 
 @pytest.fixture(scope="module")
@@ -39,12 +40,12 @@ def test_roles_follow_servo_state_bevel_and_submersion(units):
     cmd[3] = 2.0
     submerged = np.array([0.0, 0.0, 0.9, 0.0, 0.6, 0.1])
     roles = units.roles(beta, cmd, submerged)
-    assert list(roles) == [ROLE_ROTOR, ROLE_WHEEL, ROLE_THRUSTER, ROLE_TRANSITION, ROLE_THRUSTER, ROLE_WHEEL]
+    assert list(roles) == [R.ROTOR, R.WHEEL, R.THRUSTER, R.TRANSITION, R.THRUSTER, R.WHEEL]
 
 
 def test_speed_setpoints_by_role(units):
     d = units.drives
-    roles = np.array([ROLE_ROTOR, ROLE_ROTOR, ROLE_THRUSTER, ROLE_WHEEL, ROLE_TRANSITION, ROLE_THRUSTER])
+    roles = np.array([R.ROTOR, R.ROTOR, R.THRUSTER, R.WHEEL, R.TRANSITION, R.THRUSTER])
     u = np.array([0.5, -0.5, -0.5, -0.5, 0.9, 1.0])
     np.testing.assert_allclose(units.speed_setpoints(u, roles), [
         0.5 * d.rotor_max_speed_rad_s, 0.0, -0.5 * d.water_max_speed_rad_s, -0.5 * d.wheel_max_speed_rad_s, 0.0,
@@ -54,7 +55,7 @@ def test_speed_setpoints_by_role(units):
 def test_thrust_and_drag_torque_scale_with_the_medium(units):
     d = units.drives
     beta = np.zeros(6)
-    roles = np.full(6, ROLE_ROTOR)
+    roles = np.full(6, R.ROTOR)
     speed = np.full(6, 300.0)
     still = np.zeros(6)
     air = units.loads(units.axes_frd(beta), speed, roles, np.zeros(6), still, np.zeros(3))
@@ -75,17 +76,17 @@ def test_thrust_and_drag_torque_scale_with_the_medium(units):
 
 def test_rotor_drag_opposes_the_airspeed_across_the_axis(units):
     d = units.drives
-    loads = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+    loads = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, R.ROTOR), np.zeros(6),
                         np.array([2.0, 0, 0, 0, 0, 0]), np.zeros(3))
     assert loads.wrench_body[0] == pytest.approx(-6 * 500.0 * d.rotor_drag_coefficient * 2.0)
-    windy = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, ROLE_ROTOR), np.zeros(6),
+    windy = units.loads(units.axes_frd(np.zeros(6)), np.full(6, 500.0), np.full(6, R.ROTOR), np.zeros(6),
                         np.array([2.0, 0, 0, 0, 0, 0]), np.array([2.0, 0, 0]))
     assert windy.wrench_body[0] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_wheel_role_makes_no_thrust(units):
     axes = units.axes_frd(np.full(6, np.pi))
-    loads = units.loads(axes, np.full(6, 20.0), np.full(6, ROLE_WHEEL), np.zeros(6), np.zeros(6), np.zeros(3))
+    loads = units.loads(axes, np.full(6, 20.0), np.full(6, R.WHEEL), np.zeros(6), np.zeros(6), np.zeros(3))
     np.testing.assert_array_equal(loads.thrust_n, 0.0)
 
 

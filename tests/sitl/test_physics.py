@@ -9,9 +9,10 @@ import pinocchio as pin
 import pytest
 
 from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.domains import DriveRole
 from autopilot.vehicle.geometry import unit_axes_frd
 from autopilot.vehicle.loader import load_description
-from sitl.model import ROLE_ROTOR, ROLE_THRUSTER, ROLE_WHEEL, ActuatorCommand, PhysicsSwitches, PlantModel
+from sitl.model import ActuatorCommand, PhysicsSwitches, PlantModel
 from sitl.plant import Plant
 from sitl.world import make_world
 
@@ -125,7 +126,7 @@ def test_hover_thrust_equal_to_weight_keeps_vertical_acceleration_zero(desc):
     plant.data.motor_speed[:] = speed
     cmd = ActuatorCommand(speed / drives.rotor_max_speed_rad_s, np.zeros(6), static[6:])
     run(plant, cmd, 1.0)
-    assert np.all(plant.data.role == ROLE_ROTOR)
+    assert np.all(plant.data.role == DriveRole.ROTOR)
     np.testing.assert_allclose(plant.data.thrust, thrust, rtol=1e-9)
     assert abs(plant.data.accel_body[2]) < 1e-6
     assert np.linalg.norm(plant.data.v) < 1e-6
@@ -169,7 +170,7 @@ def test_equal_wheel_speeds_drive_straight_at_wheel_speed_times_radius(desc):
     u = 0.4
     wheel_speed = u * drives.wheel_max_speed_rad_s * drives.wheel_radius_m
     run(plant, hold(plant, motor=np.full(6, u)), 1.5)
-    assert np.all(plant.data.role == ROLE_WHEEL)
+    assert np.all(plant.data.role == DriveRole.WHEEL)
     assert plant.data.contact_mask == 0b111111
     x0 = plant.position_ned()
     run(plant, hold(plant, motor=np.full(6, u)), 1.0)
@@ -212,4 +213,4 @@ def test_driving_down_the_shore_ends_afloat_with_the_units_as_thrusters(desc):
     assert np.all(np.isfinite(plant.data.q)) and np.all(np.isfinite(plant.data.v))
     assert plant.position_ned()[0] > 0.667  # past the waterline on the ramp
     assert plant.data.submerged_fraction > 0.5
-    assert np.any(plant.data.role == ROLE_THRUSTER)
+    assert np.any(plant.data.role == DriveRole.THRUSTER)

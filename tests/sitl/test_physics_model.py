@@ -8,9 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from autopilot.vehicle.domains import DriveRole
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import EE_FRAME, build_model
-from sitl.model import ROLE_THRUSTER, ROLE_WHEEL, ActuatorCommand, PlantModel
+from sitl.model import ActuatorCommand, PlantModel
 from sitl.plant import PhysicsError, Plant
 from sitl.world import make_world
 
@@ -74,7 +75,7 @@ def test_drive_start_rests_on_the_plateau_with_every_wheel_loaded(desc):
     plant = Plant(PlantModel.from_description(desc, np.random.default_rng(1)), make_world(), domain="drive")
     d = plant.data
     assert plant.position_ned()[0] == -6.0
-    assert d.contact_mask == 0b111111 and np.all(d.role == ROLE_WHEEL)
+    assert d.contact_mask == 0b111111 and np.all(d.role == DriveRole.WHEEL)
     np.testing.assert_allclose(d.q[7:], desc.arm.stow_rad)
     model = plant.model.pin_model
     data = model.createData()
@@ -93,7 +94,7 @@ def test_swim_start_floats_at_the_basin_surface(desc):
     d = plant.data
     assert plant.position_ned()[0] > 4.0
     assert 0.0 < d.body_submerged_fraction.min() < 1.0  # nominal vehicle is ~1 % buoyant: floats, something out
-    assert np.all(d.role == ROLE_THRUSTER)
+    assert np.all(d.role == DriveRole.THRUSTER)
     np.testing.assert_allclose(d.beta, desc.drives.bevel_for_domain("swim"))
     rho = desc.environment.water_density_kg_m3
     buoyancy = rho * np.dot(plant.model.hydro.volume_m3, d.body_submerged_fraction)

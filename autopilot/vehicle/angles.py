@@ -1,0 +1,22 @@
+"""Angle helpers shared by the autopilot and the plant (rad; quaternions (x, y, z, w), body FRD -> world NED)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi) (rad); an array for an array, a float for a scalar."""
+    wrapped = np.mod(np.asarray(angle_rad, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    return wrapped if wrapped.ndim else float(wrapped)
+
+
+def yaw_of(quat_xyzw: np.ndarray) -> float:
+    """Heading ψ (rad) of a body->NED quaternion (x, y, z, w)."""
+    x, y, z, w = quat_xyzw
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def yaw_of_rotation(rotation: np.ndarray) -> float:
+    """Heading ψ (rad) of a body->NED rotation matrix: angle of the body x axis projected on the horizontal."""
+    return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
