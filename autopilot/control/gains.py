@@ -1,7 +1,8 @@
-"""Controller gains from the parameter store: the SMC_* / PID_* parameters → `SmcParams` (per medium) and `PidParams`.
+"""Controller gains as parameters: the SMC_* / PID_* parameters ↔ `SmcParams` (per medium) and `PidParams`.
 
-The parameter defaults are the values the controllers use by default (`smc_params_for("air"|"water")`,
-`PidParams()`), so a store at its defaults builds exactly the default controllers (MATH.md §6 C8, §8).
+One definition: the controllers' own defaults (`smc_params_for("air"|"water")`, `PidParams()`; MATH.md §6 C8,
+§8) give the parameter defaults (`GAIN_PARAMETER_DEFAULTS`, read by `autopilot.params.store`), and
+`gains_from_params` maps the parameters back, so a store at its defaults builds exactly the default controllers.
 The SMC switching gain K_s differs per medium (air: the weight-mismatch bound; water: the current drag),
 hence SMC_AIR_KS_* / SMC_WAT_KS_*; the joint rows of K_s scale by SMC_KS_JSCALE. The boundary layer Φ is
 derived from the sample rate (`smc.boundary_layer`); its parameter is the loop ratio SMC_LAYER_RAT.
@@ -9,18 +10,44 @@ derived from the sample rate (`smc.boundary_layer`); its parameter is the loop r
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from autopilot.control.pid import PidParams
-from autopilot.control.smc import AIR_K_S, SmcParams, smc_params_for
+from autopilot.control.smc import AIR_K_S, WATER_K_S, SmcParams, smc_params_for
 
 CONTROLLER_KINDS = ("smc", "pid")  # CTRL_TYPE 0, 1
-WATER_K_S = SmcParams().k_s
 JOINT_K_S = tuple(WATER_K_S[6:])
 if tuple(AIR_K_S[6:]) != JOINT_K_S:
     raise ImportError("SMC_KS_JSCALE assumes the same joint K_s in air and water")
+
+
+def _field_defaults(cls: type) -> dict:
+    return {f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+
+
+def _parameter_defaults() -> dict[str, float]:
+    """Parameter name -> default value, read from the controllers' dataclass defaults."""
+    smc, pid = _field_defaults(SmcParams), _field_defaults(PidParams)
+    w_pid = np.broadcast_to(np.asarray(pid["bandwidth_rad_s"], float), (12,))
+    return {
+        "CTRL_TYPE": CONTROLLER_KINDS.index("smc"),
+        "SMC_LAM_P": smc["lambda_p"], "SMC_LAM_O": smc["lambda_o"], "SMC_LAM_Q": smc["lambda_q"],
+        "SMC_KD": smc["k_d"],
+        "SMC_AIR_KS_F": AIR_K_S[0], "SMC_AIR_KS_M": AIR_K_S[3],
+        "SMC_WAT_KS_F": WATER_K_S[0], "SMC_WAT_KS_M": WATER_K_S[3],
+        "SMC_KS_JSCALE": 1.0,  # multiplier of JOINT_K_S
+        "SMC_LAYER_RAT": smc["layer_ratio"], "SMC_JHOLD_W": smc["joint_hold_bandwidth_rad_s"],
+        "PID_W_POS": float(w_pid[0]), "PID_W_ATT": float(w_pid[3]), "PID_W_JNT": float(w_pid[6]),
+        "PID_DAMP": pid["damping_ratio"], "PID_KI_RAT": pid["integral_ratio"],
+        "PID_I_MSCALE": 1.0,  # multiplier of PidParams.integral_margin
+        "PID_GRAV_FF": int(pid["gravity_feedforward"]),
+    }
+
+
+GAIN_PARAMETER_DEFAULTS: dict[str, float] = _parameter_defaults()
 
 
 @dataclass(frozen=True)

@@ -21,16 +21,8 @@ import numpy as np
 
 from autopilot.control.base import Reference, StateEstimate, quat_to_matrix
 from autopilot.dynamics.nominal import NominalModel, law_terms
+from autopilot.vehicle.angles import wrap_angle, yaw_of_rotation
 from autopilot.vehicle.description import DrivesDescription
-
-
-def yaw_of(rotation: np.ndarray) -> float:
-    """Heading ψ (rad) of a body->NED rotation: angle of the body x axis projected on the horizontal."""
-    return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
-
-
-def wrap_angle(angle: float) -> float:
-    return float((angle + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 @dataclass(frozen=True)
@@ -52,7 +44,7 @@ class PlanarErrors:
 def planar_errors(reference: Reference, estimate: StateEstimate) -> PlanarErrors:
     rot = quat_to_matrix(estimate.q[3:7])
     rot_d, pd_dot, pd_ddot = reference.world_translation()
-    psi, psi_d = yaw_of(rot), yaw_of(rot_d)
+    psi, psi_d = yaw_of_rotation(rot), yaw_of_rotation(rot_d)
     c, s = np.cos(psi), np.sin(psi)
     dx, dy = reference.q[0] - estimate.q[0], reference.q[1] - estimate.q[1]
     cd, sd = np.cos(psi_d), np.sin(psi_d)

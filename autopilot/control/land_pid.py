@@ -21,6 +21,7 @@ from autopilot.control.base import ControlOutput, Reference, StateEstimate, fini
 from autopilot.control.land import ArmHold, TyreParams, WheelRealisation, elapsed_s, planar_errors
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal
 from autopilot.vehicle.description import DrivesDescription
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class LandPidParams:
     k_lat: float = 2.0  # 1/m: cross-track error into the heading error
     integral_margin: tuple[float, float] = (1.0, 0.2)  # N, N m on top of the rolling resistance load
     joint_hold_bandwidth_rad_s: float = 20.0
-    dt_s: float = 0.008
+    dt_s: float = DEFAULT_CONTROL_PERIOD_S  # nominal control period (s): elapsed-time fallback, wheel lead
     tyre: TyreParams = field(default_factory=TyreParams)
 
 

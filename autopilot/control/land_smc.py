@@ -36,6 +36,7 @@ from autopilot.control.land import (
 )
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal
 from autopilot.vehicle.description import DrivesDescription
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class LandSmcParams:
     k_s: tuple[float, float] = (1.5, 0.3)  # switching gains (N, N m) >= |Δ|: rolling resistance ~0.9 N, 20 % mass
     layer_rate: float = 10.0  # k_s/(G Φ) (1/s): stiffness inside the boundary layer; dt(k_d + rate) = 0.16
     joint_hold_bandwidth_rad_s: float = 20.0
-    dt_s: float = 0.008
+    dt_s: float = DEFAULT_CONTROL_PERIOD_S  # nominal control period (s): elapsed-time fallback, wheel lead
     tyre: TyreParams = field(default_factory=TyreParams)
 
 

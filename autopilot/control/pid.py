@@ -19,6 +19,7 @@ import numpy as np
 
 from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_error, quat_to_matrix
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 
 def _vec(value, n: int) -> np.ndarray:
@@ -37,7 +38,7 @@ class PidParams:
     # anti-windup: |K_I ∫e| ≤ ‖ĝ(q0)‖ (per block: force, moment; per joint) + integral_margin (N, N m)
     integral_margin: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 2.0, 2.0, 1.0, 0.2, 0.2, 0.2)
     gravity_feedforward: bool = False
-    dt_s: float = 0.008  # nominal control period (used when the time stamps do not advance sensibly)
+    dt_s: float = DEFAULT_CONTROL_PERIOD_S  # nominal control period (used when the time stamps do not advance sensibly)
 
 
 @dataclass

@@ -30,6 +30,11 @@ log = logging.getLogger(__name__)
 SMC_MODES = ("full", "vehicle")
 
 
+# switching gain K_s (N, N m; rows 3 force, 3 moment, 6 joints) per medium
+WATER_K_S = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)  # §6 C8; current drag ~22 N
+AIR_K_S = (12.0, 12.0, 12.0, 1.0, 1.0, 1.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)  # 20 % weight mismatch ~9 N
+
+
 def _vec(value, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
 
@@ -38,30 +43,29 @@ def _vec(value, n: int) -> np.ndarray:
 class SmcParams:
     """SMC parameters. K_s and K_D as in MATH.md §6 C8 (joint K_s raised to the measured |Δ| bounds); Λ and Φ
     differ from C8: Λ = (4, 8, 8) 1/s and Φ derived from the sample rate (`boundary_layer`). Rows: 3 force,
-    3 moment, 6 joints."""
+    3 moment, 6 joints. `dt_s` (the control period, s) has no default: the boundary layer Φ is derived from it, so
+    a wrong period would silently mis-tune the controller."""
 
     lambda_p: float | tuple[float, ...] = 4.0  # Λ_p (1/s), position error -> reference velocity
     lambda_o: float | tuple[float, ...] = 8.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
     lambda_q: float | tuple[float, ...] = 8.0  # Λ_q (1/s), joint error -> reference joint rate
     k_d: float = 5.0  # K_D = k_d G (1/s)
     # switching gain K_s (N, N m) >= the disturbance bound |Δ_i| (§6 C6); water: current drag ~22 N (lesson 3)
-    k_s: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)
+    k_s: tuple[float, ...] = WATER_K_S
     phi: tuple[float, ...] | None = None  # boundary layer Φ (m/s, rad/s); None: derived, see `boundary_layer`
     # discrete loop gain of the boundary layer's fastest mode, dt·λ_max(M̂⁻¹(K_s/Φ + K_D)) (< 2 stable, ≤ 1 no
     # sign alternation): the coupled form of tuning lesson 1, dt·K_s/(Φ M_ii) ≲ 1
     layer_ratio: float = 1.0
     joint_hold_bandwidth_rad_s: float = 20.0  # "vehicle" mode: joint PD ω_n (K_P = G ω², K_D = 2 G ω)
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)  # fluid velocity the model assumes
-    dt_s: float = 0.008  # control period (s), for the boundary layer
+    dt_s: float = field(kw_only=True)  # control period (s), for the boundary layer
 
 
-AIR_K_S = (12.0, 12.0, 12.0, 1.0, 1.0, 1.0, 0.5, 1.0, 0.3, 0.03, 0.03, 0.01)  # 20 % weight mismatch ~9 N
-
-
-def smc_params_for(medium: str, **overrides) -> SmcParams:
-    """Default parameters for a medium: water as §6 C8; air with K_s from the weight-mismatch bound."""
+def smc_params_for(medium: str, *, dt_s: float, **overrides) -> SmcParams:
+    """Default parameters for a medium at control period `dt_s` (s): water as §6 C8; air with K_s from the
+    weight-mismatch bound."""
     base = {"air": {"k_s": AIR_K_S}, "water": {}}[medium]
-    return SmcParams(**{**base, **overrides})
+    return SmcParams(**{**base, **overrides}, dt_s=dt_s)
 
 
 @dataclass
@@ -130,11 +134,11 @@ def boundary_layer(mass: np.ndarray, k_s: np.ndarray, k_lin: np.ndarray, rows: n
 class SmcController:
     """SMC on a nominal model; owns its NominalData (one controller per thread)."""
 
-    def __init__(self, nominal: NominalModel, q0: np.ndarray, params: SmcParams | None = None, mode: str = "full"):
+    def __init__(self, nominal: NominalModel, q0: np.ndarray, params: SmcParams, mode: str = "full"):
         if mode not in SMC_MODES:
             raise ValueError(f"mode must be one of {SMC_MODES}, got {mode!r}")
         self.nominal = nominal
-        self.params = params or SmcParams()
+        self.params = params
         self.mode = mode
         self.data: NominalData = nominal.create_data()
         p = self.params

@@ -41,10 +41,11 @@ class IkModel:
     posture_gain: float  # 1/s; 0 = off (paper). > 0 pulls the arm back to `posture_rad` while the vehicle is free
 
 
-def build_ik_model(desc: VehicleDescription, dt_s: float = 0.008, *,
+def build_ik_model(desc: VehicleDescription, dt_s: float, *,
                    vehicle_weights: tuple[float, ...] = DEFAULT_VEHICLE_WEIGHTS, damping: float = 1e-6,
                    clik_gain: float = 0.0, posture_rad: np.ndarray | None = None,
                    posture_gain: float = 0.0) -> IkModel:
+    """IK constants for `desc`; `dt_s` (s) is the step xi_d is integrated over: the caller's control period."""
     model = build_model(desc, with_arm_inertia=False)
     q_min, q_max = desc.arm.limits()
     qdot_max = np.array([lk.velocity_limit_rad_s for lk in desc.arm.links])

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
 
+from autopilot.control.gains import GAIN_PARAMETER_DEFAULTS
 from autopilot.persistence import atomic_write_text
 
 log = logging.getLogger(__name__)
@@ -183,6 +184,7 @@ def failsafe_settings(store: ParamStore):
 
 
 _R, _I = ParamType.REAL32, ParamType.INT32
+_G = GAIN_PARAMETER_DEFAULTS  # the controllers' own defaults, one definition
 _ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
 
 
@@ -205,23 +207,26 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
         # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
-        ParamSpec("CTRL_TYPE", _I, 0, 0, 1, "dynamic controller: 0 SMC, 1 PID"),
-        ParamSpec("SMC_LAM_P", _R, 4.0, 0.1, 50.0, "Lambda_p, position error -> velocity, 1/s (MATH.md §6 C2)"),
-        ParamSpec("SMC_LAM_O", _R, 8.0, 0.1, 50.0, "Lambda_o, attitude error -> rate, 1/s"),
-        ParamSpec("SMC_LAM_Q", _R, 8.0, 0.1, 50.0, "Lambda_q, joint error -> rate, 1/s"),
-        ParamSpec("SMC_KD", _R, 5.0, 0.0, 50.0, "K_D = SMC_KD * diag(M(q0)), 1/s"),
-        ParamSpec("SMC_AIR_KS_F", _R, 12.0, 0.0, 500.0, "K_s vehicle force in FLY, N"),
-        ParamSpec("SMC_AIR_KS_M", _R, 1.0, 0.0, 100.0, "K_s vehicle moment in FLY, N m"),
-        ParamSpec("SMC_WAT_KS_F", _R, 30.0, 0.0, 500.0, "K_s vehicle force in SWIM, N"),
-        ParamSpec("SMC_WAT_KS_M", _R, 2.0, 0.0, 100.0, "K_s vehicle moment in SWIM, N m"),
-        ParamSpec("SMC_KS_JSCALE", _R, 1.0, 0.0, 100.0, "K_s joints, multiplier of MATH.md §6 C8 values"),
-        ParamSpec("SMC_LAYER_RAT", _R, 1.0, 0.05, 1.9, "boundary layer: dt * lambda_max loop gain (Phi derived)"),
-        ParamSpec("SMC_JHOLD_W", _R, 20.0, 1.0, 100.0, "FLY: arm hold PD bandwidth, rad/s"),
-        ParamSpec("PID_W_POS", _R, 4.0, 0.1, 50.0, "PID bandwidth, position, rad/s (MATH.md §8)"),
-        ParamSpec("PID_W_ATT", _R, 8.0, 0.1, 50.0, "PID bandwidth, attitude, rad/s"),
-        ParamSpec("PID_W_JNT", _R, 8.0, 0.1, 50.0, "PID bandwidth, joints, rad/s"),
-        ParamSpec("PID_DAMP", _R, 1.0, 0.05, 10.0, "PID damping ratio"),
-        ParamSpec("PID_KI_RAT", _R, 0.2, 0.0, 10.0, "PID K_I = PID_KI_RAT * w * K_p"),
-        ParamSpec("PID_I_MSCALE", _R, 1.0, 0.0, 100.0, "PID anti-windup margin, multiplier"),
-        ParamSpec("PID_GRAV_FF", _I, 0, 0, 1, "PID gravity/buoyancy feed-forward: 0 off, 1 on"),
+        ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 1, "dynamic controller: 0 SMC, 1 PID"),
+        ParamSpec("SMC_LAM_P", _R, _G["SMC_LAM_P"], 0.1, 50.0,
+                  "Lambda_p, position error -> velocity, 1/s (MATH.md §6 C2)"),
+        ParamSpec("SMC_LAM_O", _R, _G["SMC_LAM_O"], 0.1, 50.0, "Lambda_o, attitude error -> rate, 1/s"),
+        ParamSpec("SMC_LAM_Q", _R, _G["SMC_LAM_Q"], 0.1, 50.0, "Lambda_q, joint error -> rate, 1/s"),
+        ParamSpec("SMC_KD", _R, _G["SMC_KD"], 0.0, 50.0, "K_D = SMC_KD * diag(M(q0)), 1/s"),
+        ParamSpec("SMC_AIR_KS_F", _R, _G["SMC_AIR_KS_F"], 0.0, 500.0, "K_s vehicle force in FLY, N"),
+        ParamSpec("SMC_AIR_KS_M", _R, _G["SMC_AIR_KS_M"], 0.0, 100.0, "K_s vehicle moment in FLY, N m"),
+        ParamSpec("SMC_WAT_KS_F", _R, _G["SMC_WAT_KS_F"], 0.0, 500.0, "K_s vehicle force in SWIM, N"),
+        ParamSpec("SMC_WAT_KS_M", _R, _G["SMC_WAT_KS_M"], 0.0, 100.0, "K_s vehicle moment in SWIM, N m"),
+        ParamSpec("SMC_KS_JSCALE", _R, _G["SMC_KS_JSCALE"], 0.0, 100.0,
+                  "K_s joints, multiplier of MATH.md §6 C8 values"),
+        ParamSpec("SMC_LAYER_RAT", _R, _G["SMC_LAYER_RAT"], 0.05, 1.9,
+                  "boundary layer: dt * lambda_max loop gain (Phi derived)"),
+        ParamSpec("SMC_JHOLD_W", _R, _G["SMC_JHOLD_W"], 1.0, 100.0, "FLY: arm hold PD bandwidth, rad/s"),
+        ParamSpec("PID_W_POS", _R, _G["PID_W_POS"], 0.1, 50.0, "PID bandwidth, position, rad/s (MATH.md §8)"),
+        ParamSpec("PID_W_ATT", _R, _G["PID_W_ATT"], 0.1, 50.0, "PID bandwidth, attitude, rad/s"),
+        ParamSpec("PID_W_JNT", _R, _G["PID_W_JNT"], 0.1, 50.0, "PID bandwidth, joints, rad/s"),
+        ParamSpec("PID_DAMP", _R, _G["PID_DAMP"], 0.05, 10.0, "PID damping ratio"),
+        ParamSpec("PID_KI_RAT", _R, _G["PID_KI_RAT"], 0.0, 10.0, "PID K_I = PID_KI_RAT * w * K_p"),
+        ParamSpec("PID_I_MSCALE", _R, _G["PID_I_MSCALE"], 0.0, 100.0, "PID anti-windup margin, multiplier"),
+        ParamSpec("PID_GRAV_FF", _I, _G["PID_GRAV_FF"], 0, 1, "PID gravity/buoyancy feed-forward: 0 off, 1 on"),
     ]

@@ -83,8 +83,9 @@ class PaperPlan:
 class PaperScript:
     """Drives the commander through the phases; `phase` labels each recorded step."""
 
-    def __init__(self, desc: VehicleDescription, plan: PaperPlan | None = None, dt_s: float = 0.008,
+    def __init__(self, desc: VehicleDescription, plan: PaperPlan | None = None, *, dt_s: float,
                  ik_method: str = "wpi+exact"):
+        """`dt_s`: the autopilot's control period (s), the step of the IK and of the end-effector task."""
         self.desc = desc
         self.plan = plan or PaperPlan()
         self.dt_s = dt_s

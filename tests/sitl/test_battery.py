@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl.battery import CHARGE_CRITICAL, CHARGE_EMERGENCY, CHARGE_LOW, CHARGE_OK, OCV_SOC, BatteryData, BatteryModel
 
-DT = 0.008
+DT = DEFAULT_CONTROL_PERIOD_S
 
 
 def run(model: BatteryModel, data: BatteryData, power_w: float, seconds: float) -> BatteryData:

@@ -11,14 +11,14 @@ from scipy.optimize import lsq_linear
 from autopilot.allocation.effectiveness import compute_effectiveness
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import build_model, neutral_configuration
-from avvms.flags import DEFAULT_HOME
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin
 from tests.helpers import LockstepClient
 
 DESC = load_description()
 DRIVES = DESC.drives
 G = DESC.environment.gravity_m_s2
-DT = 0.008
+DT = DEFAULT_CONTROL_PERIOD_S
 STOW = np.array(DESC.arm.stow_rad)
 KP_ARM = np.array([20.0, 20.0, 10.0, 2.0, 2.0, 2.0])
 KD_ARM = np.array([2.0, 2.0, 1.0, 0.2, 0.2, 0.2])

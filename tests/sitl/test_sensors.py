@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin
 from sitl.model import PlantData
 from sitl.sensors import SensorParams, SensorSuite
@@ -19,8 +20,8 @@ from sitl.sensors.mag import MagParams, read_mag
 from sitl.world import make_world
 
 G = 9.81
-DT = 0.008
-HOME = GeodeticOrigin(47.397742, 8.545594, 488.0)
+DT = DEFAULT_CONTROL_PERIOD_S
+HOME = GeodeticOrigin(*DEFAULT_HOME)
 
 
 def snapshot(p_ned=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0), v_body=(0.0, 0.0, 0.0), w_body=(0.0, 0.0, 0.0),

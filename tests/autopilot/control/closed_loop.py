@@ -7,6 +7,7 @@ import pinocchio as pin
 
 from autopilot.control.base import ControlOutput, Reference, StateEstimate, quat_error
 from autopilot.dynamics.nominal import NominalModel, forward_dynamics
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import integrator
 
 
@@ -52,7 +53,7 @@ def errors(reference: Reference, q: np.ndarray) -> tuple[float, float, float]:
             float(np.degrees(np.max(np.abs(reference.q[7:] - q[7:])))))
 
 
-def run(controller, plant: NominalModel, reference_at, q0, v0, *, t_end: float, dt: float = 0.008,
+def run(controller, plant: NominalModel, reference_at, q0, v0, *, t_end: float, dt: float = DEFAULT_CONTROL_PERIOD_S,
         current=(0.0, 0.0, 0.0), t_settle: float = 0.0, on_output=None):
     """Close the loop; returns the max (pos m, att deg, joint deg) errors for t >= t_settle."""
     data = plant.create_data()

@@ -15,14 +15,16 @@ import numpy as np
 import pytest
 
 from autopilot.control.base import Reference, StateEstimate
-from autopilot.control.land import WheelRealisation, wrap_angle
+from autopilot.control.land import WheelRealisation
 from autopilot.control.land_pid import LandPidController
 from autopilot.control.land_smc import LandSmcController
 from autopilot.dynamics.nominal import build_nominal_model, inertia_diagonal, law_terms
+from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
-DT = 0.008
+DT = DEFAULT_CONTROL_PERIOD_S
 SUBSTEPS = 4
 G = 9.81
 

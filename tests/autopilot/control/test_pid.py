@@ -10,9 +10,10 @@ from autopilot.control.pid import PidController, PidParams, pid_error
 from autopilot.dynamics.nominal import build_nominal_model, law_terms
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from tests.autopilot.control.closed_loop import run
 
-DT = 0.008
+DT = DEFAULT_CONTROL_PERIOD_S
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,12 @@ from autopilot.control.smc import SmcController, reference_velocity, smc_params_
 from autopilot.dynamics.nominal import build_nominal_model, inverse_dynamics
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from tests.autopilot.control.closed_loop import run, smooth_reference
 
 ARM_WORK = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])  # a working pose clear of the joint limits
 P0 = np.array([0.0, 0.0, 2.0])
+DT = DEFAULT_CONTROL_PERIOD_S
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +77,7 @@ def test_reference_acceleration_matches_finite_difference():
 def test_law_on_the_reference_is_inverse_dynamics(desc, water):
     """On the reference (s = 0, ζ_s = ζ) τ_c equals the nominal inverse dynamics M̂ζ̇_d + h (MATH.md §6 C5)."""
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
-    smc = SmcController(water, q0)
+    smc = SmcController(water, q0, smc_params_for("water", dt_s=DT))
     ref = smooth_reference(2.1, P0, ARM_WORK, tilt_amp=0.2)
     out = smc.compute(ref, StateEstimate(ref.q, ref.v))
     tau = inverse_dynamics(water, water.create_data(), ref.q, ref.v, ref.a, np.zeros(3))
@@ -86,7 +88,7 @@ def test_law_on_the_reference_is_inverse_dynamics(desc, water):
 def test_exact_water_model_tracks_to_near_zero(water):
     """Full 12-DOF SMC on the same model (RK4, dt 8 ms ZOH), smooth vehicle + arm reference."""
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
-    smc = SmcController(water, q0, smc_params_for("water"), mode="full")
+    smc = SmcController(water, q0, smc_params_for("water", dt_s=DT), mode="full")
     pos, att, joint = run(smc, water, lambda t: smooth_reference(t, P0, ARM_WORK), _offset(q0), np.zeros(12),
                           t_end=10.0, t_settle=6.0)
     # m, deg, deg; measured 7e-6 m, 0.0012 deg, 0.0016 deg: the ZOH residual, vanishing with dt
@@ -97,7 +99,7 @@ def test_exact_air_model_with_locked_arm_tracks_to_near_zero(desc):
     air = build_nominal_model(desc, "air")
     stow = np.array(desc.arm.stow_rad)
     q0 = neutral_configuration(air.pin_model, np.array([0.0, 0.0, -5.0]), stow)
-    smc = SmcController(air, q0, smc_params_for("air"), mode="vehicle")
+    smc = SmcController(air, q0, smc_params_for("air", dt_s=DT), mode="vehicle")
     reference = lambda t: smooth_reference(t, q0[:3], stow, joint_amp=0.0)  # noqa: E731
     pos, att, joint = run(smc, air, reference, _offset(q0), np.zeros(12), t_end=10.0, t_settle=6.0)
     assert pos < 1e-4 and att < 0.01 and joint < 0.01, (pos, att, joint)  # measured 4e-6 m, 3e-4 deg, 5e-4 deg
@@ -111,7 +113,7 @@ def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
     reference = lambda t: smooth_reference(t, P0, ARM_WORK)  # noqa: E731
     kwargs = dict(t_end=20.0, t_settle=10.0, current=(0.35, 0.1, 0.0))
     forces = []
-    smc = run(SmcController(wrong, q0, smc_params_for("water")), water, reference, q0, np.zeros(12),
+    smc = run(SmcController(wrong, q0, smc_params_for("water", dt_s=DT)), water, reference, q0, np.zeros(12),
               on_output=lambda out: forces.append(out.wrench_body[:3]), **kwargs)
     pid = run(PidController(wrong, q0), water, reference, q0, np.zeros(12), **kwargs)
     chatter = float(np.mean(np.abs(np.diff(np.array(forces)[len(forces) // 2:], axis=0))))
@@ -126,14 +128,14 @@ def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
 def test_boundary_layer_meets_the_loop_gain(water):
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
     for ratio in (0.5, 1.0):
-        smc = SmcController(water, q0, smc_params_for("water", layer_ratio=ratio))
+        smc = SmcController(water, q0, smc_params_for("water", dt_s=DT, layer_ratio=ratio))
         assert smc.loop_gain == pytest.approx(ratio, rel=1e-6)
         assert np.all(smc.phi > 0) and np.all(np.isfinite(smc.phi))
 
 
 def test_non_finite_input_keeps_the_last_output(water):
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
-    smc = SmcController(water, q0)
+    smc = SmcController(water, q0, smc_params_for("water", dt_s=DT))
     ref = Reference.hold(q0)
     good = smc.compute(ref, StateEstimate(q0, np.zeros(12)))
     bad_v = np.zeros(12)
@@ -144,4 +146,5 @@ def test_non_finite_input_keeps_the_last_output(water):
 
 def test_bad_mode_is_rejected(water):
     with pytest.raises(ValueError, match="mode"):
-        SmcController(water, neutral_configuration(water.pin_model, P0, ARM_WORK), mode="land")
+        SmcController(water, neutral_configuration(water.pin_model, P0, ARM_WORK), smc_params_for("water", dt_s=DT),
+                      mode="land")

@@ -19,6 +19,7 @@ from autopilot.dynamics.nominal import (
 )
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from tests.autopilot.control.closed_loop import rk4_step
 
 CURRENT = np.array([0.35, 0.1, 0.0])
@@ -81,7 +82,7 @@ def test_water_kinetic_energy_is_conserved_without_dissipation(desc):
 
     e0 = energy(q, v)
     for _ in range(250):  # 2 s
-        q, v = rk4_step(nm, nm.create_data(), q, v, np.zeros(12), np.zeros(3), 0.008)
+        q, v = rk4_step(nm, nm.create_data(), q, v, np.zeros(12), np.zeros(3), DEFAULT_CONTROL_PERIOD_S)
     assert abs(energy(q, v) - e0) / e0 < 1e-8  # measured 5e-11 (MATH.md: 4.4e-9)
 
 

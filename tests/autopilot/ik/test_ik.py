@@ -14,9 +14,10 @@ from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 DESC = load_description()
-IK = build_ik_model(DESC)
+IK = build_ik_model(DESC, DEFAULT_CONTROL_PERIOD_S)
 Q_ARM0 = np.array([0.0, 0.6, -1.2, 0.0, 0.6, 0.0])
 
 
