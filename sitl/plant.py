@@ -18,6 +18,7 @@ import pinocchio as pin
 from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
+from autopilot.vehicle.worlds import NO_GROUND_Z
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
 from sitl.drives import DriveUnits, JointMotors
@@ -26,7 +27,7 @@ from sitl.dynamics import BodyKinematics, RigidBodyDynamics
 from sitl.integrator import INTEGRATORS
 from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
 from sitl.model import ActuatorCommand, PlantData, PlantModel
-from sitl.world import NO_GROUND_Z, World
+from sitl.world import World
 
 __all__ = ["ActuatorCommand", "PhysicsError", "Plant", "PlantData", "PlantModel"]
 

@@ -1,27 +1,17 @@
 """Worlds of the SITL: ground height, water surface, current and wind fields (world NED, SI units).
 
-The default "amphibious" world fits the paper's phases (MATH.md §0):
-
-- land plateau: ground at z = 0 for x <= 0 (the land phase runs at x = -6 ... -2 m);
-- shore: a straight ramp from z = 0 at x = 0 down to the basin floor z = +3 m at x = 4 m (slope 0.75, 36.9°:
-  steep for the wheels (μ = 0.8), the paper flies over it);
-- water basin: floor at z = +3 m for x >= 4 m; the water surface is at z = +0.5 m everywhere (half a
-  metre below the plateau, so the plateau is dry and the water meets the ramp at x = 0.667 m);
-- current and wind: constant, uniform fields, zero unless set (the paper's current is [0.35, 0.1, 0] m/s).
-
-Other worlds: "flat" (land everywhere, no water), "pool" (deep water everywhere, surface at z = 0, floor at
-z = +50 m), "sky" (neither ground nor water, for free-fall and tumbling tests).
+The geometry of each named world (amphibious, flat, pool, sky) is data, `autopilot/vehicle/worlds.toml`,
+shared with the scenarios; this module builds the plant's `World` from it and adds the fields: current and
+wind, constant and uniform, zero unless set.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-NO_GROUND_Z = 1.0e9  # NED z of "no ground" (far below)
-NO_WATER_Z = 1.0e9  # NED z of "no water" (surface far below everything)
+from autopilot.vehicle.worlds import DEFAULT_WORLD, NO_WATER_Z, WorldGeometry, load_worlds, world_geometry
 
 
 @dataclass
@@ -40,6 +30,12 @@ class World:
     wind_velocity_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     land_start_xy: tuple[float, float] = (0.0, 0.0)  # where DRIVE/FLY runs start (on the plateau)
     water_start_xy: tuple[float, float] = (0.0, 0.0)  # where SWIM runs start (in the basin)
+
+    @classmethod
+    def from_geometry(cls, geometry: WorldGeometry) -> World:
+        """A world with the given geometry and still air and water."""
+        return cls(geometry.name, geometry.ground_x_m, geometry.ground_z_m, geometry.water_surface_z,
+                   land_start_xy=geometry.land_start_xy, water_start_xy=geometry.water_start_xy)
 
     def __post_init__(self) -> None:
         if len(self.profile_x_m) != len(self.profile_z_m) or not self.profile_x_m:
@@ -76,7 +72,6 @@ class World:
         return self.water_surface_z < NO_WATER_Z
 
 
-
 def _finite3(v: np.ndarray, what: str) -> np.ndarray:
     arr = np.asarray(v, dtype=float).reshape(3)
     if not np.all(np.isfinite(arr)):
@@ -84,31 +79,11 @@ def _finite3(v: np.ndarray, what: str) -> np.ndarray:
     return arr.copy()
 
 
-def amphibious() -> World:
-    return World("amphibious", (0.0, 4.0), (0.0, 3.0), water_surface_z=0.5, land_start_xy=(-6.0, 0.0),
-                 water_start_xy=(6.0, 0.0))
-
-
-def flat() -> World:
-    return World("flat", (0.0,), (0.0,))
-
-
-def pool() -> World:
-    return World("pool", (0.0,), (50.0,), water_surface_z=0.0)
-
-
-def sky() -> World:
-    return World("sky", (0.0,), (NO_GROUND_Z,))
-
-
-WORLDS: dict[str, Callable[[], World]] = {"amphibious": amphibious, "flat": flat, "pool": pool, "sky": sky}
-DEFAULT_WORLD = "amphibious"
-
-
 def make_world(name: str = DEFAULT_WORLD) -> World:
-    """A fresh world by registry name (`--world NAME`); raises KeyError with the known names."""
-    try:
-        return WORLDS[name]()
-    except KeyError:
-        raise KeyError(f"unknown world {name!r}; known: {', '.join(sorted(WORLDS))}") from None
+    """A fresh world by name (`--world NAME`, one of `world_names()`); raises KeyError with the known names."""
+    return World.from_geometry(world_geometry(name))
 
+
+def world_names() -> list[str]:
+    """The names `make_world` knows, sorted."""
+    return sorted(load_worlds())

@@ -1,7 +1,8 @@
 """Scenario `paper`: the three-domain mission of Yu & Chen (MATH.md §0), flown through the real processes.
 
-Paper frame -> world (NED, the plant's "amphibious" world): a pure translation, so distances, durations
-and the current are kept. The paper's frame is z-down (Antonelli/Fossen); its land phase runs at z = 1 on
+Paper frame -> world (NED, the "amphibious" world of autopilot/vehicle/worlds.toml, which the plant builds
+too; its land start (-6, 0) is the paper's): a pure translation, so distances, durations and the current are
+kept. The paper's frame is z-down (Antonelli/Fossen); its land phase runs at z = 1 on
 the ground, so paper z = 1 maps to the measured resting height of the vehicle on its wheels and paper
 (x, y) = (-6, 0) to the measured start position:  p_world = p_paper + (x0 + 6, y0, z_rest - 1).
   land  (12 s, scored): vehicle [-6, 0, 1] -> [-2, 0, 1] on the plateau, heading 0 (DRIVE, wheels);
@@ -34,21 +35,24 @@ from autopilot.guidance.tasks import (
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
-from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import TransitionState
 from autopilot.scenarios.runner import ScenarioSpec
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.rigid_body import end_effector_pose
+from autopilot.vehicle.worlds import world_geometry
 
 log = logging.getLogger(__name__)
 
 CURRENT_NED_M_S = (0.35, 0.1, 0.0)  # [paper]
+WORLD = world_geometry("amphibious")
 SPEC = ScenarioSpec(
     name="paper",
-    sitl_args=("--world", "amphibious", "--domain", "drive", "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
-    autopilot_args=("--domain", "drive", "--script", "paper"),
+    sitl_args=("--world", WORLD.name, "--domain", Domain.DRIVE.key,
+               "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
+    autopilot_args=("--domain", Domain.DRIVE.key, "--script", "paper"),
     notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
            "current_ned_m_s": CURRENT_NED_M_S},
 )
@@ -68,8 +72,8 @@ class PaperPlan:
     ee_offsets_m: tuple = ((0.0, 0.0, 0.0), (0.12, -0.03, -0.03), (1.15, -0.23, -0.10), (1.40, -0.28, -0.13),
                            (2.5, -0.5, -0.2))
     hover_windows_s: tuple = ((0.0, 5.0), (13.0, 20.0))
-    water_surface_z: float = 0.5  # the amphibious world's surface (NED z)
-    water_xy: tuple = (5.0, 0.0)  # over the deep basin
+    water_surface_z: float = WORLD.water_surface_z  # the world's surface (NED z)
+    water_xy: tuple = WORLD.water_entry_xy  # where to come down onto the water, over the deep basin
     transfer_s: float = 12.0
     descend_s: float = 8.0
     submerge_s: float = 8.0

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from sitl.world import NO_GROUND_Z, WORLDS, make_world
+from autopilot.vehicle.worlds import NO_GROUND_Z, WorldError, parse_world, world_geometry
+from sitl.world import make_world, world_names
 
 
 def test_amphibious_world_has_plateau_shore_and_basin():
@@ -16,12 +17,27 @@ def test_amphibious_world_has_plateau_shore_and_basin():
 
 
 def test_registry_knows_the_worlds_and_names_them_on_error():
-    assert {"amphibious", "flat", "pool", "sky"} <= set(WORLDS)
+    assert {"amphibious", "flat", "pool", "sky"} <= set(world_names())
     assert not make_world("flat").has_water()
     assert make_world("sky").ground_height_ned(0.0) >= NO_GROUND_Z
     assert make_world("pool").ground_height_ned(0.0) > 10.0
     with pytest.raises(KeyError, match="amphibious"):
         make_world("moon")
+
+
+def test_the_plant_world_is_the_shared_geometry():
+    geom, w = world_geometry("amphibious"), make_world("amphibious")
+    assert (w.profile_x_m, w.profile_z_m, w.water_surface_z) == (geom.ground_x_m, geom.ground_z_m, geom.water_surface_z)
+    assert (w.land_start_xy, w.water_start_xy) == (geom.land_start_xy, geom.water_start_xy)
+    assert w.ground_height_ned(geom.water_entry_xy[0]) > w.water_surface_z + 2.0  # missions come down on deep water
+
+
+def test_malformed_worlds_are_refused_naming_the_key():
+    for raw, key in (({"ground_x_m": [0.0]}, "ground_z_m"), ({"ground_x_m": [1.0, 0.0], "ground_z_m": [0, 0]},
+                     "increase"), ({"water_surface_z_m": "deep"}, "water_surface_z_m"),
+                     ({"land_start_xy_m": [1.0]}, "land_start_xy_m"), ({"moon_dust": 1}, "moon_dust")):
+        with pytest.raises(WorldError, match=key):
+            parse_world("bad", raw)
 
 
 def test_current_and_wind_are_settable_and_validated():
