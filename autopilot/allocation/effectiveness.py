@@ -2,20 +2,29 @@
 
 Pure functions, never inverts anything (the allocator does, STYLE.md §1 trait 3). Wrench convention:
 tau = [F; M] in body FRD, moment about the CG; column i is the wrench of 1 N of thrust of unit i.
-Roles: "rotor" (air, unidirectional, T = k_f w^2) and "thruster" (water, bidirectional, T = k_w w|w|).
+Roles (`DriveRole`, or its name): ROTOR (air, unidirectional, T = k_f w^2) and THRUSTER (water, bidirectional,
+T = k_w w|w|).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from autopilot.vehicle.description import DrivesDescription
+from autopilot.vehicle.domains import DriveRole
 from autopilot.vehicle.geometry import unit_axes_frd
 
-Role = Literal["rotor", "thruster"]
+Role = DriveRole | str  # ROTOR or THRUSTER, as a member or its lower-case name
+
+
+def is_rotor(role: Role) -> bool:
+    """True for ROTOR, False for THRUSTER; raises ValueError for the roles that make no thrust."""
+    parsed = DriveRole.parse(role)
+    if parsed not in (DriveRole.ROTOR, DriveRole.THRUSTER):
+        raise ValueError(f"drive role {parsed.name} has no thrust curve (rotor or thruster only)")
+    return parsed == DriveRole.ROTOR
 
 
 @dataclass(frozen=True)
@@ -41,12 +50,12 @@ def compute_effectiveness(drives: DrivesDescription, beta_rad: np.ndarray, mediu
 
 def role_moment_constant(drives: DrivesDescription, role: Role) -> float:
     """kappa = Q/T (m) of the role."""
-    return drives.rotor_moment_constant_m if role == "rotor" else drives.water_moment_constant_m
+    return drives.rotor_moment_constant_m if is_rotor(role) else drives.water_moment_constant_m
 
 
 def thrust_limits(drives: DrivesDescription, role: Role, failed: np.ndarray | None = None) -> ThrustLimits:
     """Thrust bounds per unit: rotor 0..k_f w_max^2, thruster +-k_w w_max^2; a failed unit gets 0..0."""
-    if role == "rotor":
+    if is_rotor(role):
         t_max = drives.rotor_thrust_coefficient * drives.rotor_max_speed_rad_s**2
         lo, hi = np.zeros(6), np.full(6, t_max)
     else:
@@ -66,7 +75,7 @@ def motor_command_from_thrust(drives: DrivesDescription, role: Role, thrust_n: n
     Thruster: T = k_w w|w| with w = u w_max_water, u in [-1, 1]. Non-finite thrust maps to 0.
     """
     t = np.nan_to_num(np.asarray(thrust_n, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-    if role == "rotor":
+    if is_rotor(role):
         u = np.sqrt(np.maximum(t, 0.0) / drives.rotor_thrust_coefficient) / drives.rotor_max_speed_rad_s
         return np.clip(u, 0.0, 1.0)
     u = np.sign(t) * np.sqrt(np.abs(t) / drives.water_thrust_coefficient) / drives.water_max_speed_rad_s
@@ -76,7 +85,7 @@ def motor_command_from_thrust(drives: DrivesDescription, role: Role, thrust_n: n
 def thrust_from_motor_command(drives: DrivesDescription, role: Role, command: np.ndarray) -> np.ndarray:
     """Forward thrust curve (N) of a normalised motor command, the inverse of `motor_command_from_thrust`."""
     u = np.asarray(command, dtype=float)
-    if role == "rotor":
+    if is_rotor(role):
         return drives.rotor_thrust_coefficient * (np.clip(u, 0.0, 1.0) * drives.rotor_max_speed_rad_s) ** 2
     w = np.clip(u, -1.0, 1.0) * drives.water_max_speed_rad_s
     return drives.water_thrust_coefficient * w * np.abs(w)

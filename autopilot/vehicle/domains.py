@@ -44,6 +44,17 @@ class DriveRole(IntEnum):
     WHEEL = 2  # axle lateral, rolling on the ground
     THRUSTER = 3  # bidirectional thrust in water
 
+    @classmethod
+    def parse(cls, value: DriveRole | str | int) -> DriveRole:
+        """The role of a member, its value or its lower-case name ("rotor", ...); raises ValueError otherwise."""
+        if isinstance(value, str):
+            try:
+                return cls[value.upper()]
+            except KeyError:
+                raise ValueError(f"unknown drive role {value!r}; expected one of "
+                                 f"{[r.name.lower() for r in cls]}") from None
+        return cls(value)
+
 
 ROLE_OF_DOMAIN: dict[Domain, DriveRole] = {Domain.DRIVE: DriveRole.WHEEL, Domain.FLY: DriveRole.ROTOR,
                                            Domain.SWIM: DriveRole.THRUSTER}

@@ -10,6 +10,7 @@ from autopilot.allocation.effectiveness import (
     thrust_from_motor_command,
     thrust_limits,
 )
+from autopilot.vehicle.domains import Domain, DriveRole
 from autopilot.vehicle.loader import load_description
 
 
@@ -26,14 +27,15 @@ def test_rank_4_with_all_bevels_zero(drives):
     np.testing.assert_allclose(b[2], -1.0)
 
 
-@pytest.mark.parametrize("domain, role", [("fly", "rotor"), ("swim", "thruster")])
+@pytest.mark.parametrize("domain, role", [(Domain.FLY, DriveRole.ROTOR), (Domain.SWIM, DriveRole.THRUSTER)])
 def test_rank_6_with_tilts(drives, domain, role):
     b = compute_effectiveness(drives, drives.bevel_for_domain(domain), role_moment_constant(drives, role))
     assert np.linalg.matrix_rank(b, tol=1e-9) == 6
     assert np.linalg.svd(b, compute_uv=False)[-1] > 0.04
 
 
-@pytest.mark.parametrize("domain, role, base_fz", [("fly", "rotor", -1.0), ("swim", "thruster", 0.0)])
+@pytest.mark.parametrize("domain, role, base_fz", [(Domain.FLY, DriveRole.ROTOR, -1.0),
+                                                   (Domain.SWIM, DriveRole.THRUSTER, 0.0)])
 def test_authority_in_every_direction_at_hover(drives, domain, role, base_fz):
     """From the hover wrench (weight of the whole vehicle in air; neutral in water) the units can add at least
     1 N of force and 0.4 N m of moment along every body axis, both signs, within their thrust limits (LP)."""
@@ -71,26 +73,26 @@ def test_hover_symmetry_at_zero_bevel(drives):
 
 
 def test_thrust_limits_per_role(drives):
-    rotor = thrust_limits(drives, "rotor")
+    rotor = thrust_limits(drives, DriveRole.ROTOR)
     np.testing.assert_allclose(rotor.min_n, 0.0)
     np.testing.assert_allclose(rotor.max_n, drives.rotor_thrust_coefficient * drives.rotor_max_speed_rad_s**2)
-    water = thrust_limits(drives, "thruster", failed=np.array([0, 0, 1, 0, 0, 0], dtype=bool))
+    water = thrust_limits(drives, DriveRole.THRUSTER, failed=np.array([0, 0, 1, 0, 0, 0], dtype=bool))
     t_max = drives.water_thrust_coefficient * drives.water_max_speed_rad_s**2
     np.testing.assert_allclose(water.min_n, [-t_max, -t_max, 0, -t_max, -t_max, -t_max])
     np.testing.assert_allclose(water.max_n, [t_max, t_max, 0, t_max, t_max, t_max])
 
 
-@pytest.mark.parametrize("role", ["rotor", "thruster"])
+@pytest.mark.parametrize("role", [DriveRole.ROTOR, DriveRole.THRUSTER])
 def test_motor_command_inverts_thrust_curve(drives, role):
     lim = thrust_limits(drives, role)
     thrust = np.linspace(lim.min_n[0], lim.max_n[0], 6)
     u = motor_command_from_thrust(drives, role, thrust)
     assert np.all(np.abs(u) <= 1.0)
     np.testing.assert_allclose(thrust_from_motor_command(drives, role, u), thrust, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.abs(u[[0, -1]]), [0.0 if role == "rotor" else 1.0, 1.0])
+    np.testing.assert_allclose(np.abs(u[[0, -1]]), [0.0 if role == DriveRole.ROTOR else 1.0, 1.0])
 
 
 def test_motor_command_clamps_bad_thrust(drives):
-    u = motor_command_from_thrust(drives, "rotor", np.array([np.nan, np.inf, -3.0, 1e6, 0.0, 1.0]))
+    u = motor_command_from_thrust(drives, DriveRole.ROTOR, np.array([np.nan, np.inf, -3.0, 1e6, 0.0, 1.0]))
     np.testing.assert_allclose(u[:5], [0.0, 0.0, 0.0, 1.0, 0.0])
     assert 0.0 < u[5] < 1.0

@@ -8,6 +8,7 @@ import pytest
 from autopilot.allocation.effectiveness import compute_effectiveness, role_moment_constant, thrust_limits
 from autopilot.allocation.pinv import PseudoInverseAllocator
 from autopilot.allocation.qp import QpAllocator
+from autopilot.vehicle.domains import Domain, DriveRole
 from autopilot.vehicle.loader import load_description
 
 DESC = load_description()
@@ -24,7 +25,7 @@ def assert_within_bounds(result, lim):
     assert np.all(result.thrust_n >= lim.min_n - 1e-9) and np.all(result.thrust_n <= lim.max_n + 1e-9)
 
 
-@pytest.mark.parametrize("domain, role", [("fly", "rotor"), ("swim", "thruster")])
+@pytest.mark.parametrize("domain, role", [(Domain.FLY, DriveRole.ROTOR), (Domain.SWIM, DriveRole.THRUSTER)])
 def test_feasible_wrench_reproduced(domain, role):
     b, lim = setup(domain, role)
     alloc = QpAllocator()
@@ -37,7 +38,7 @@ def test_feasible_wrench_reproduced(domain, role):
 
 def test_pure_thrust_overload_keeps_direction():
     """Three times the weight straight up: the achieved wrench stays a pure vertical force."""
-    b, lim = setup("swim", "thruster")
+    b, lim = setup(Domain.SWIM, DriveRole.THRUSTER)
     tau = np.array([0, 0, -3 * WEIGHT_N, 0, 0, 0])
     res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
     assert res.saturated and res.saturation_mask != 0
@@ -51,7 +52,7 @@ def test_pure_thrust_overload_keeps_direction():
 
 def test_infeasible_wrench_priorities_no_sign_flip():
     """Thrust overload plus roll and yaw: the low group (yaw) gives up first, no axis flips sign."""
-    b, lim = setup("swim", "thruster")
+    b, lim = setup(Domain.SWIM, DriveRole.THRUSTER)
     tau = np.array([0, 0, -3 * WEIGHT_N, 0.5, 0.0, 0.3])
     res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
     assert_within_bounds(res, lim)
@@ -69,7 +70,7 @@ def test_lateral_force_unreachable_at_zero_bevel():
     """Rank 4: a lateral force is reported unallocated and does not scale down thrust and attitude."""
     drives = DESC.drives
     b = compute_effectiveness(drives, np.zeros(6), drives.rotor_moment_constant_m)
-    lim = thrust_limits(drives, "rotor")
+    lim = thrust_limits(drives, DriveRole.ROTOR)
     tau = np.array([3.0, -2.0, -WEIGHT_N, 0.2, -0.1, 0.05])
     res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
     np.testing.assert_allclose(res.unallocated, [3.0, -2.0, 0, 0, 0, 0], atol=1e-9)
@@ -78,7 +79,7 @@ def test_lateral_force_unreachable_at_zero_bevel():
 
 def test_failed_unit_excluded_and_rest_reallocated():
     failed = np.array([False, False, False, True, False, False])
-    b, lim = setup("swim", "thruster", failed)
+    b, lim = setup(Domain.SWIM, DriveRole.THRUSTER, failed)
     f_nominal = np.array([12.0, -3.0, 8.0, 0.0, 10.0, 5.0])
     tau = b @ f_nominal  # a wrench the five healthy units can make
     res = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
@@ -94,7 +95,7 @@ def test_failed_unit_excluded_and_rest_reallocated():
 def test_sparsity_robust_when_entries_pass_through_zero():
     """Bevels swept through angles where entries of B are exactly zero; every update succeeds."""
     drives = DESC.drives
-    lim = thrust_limits(drives, "rotor")
+    lim = thrust_limits(drives, DriveRole.ROTOR)
     alloc = QpAllocator()
     tau = np.array([0.5, -0.3, -WEIGHT_N, 0.05, -0.02, 0.01])
     for beta in np.linspace(0.0, np.pi / 3, 25):
@@ -110,7 +111,7 @@ def test_sparsity_robust_when_entries_pass_through_zero():
 
 def test_warm_started_sequence_is_consistent():
     """A slowly varying saturated sequence: every step solved, thrusts move smoothly."""
-    b, lim = setup("fly", "rotor")
+    b, lim = setup(Domain.FLY, DriveRole.ROTOR)
     alloc = QpAllocator()
     prev = None
     for k in range(50):
@@ -124,7 +125,7 @@ def test_warm_started_sequence_is_consistent():
 
 
 def test_bad_input_rejected_keeps_previous(caplog):
-    b, lim = setup("fly", "rotor")
+    b, lim = setup(Domain.FLY, DriveRole.ROTOR)
     alloc = QpAllocator()
     good = alloc.allocate(b, lim.min_n, lim.max_n, np.array([0, 0, -WEIGHT_N, 0, 0, 0]))
     with caplog.at_level(logging.WARNING):
@@ -138,13 +139,13 @@ def test_bad_input_rejected_keeps_previous(caplog):
 def test_rotors_unidirectional_thrusters_bidirectional():
     """A wrench that needs negative thrust: exact with thrusters (water), saturated with rotors (air)."""
     drives = DESC.drives
-    beta = drives.bevel_for_domain("swim")
+    beta = drives.bevel_for_domain(Domain.SWIM)
     tau = np.array([0.0, 0.0, 15.0, 0.0, 0.0, 0.0])  # push down (+z FRD): every unit axis points up
-    lim_w = thrust_limits(drives, "thruster")
+    lim_w = thrust_limits(drives, DriveRole.THRUSTER)
     water = QpAllocator().allocate(compute_effectiveness(drives, beta, drives.water_moment_constant_m),
                                    lim_w.min_n, lim_w.max_n, tau)
     assert not water.saturated and np.all(water.thrust_n < 0.0)
-    lim = thrust_limits(drives, "rotor")
+    lim = thrust_limits(drives, DriveRole.ROTOR)
     air = QpAllocator().allocate(compute_effectiveness(drives, beta, drives.rotor_moment_constant_m),
                                  lim.min_n, lim.max_n, tau)
     assert air.saturated and np.all(air.thrust_n >= 0.0)
@@ -152,7 +153,7 @@ def test_rotors_unidirectional_thrusters_bidirectional():
 
 
 def test_pseudo_inverse_baseline_agrees_when_feasible_and_clips_otherwise():
-    b, lim = setup("swim", "thruster")
+    b, lim = setup(Domain.SWIM, DriveRole.THRUSTER)
     tau = np.array([2.0, -1.0, -WEIGHT_N, 0.3, -0.2, 0.1])
     pinv = PseudoInverseAllocator().allocate(b, lim.min_n, lim.max_n, tau)
     np.testing.assert_allclose(pinv.thrust_n, QpAllocator().allocate(b, lim.min_n, lim.max_n, tau).thrust_n,
