@@ -1,7 +1,8 @@
 """pymavlink against the real sitl + autopilot: identity and every telemetry stream of issue 4 item 1,
 commands (arm, domain change IN_PROGRESS → ACCEPTED, take-off denied while driving), the edges (NaN, bad
 parameters, unknown command, wrong target, PARAM_SET of an unknown name, a mission with a hole) and the
-`.tlog` read back by pymavlink's mavlogdump.py. Tests run in file order on one vehicle (DRIVE start)."""
+`.tlog` read back by pymavlink's mavlogdump.py. Tests run in file order on one vehicle (DRIVE start); every wait
+for the vehicle to do something counts vehicle time (`time_boot_ms`), replies to a request wait on the wall clock."""
 
 from __future__ import annotations
 
@@ -9,10 +10,14 @@ import math
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+
+import pytest
 
 from autopilot.modes.navigation import decode_custom_mode
 from autopilot.vehicle_api import EARTH_RADIUS_M
 from tests.helpers import REPO_ROOT, subprocess_env
+from tests.support.vehicle_time import VehicleClock
 
 ORIGIN_LAT, ORIGIN_LON = 47.397742, 8.545594
 STREAMS = ("SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
@@ -21,13 +26,26 @@ STREAMS = ("SYS_STATUS", "ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"
 GPS_BIT = 32  # MAV_SYS_STATUS_SENSOR_GPS
 
 
-def test_identity_and_every_stream(gcs):
+@pytest.fixture
+def clock(gcs) -> Iterator[VehicleClock]:
+    """The vehicle clock on the test's GCS link."""
+    c = VehicleClock(gcs.conn)
+    yield c
+    c.close()
+
+
+def _heartbeat(clock: VehicleClock, cond, vehicle_timeout_s: float):
+    """The autopilot's next HEARTBEAT for which `cond(msg)` holds, or None after that much vehicle time."""
+    return clock.wait_msg("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and cond(m), vehicle_timeout_s)
+
+
+def test_identity_and_every_stream(gcs, clock):
     hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1)
     assert hb.autopilot == 12 and hb.type == 10  # PX4, ground rover while driving
     assert decode_custom_mode(hb.custom_mode)[2] == 1  # DRIVE in the low bits
     got = {}
     while len(got) < len(STREAMS):
-        m = gcs.wait(list(set(STREAMS) - set(got)), timeout=10.0)
+        m = clock.wait_msg(list(set(STREAMS) - set(got)), vehicle_timeout_s=10.0)
         assert m is not None, f"missing streams: {set(STREAMS) - set(got)}"
         got[m.get_type()] = m
     # the plant starts on the plateau at NED (-6, 0): latitude 6 m south of the world origin
@@ -45,10 +63,10 @@ def test_identity_and_every_stream(gcs):
     assert gcs.wait("AUTOPILOT_VERSION", timeout=5.0).capabilities & 0x4  # MISSION_INT
 
 
-def test_take_off_while_driving_is_denied_with_the_reason(gcs):
+def test_take_off_while_driving_is_denied_with_the_reason(gcs, clock):
     ack = gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 2.0)
     assert ack.result == 2
-    assert any("FLY" in t for t in gcs.statustexts(1.0))
+    assert any("FLY" in t for t in clock.statustexts(1.0))
 
 
 def test_set_home_and_get_home_position(gcs):
@@ -62,19 +80,19 @@ def test_set_home_and_get_home_position(gcs):
     assert gcs.wait("HOME_POSITION", lambda m: abs(m.x + 6.0) < 0.05, timeout=3.0) is not None
 
 
-def test_end_effector_pose_needs_swim(gcs):
+def test_end_effector_pose_needs_swim(gcs, clock):
     ack = gcs.command(46100, 0, 0, 0, 2.0, -5.5, 0.0, 0.5)
     assert ack.result == 2
-    assert any("SWIM" in t for t in gcs.statustexts(1.0))
+    assert any("SWIM" in t for t in clock.statustexts(1.0))
 
 
-def test_edges_nan_unknown_wrong_target(gcs):
+def test_edges_nan_unknown_wrong_target(gcs, clock):
     ack = gcs.command(176, 1, math.nan, 3)  # DO_SET_MODE without a main mode
     assert ack.result == 2
-    assert any("main mode" in t for t in gcs.statustexts(1.0))
+    assert any("main mode" in t for t in clock.statustexts(1.0))
     assert gcs.command(192, math.inf, 0, 0, 0, 47.0, 8.0, 500.0).result == 2  # DO_REPOSITION, inf speed
     assert gcs.command(31999).result == 3  # unknown command: UNSUPPORTED
-    assert gcs.command(400, 1, target=(7, 1), timeout=1.5) is None  # another system's command: no answer
+    assert clock.command(400, 1, target=(7, 1), vehicle_timeout_s=1.5) is None  # another system's: no answer
     assert gcs.command(512, 242, target=(1, 0)).result == 0  # component 0 = any: answered
 
 
@@ -105,12 +123,12 @@ def test_mission_with_a_hole_is_re_requested(gcs):
     assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
 
 
-def test_domain_guard_refuses_swim_on_land(gcs):
+def test_domain_guard_refuses_swim_on_land(gcs, clock):
     assert gcs.command(176, 1, 4, 3, 3).result == 2
-    assert any("SWIM needs" in t for t in gcs.statustexts(1.0))
+    assert any("SWIM needs" in t for t in clock.statustexts(1.0))
 
 
-def test_mission_item_impossible_in_the_domain_pauses_the_mission(gcs):
+def test_mission_item_impossible_in_the_domain_pauses_the_mission(gcs, clock):
     gcs.drain()
     gcs.mav.mission_count_send(1, 1, 1, 0)
     assert gcs.wait("MISSION_REQUEST_INT", timeout=3.0).seq == 0
@@ -118,26 +136,23 @@ def test_mission_item_impossible_in_the_domain_pauses_the_mission(gcs):
     assert gcs.wait("MISSION_ACK", timeout=3.0).type == 0
     assert gcs.command(400, 1).result == 0
     assert gcs.command(300, 0, 0).result == 0
-    texts = gcs.statustexts(2.0)
+    texts = clock.statustexts(2.0)
     assert any(t.startswith("Mission paused at item 0") and "FLY" in t for t in texts), texts
-    assert gcs.wait("MISSION_CURRENT", lambda m: m.mission_state == 4, timeout=3.0)  # PAUSED
+    assert clock.wait_msg("MISSION_CURRENT", lambda m: m.mission_state == 4, vehicle_timeout_s=3.0)  # PAUSED
     assert gcs.command(176, 1, 4, 3).result == 0
     assert gcs.command(400, 0).result == 0
 
 
-def test_posctl_sticks_drive_the_rover(gcs):
+def test_posctl_sticks_drive_the_rover(gcs, clock):
     assert gcs.command(400, 1).result == 0
     assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
     x0 = gcs.wait("LOCAL_POSITION_NED").x
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:  # MANUAL_CONTROL at 20 Hz: half stick forward
-        gcs.mav.manual_control_send(1, 500, 0, 500, 0, 0)
-        time.sleep(0.05)
+    clock.run_for(3.0, lambda: gcs.mav.manual_control_send(1, 500, 0, 500, 0, 0))  # 20 Hz: half stick forward
     gcs.drain()
     x1 = gcs.wait("LOCAL_POSITION_NED").x
     assert x1 - x0 > 0.3  # drove north (heading 0)
     assert gcs.command(176, 1, 4, 3).result == 0  # HOLD: stops
-    time.sleep(1.5)
+    clock.wait_s(1.5)
     gcs.drain()
     v = gcs.wait("LOCAL_POSITION_NED")
     assert abs(v.vx) < 0.15
@@ -154,7 +169,7 @@ def test_attitude_target_denied_while_driving(gcs):
     assert ack is not None and ack.result != 0
 
 
-def test_change_speed_then_reposition_while_driving(gcs):
+def test_change_speed_then_reposition_while_driving(gcs, clock):
     assert gcs.command(178, 1, 0.3).result == 0  # DO_CHANGE_SPEED 0.3 m/s
     gcs.drain()
     p = gcs.wait("LOCAL_POSITION_NED")
@@ -162,52 +177,47 @@ def test_change_speed_then_reposition_while_driving(gcs):
     gcs.mav.command_int_send(1, 1, 0, 192, 0, 0, -1, 1, 0, math.nan, round(lat * 1e7), round(ORIGIN_LON * 1e7),
                              math.nan)  # DO_REPOSITION 0.6 m north, default speed, altitude kept
     assert gcs.wait("COMMAND_ACK", lambda m: m.command == 192, timeout=3.0).result == 0
-    speeds, deadline, last = [], time.monotonic() + 8.0, p
-    while time.monotonic() < deadline:
-        last = gcs.wait("LOCAL_POSITION_NED", timeout=1.0) or last
-        speeds.append(math.hypot(last.vx, last.vy))
+    track = clock.collect("LOCAL_POSITION_NED", 8.0) or [p]
+    speeds, last = [math.hypot(m.vx, m.vy) for m in track], track[-1]
     assert abs(last.x - (p.x + 0.6)) < 0.1 and abs(last.y - p.y) < 0.1
     assert 0.1 < max(speeds) < 0.3 * 1.25  # peak of the move at the commanded speed (tracking overshoot allowed)
 
 
-def test_arm_and_domain_change_in_progress_then_accepted(gcs):
+def test_arm_and_domain_change_in_progress_then_accepted(gcs, clock):
     assert gcs.command(400, 1).result == 0
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and m.base_mode & 128, timeout=3.0)
+    assert _heartbeat(clock, lambda m: m.base_mode & 128, 3.0)
     gcs.drain()
     gcs.mav.command_long_send(1, 1, 176, 0, 1, 4, 3, 2, 0, 0, 0)  # HOLD, domain FLY
     first = gcs.wait("COMMAND_ACK", lambda m: m.command == 176, timeout=2.0)
     assert first.result == 5  # IN_PROGRESS
-    final = gcs.wait("COMMAND_ACK", lambda m: m.command == 176 and m.result != 5, timeout=20.0)
+    final = clock.wait_msg("COMMAND_ACK", lambda m: m.command == 176 and m.result != 5, vehicle_timeout_s=20.0)
     assert final.result == 0
-    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[2] == 2, 3.0)
+    hb = _heartbeat(clock, lambda m: decode_custom_mode(m.custom_mode)[2] == 2, 3.0)
     assert hb is not None and hb.type == 13  # a hexarotor now
-    assert gcs.wait("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 2, timeout=3.0)
+    assert clock.wait_msg("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 2, vehicle_timeout_s=3.0)
     assert gcs.command(400, 0).result == 0  # on the ground: disarm allowed
 
 
-def test_offboard_setpoint_loss_holds(gcs):
+def test_offboard_setpoint_loss_holds(gcs, clock):
     assert gcs.command(400, 1).result == 0
     p = gcs.wait("LOCAL_POSITION_NED")
     mask = 0b0000_1111_1111_1000  # position only (velocity, acceleration, yaw, yaw rate ignored)
 
-    def stream(seconds: float) -> None:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, mask, p.x, p.y, p.z - 1.0, 0, 0, 0, 0, 0, 0, 0, 0)
-            time.sleep(0.05)
+    def stream(seconds: float) -> None:  # at 20 Hz for `seconds` of vehicle time
+        clock.run_for(seconds, lambda: gcs.mav.set_position_target_local_ned_send(
+            0, 1, 1, 1, mask, p.x, p.y, p.z - 1.0, 0, 0, 0, 0, 0, 0, 0, 0))
     stream(0.5)
     assert gcs.command(176, 1, 6, 0).result == 0  # OFFBOARD
     stream(4.0)
     gcs.drain()
     assert gcs.wait("LOCAL_POSITION_NED").z < p.z - 0.7  # climbed toward the setpoint
-    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == (4, 3),
-                  timeout=5.0)  # setpoints stopped: HOLD after COM_OF_LOSS_T
+    hb = _heartbeat(clock, lambda m: decode_custom_mode(m.custom_mode)[:2] == (4, 3), 5.0)  # HOLD after COM_OF_LOSS_T
     assert hb is not None
     assert gcs.command(21).result == 0  # land (disarms on the ground)
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
+    assert _heartbeat(clock, lambda m: not m.base_mode & 128, 30.0)
 
 
-def test_gcs_heartbeat_loss_failsafe_in_vehicle_time(gcs):
+def test_gcs_heartbeat_loss_failsafe_in_vehicle_time(gcs, clock):
     """Armed only once a GCS heartbeat was seen (PX4): a GCS that stops sending triggers NAV_DLL_ACT (return)."""
     for name, value in ((b"COM_DL_LOSS_T", 1.0), (b"RTL_RETURN_ALT", 1.0)):
         gcs.mav.param_set_send(1, 1, name, value, 9)
@@ -216,12 +226,11 @@ def test_gcs_heartbeat_loss_failsafe_in_vehicle_time(gcs):
     for _ in range(10):
         gcs.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS
         time.sleep(0.1)
-    texts = gcs.statustexts(4.0)
+    texts = clock.statustexts(4.0)
     assert any("GCS" in t or "link" in t.lower() for t in texts), texts
-    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == (4, 5),
-                  timeout=5.0)
+    hb = _heartbeat(clock, lambda m: decode_custom_mode(m.custom_mode)[:2] == (4, 5), 5.0)
     assert hb is not None  # AUTO.RTL
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
+    assert _heartbeat(clock, lambda m: not m.base_mode & 128, 30.0)
 
 
 def test_tlog_read_by_mavlogdump(drive_stack):
