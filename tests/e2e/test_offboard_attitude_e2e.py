@@ -2,13 +2,13 @@
 hovering in OFFBOARD, a 30 deg yaw is tracked while the client's own altitude loop sets the collective, more
 thrust climbs, and when the set-points stop the offboard-loss failsafe holds; controller gains as parameters
 (item 3): a PARAM_SET rebuilds the controller when disarmed, CTRL_TYPE while armed waits for the disarm;
-MANUAL_CONTROL (item 6) in POSCTL and MANUAL moves, climbs and turns the vehicle."""
+MANUAL_CONTROL (item 6) in POSCTL and MANUAL moves, climbs and turns the vehicle. Durations are vehicle time."""
 
 from __future__ import annotations
 
 import math
 import struct
-import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -16,6 +16,7 @@ from autopilot.guidance.attitude import max_collective_n
 from autopilot.modes.navigation import Domain, decode_custom_mode
 from autopilot.vehicle.loader import load_description
 from tests.e2e.conftest import Gcs, start_stack
+from tests.support.vehicle_time import VehicleClock
 
 YAW_RAD = math.radians(30.0)
 IGNORE_BODY_RATES = 0b111
@@ -33,36 +34,50 @@ def fly_gcs(tmp_path_factory):
         stack.stop()
 
 
-def _mode(gcs: Gcs, main_sub: tuple[int, int], timeout: float):
-    return gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and decode_custom_mode(m.custom_mode)[:2] == main_sub,
-                    timeout=timeout)
+@pytest.fixture(scope="module")
+def fly_clock(fly_gcs) -> Iterator[VehicleClock]:
+    """The vehicle clock on the test's GCS link."""
+    c = VehicleClock(fly_gcs.conn)
+    yield c
+    c.close()
 
 
-def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs):
-    gcs = fly_gcs
+def _mode(clock: VehicleClock, main_sub: tuple[int, int], vehicle_timeout_s: float):
+    return clock.wait_msg("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and
+                          decode_custom_mode(m.custom_mode)[:2] == main_sub, vehicle_timeout_s)
+
+
+def _disarmed(clock: VehicleClock, vehicle_timeout_s: float):
+    return clock.wait_msg("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, vehicle_timeout_s)
+
+
+def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs, fly_clock):
+    gcs, clock = fly_gcs, fly_clock
     desc = load_description()
     hover = desc.total_mass_kg * 9.81 / max_collective_n(desc, Domain.FLY)
     assert 0.3 < hover < 0.9
     ground_z = gcs.wait("LOCAL_POSITION_NED").z
     assert gcs.command(400, 1).result == 0
     assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
-    assert gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, timeout=25.0)  # airborne
-    assert _mode(gcs, (4, 3), 10.0)  # take-off ends in HOLD
-    time.sleep(1.0)
+    assert clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, 25.0)  # airborne
+    assert _mode(clock, (4, 3), 10.0)  # take-off ends in HOLD
+    clock.wait_s(1.0)
     gcs.drain()
     z0 = gcs.wait("LOCAL_POSITION_NED").z
     q = (math.cos(YAW_RAD / 2), 0.0, 0.0, math.sin(YAW_RAD / 2))  # w, x, y, z
     state = {"z": z0, "vz": 0.0}
 
     def stream(seconds: float, thrust) -> list[float]:
-        """SET_ATTITUDE_TARGET at 20 Hz; `thrust(z, vz)` is the client's collective (its own altitude loop)."""
-        sent, deadline = [], time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            while (m := gcs.conn.recv_match(type="LOCAL_POSITION_NED", blocking=False)) is not None:
+        """SET_ATTITUDE_TARGET at 20 Hz for `seconds` of vehicle time; `thrust(z, vz)` is the client's collective
+        (its own altitude loop on the latest LOCAL_POSITION_NED)."""
+        sent = []
+
+        def send() -> None:
+            if (m := clock.last("LOCAL_POSITION_NED")) is not None:
                 state.update(z=m.z, vz=m.vz)
             sent.append(thrust(state["z"], state["vz"]))
             gcs.mav.set_attitude_target_send(0, 1, 1, IGNORE_BODY_RATES, q, 0.0, 0.0, 0.0, sent[-1])
-            time.sleep(0.05)
+        clock.run_for(seconds, send)
         return sent
 
     def hold_altitude(z: float, vz: float) -> float:  # the plant is perturbed: the nominal hover is not exact
@@ -85,12 +100,12 @@ def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs):
     p1 = gcs.wait("LOCAL_POSITION_NED")
     print(f"after 1 s at +0.1 thrust: dz {p1.z - p.z:+.3f} m, vz {p1.vz:+.3f} m/s")
     assert p1.z < p.z - 0.2 and p1.vz < -0.3
-    assert _mode(gcs, (4, 3), 5.0)  # set-points stopped: HOLD after COM_OF_LOSS_T
-    time.sleep(1.5)
+    assert _mode(clock, (4, 3), 5.0)  # set-points stopped: HOLD after COM_OF_LOSS_T
+    clock.wait_s(1.5)
     gcs.drain()
     assert abs(gcs.wait("LOCAL_POSITION_NED").vz) < 0.3  # HOLD holds the altitude
     assert gcs.command(21).result == 0  # land (disarms on the ground)
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
+    assert _disarmed(clock, 30.0)
 
 
 def _set_param(gcs: Gcs, name: str, value: float, ptype: int = 9) -> float:
@@ -102,9 +117,9 @@ def _text(gcs: Gcs, needle: str, timeout: float = 3.0):
     return gcs.wait("STATUSTEXT", lambda m: needle in m.text, timeout=timeout)
 
 
-def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(fly_gcs):
+def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(fly_gcs, fly_clock):
     gcs = fly_gcs
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=5.0)
+    assert _disarmed(fly_clock, 5.0)
     gcs.drain()
     assert _set_param(gcs, "SMC_AIR_KS_F", 20.0) == 20.0
     rebuilt = _text(gcs, "Ctrl rebuilt: SMC")
@@ -125,12 +140,10 @@ def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(f
     assert "KsA12/1" in _text(gcs, "Ctrl rebuilt: SMC").text
 
 
-def _sticks(gcs: Gcs, seconds: float, x: int = 0, y: int = 0, z: int = 500, r: int = 0) -> None:
-    """MANUAL_CONTROL at 20 Hz (x forward, y right, z throttle 0..1000 with 500 = hold, r yaw)."""
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        gcs.mav.manual_control_send(1, x, y, z, r, 0)
-        time.sleep(0.05)
+def _sticks(gcs: Gcs, clock: VehicleClock, seconds: float, x: int = 0, y: int = 0, z: int = 500, r: int = 0) -> None:
+    """MANUAL_CONTROL at 20 Hz for `seconds` of vehicle time (x forward, y right, z throttle 0..1000 with
+    500 = hold, r yaw)."""
+    clock.run_for(seconds, lambda: gcs.mav.manual_control_send(1, x, y, z, r, 0))
 
 
 def heading_frame(gcs: Gcs, p0, p1) -> tuple[float, float]:
@@ -140,18 +153,18 @@ def heading_frame(gcs: Gcs, p0, p1) -> tuple[float, float]:
     return dx * math.cos(yaw) + dy * math.sin(yaw), -dx * math.sin(yaw) + dy * math.cos(yaw)
 
 
-def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs):
-    gcs = fly_gcs
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=5.0)
+def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs, fly_clock):
+    gcs, clock = fly_gcs, fly_clock
+    assert _disarmed(clock, 5.0)
     ground_z = gcs.wait("LOCAL_POSITION_NED").z
     assert gcs.command(400, 1).result == 0
     assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
-    assert gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, timeout=25.0)
-    assert _mode(gcs, (4, 3), 10.0)
+    assert clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, 25.0)
+    assert _mode(clock, (4, 3), 10.0)
     assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
     gcs.drain()
     p0 = gcs.wait("LOCAL_POSITION_NED")
-    _sticks(gcs, 3.0, x=500, y=-500)  # half forward, half left
+    _sticks(gcs, clock, 3.0, x=500, y=-500)  # half forward, half left
     gcs.drain()
     p1 = gcs.wait("LOCAL_POSITION_NED")
     fwd, right = heading_frame(gcs, p0, p1)
@@ -160,15 +173,15 @@ def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs):
     assert gcs.command(176, 1, 1, 0).result == 0  # MANUAL
     gcs.drain()
     yaw0 = gcs.wait("ATTITUDE").yaw
-    _sticks(gcs, 2.0, r=500)  # yaw right
+    _sticks(gcs, clock, 2.0, r=500)  # yaw right
     gcs.drain()
     att = gcs.wait("ATTITUDE")
-    _sticks(gcs, 1.5, z=800)  # throttle up
+    _sticks(gcs, clock, 1.5, z=800)  # throttle up
     gcs.drain()
     p2 = gcs.wait("LOCAL_POSITION_NED")
     print(f"MANUAL: dyaw {math.degrees(att.yaw - yaw0):+.1f} deg, dz {p2.z - p1.z:+.2f} m")
     # the reference turns 0.4 rad/s x 2 s = 46 deg; the FLY yaw loop lags it (about 24 deg measured)
     assert att.yaw - yaw0 > math.radians(15) and p2.z < p1.z - 0.4  # turned clockwise, climbed
-    _sticks(gcs, 1.0)  # centred: stops
+    _sticks(gcs, clock, 1.0)  # centred: stops
     assert gcs.command(21).result == 0
-    assert gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and not m.base_mode & 128, timeout=30.0)
+    assert _disarmed(clock, 30.0)
