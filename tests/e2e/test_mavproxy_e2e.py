@@ -1,6 +1,7 @@
 """MAVProxy 1.8.75 as a subprocess scripted through stdin, against the real sitl + autopilot (DRIVE start):
 arm, a domain change with `long MAV_CMD_DO_SET_MODE 1 4 3 2` (HOLD in FLY), `param show` / `param set`,
-`wp list`. The vehicle state is read back with pymavlink on the autopilot's other GCS link."""
+`wp list`. The vehicle state is read back with pymavlink on the autopilot's other GCS link, whose vehicle clock
+paces the commands (each pause is vehicle time)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,13 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from autopilot.modes.navigation import decode_custom_mode
 from tests.e2e.conftest import Gcs
+from tests.support.vehicle_time import VehicleClock
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 
@@ -25,6 +26,7 @@ def test_mavproxy_arm_domain_change_params_wp(drive_stack, tmp_path):
     home = tmp_path / "home"
     home.mkdir()
     gcs = Gcs(drive_stack.gcs_port)
+    clock = VehicleClock(gcs.conn)
     assert gcs.wait("HEARTBEAT", timeout=60.0) is not None, drive_stack.autopilot_log()[-3000:]
     proc = subprocess.Popen([sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{drive_stack.api_port}",
                              "--no-state", "--mav20"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -33,10 +35,10 @@ def test_mavproxy_arm_domain_change_params_wp(drive_stack, tmp_path):
         for cmd, pause in [("arm throttle", 3.0), ("long MAV_CMD_DO_SET_MODE 1 4 3 2", 4.0),
                            ("param show MIS_TAKEOFF_ALT", 1.0), ("param set MIS_TAKEOFF_ALT 3.5", 1.0),
                            ("param show NAV_DLL_ACT", 1.0), ("wp list", 1.5)]:
-            time.sleep(pause)
+            clock.wait_s(pause)
             proc.stdin.write(cmd + "\n")
             proc.stdin.flush()
-        time.sleep(2.0)
+        clock.wait_s(2.0)
         gcs.drain()
         hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=3.0)
         gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)

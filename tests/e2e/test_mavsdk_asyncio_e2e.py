@@ -17,6 +17,7 @@ from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 
 from tests.e2e.conftest import Gcs  # noqa: E402
+from tests.support.vehicle_time import VehicleClock  # noqa: E402
 
 
 async def _first(stream, pred=lambda _v: True):
@@ -59,10 +60,12 @@ def test_asyncio_telemetry_params_arm_then_domain_change(drive_stack):
     assert got["landed"].name == "ON_GROUND"
     assert got["takeoff_alt"] == pytest.approx(1.5)
     gcs = Gcs(drive_stack.gcs_port)  # MAVSDK has no domain API: the dialect's DO_SET_MODE param4 (DESIGN.md §3)
+    clock = VehicleClock(gcs.conn)
     try:
         assert gcs.wait("HEARTBEAT", timeout=5.0) is not None  # udpin: learn the autopilot's address first
-        assert gcs.command(176, 1, 4, 3, 2, timeout=20.0).result == 0
+        assert clock.command(176, 1, 4, 3, 2, vehicle_timeout_s=20.0).result == 0  # the domain change takes a while
         assert gcs.command(22, timeout=3.0).result == 0  # take-off to MIS_TAKEOFF_ALT
-        assert gcs.wait("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 1300, timeout=20.0) is not None
+        assert clock.wait_msg("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 1300,
+                              vehicle_timeout_s=20.0) is not None
     finally:
         gcs.close()

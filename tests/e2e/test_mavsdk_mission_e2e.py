@@ -1,18 +1,19 @@
 """MAVSDK-Python 4.1 (sync API) against the real sitl + autopilot, starting in DRIVE on the plateau:
 connect, telemetry, Param get/set, MissionRaw upload / download / start / progress of the drive-fly-swim
-mission to its end, MavlinkDirect receiving the dialect messages. Tests run in file order on one vehicle."""
+mission to its end, MavlinkDirect receiving the dialect messages. Tests run in file order on one vehicle.
+MAVSDK talks on the API port; the waits count vehicle time, read by pymavlink on the GCS port."""
 
 from __future__ import annotations
 
 import json
 import math
-import time
+from collections.abc import Iterator
 
 import pytest
 
 from autopilot.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
 from mav_bridge import dialect
-from tests.e2e.conftest import Gcs
+from tests.support.vehicle_time import VehicleClock
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe  # noqa: E402
@@ -24,15 +25,6 @@ from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import Telemetry  # noqa: E402
 
 GPS_BIT, VISION_BIT = 32, 128  # MAV_SYS_STATUS_SENSOR_GPS, _VISION_POSITION
-
-
-def until(pred, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.1)
-    return False
 
 
 @pytest.fixture(scope="module")
@@ -48,12 +40,20 @@ def system(drive_stack):
         sdk.destroy()
 
 
-def test_connect_and_telemetry(system):
+@pytest.fixture
+def clock(gcs) -> Iterator[VehicleClock]:
+    """The vehicle clock on the GCS port (the conftest's `gcs` listens there)."""
+    c = VehicleClock(gcs.conn)
+    yield c
+    c.close()
+
+
+def test_connect_and_telemetry(system, clock):
     assert system.autopilot_type().name == "PX4"
     tel = Telemetry(system)
-    assert until(lambda: tel.flight_mode().name == "HOLD", 10.0)
-    assert until(lambda: tel.health().is_armable and tel.health().is_global_position_ok, 10.0)
-    assert until(lambda: abs(tel.home().latitude_deg - (47.397742 - math.degrees(6.0 / 6378137.0))) < 2e-7, 10.0)
+    assert clock.until(lambda: tel.flight_mode().name == "HOLD", 10.0)
+    assert clock.until(lambda: tel.health().is_armable and tel.health().is_global_position_ok, 10.0)
+    assert clock.until(lambda: abs(tel.home().latitude_deg - (47.397742 - math.degrees(6.0 / 6378137.0))) < 2e-7, 10.0)
     pos = tel.position()
     assert abs(pos.longitude_deg - 8.545594) < 2e-7 and abs(pos.relative_altitude_m) < 0.1
     att = tel.attitude_euler()
@@ -80,7 +80,7 @@ def _raw(items) -> list[RawItem]:
                     it.param3, it.param4, it.x, it.y, it.z, 0) for it in items]
 
 
-def test_mission_raw_drive_fly_swim_to_the_end(system):
+def test_mission_raw_drive_fly_swim_to_the_end(system, clock):
     mr, act, tel = MissionRaw(system), Action(system), Telemetry(system)
     items = _raw(drive_fly_swim_items())
     mr.upload_mission(items)
@@ -89,7 +89,7 @@ def test_mission_raw_drive_fly_swim_to_the_end(system):
     progress = []
     handle = mr.subscribe_mission_progress(lambda p, _ud: progress.append((p.current, p.total)))
     act.arm()
-    assert until(tel.armed, 5.0)
+    assert clock.until(tel.armed, 5.0)
     mr.start_mission()
     kinds = []
 
@@ -98,7 +98,7 @@ def test_mission_raw_drive_fly_swim_to_the_end(system):
         if not kinds or kinds[-1] != kind:
             kinds.append(kind)
         return mr.is_mission_finished()
-    assert until(finished, 240.0), progress[-5:]
+    assert clock.until(finished, 240.0), progress[-5:]
     mr.unsubscribe_mission_progress(handle)
     assert progress[-1] == (8, 8)
     assert [c for c, _t in progress] == sorted(c for c, _t in progress)  # monotonic progress
@@ -108,7 +108,7 @@ def test_mission_raw_drive_fly_swim_to_the_end(system):
     assert tel.flight_mode().name == "MISSION"  # PX4: stays in MISSION when complete
 
 
-def test_mavlink_direct_receives_dialect_messages(system):
+def test_mavlink_direct_receives_dialect_messages(system, clock):
     md = MavlinkDirect(system)
     md.load_custom_xml(dialect.dialect_xml())
     got: dict[str, dict] = {}
@@ -116,7 +116,7 @@ def test_mavlink_direct_receives_dialect_messages(system):
     handles = [md.subscribe_message(n, lambda m, _ud: got.setdefault(m.message_name, json.loads(m.fields_json)))
                for n in names]
     try:
-        assert until(lambda: len(got) == len(names), 10.0), got.keys()
+        assert clock.until(lambda: len(got) == len(names), 10.0), got.keys()
     finally:
         for h in handles:
             md.unsubscribe_message(h)
@@ -125,37 +125,28 @@ def test_mavlink_direct_receives_dialect_messages(system):
     assert math.dist(ee, EE_TARGET_NED) < 0.15, ee
 
 
-def test_sensor_health_under_water(drive_stack):
+def test_sensor_health_under_water(gcs, clock):
     """After the mission the vehicle is dived: no GPS fix, the local (vision) position source present and healthy."""
-    gcs = Gcs(drive_stack.gcs_port)
-    try:
-        gcs.wait("HEARTBEAT", timeout=5.0)
-        gcs.drain()
-        status = gcs.wait("SYS_STATUS", timeout=5.0)
-        gps = gcs.wait("GPS_RAW_INT", timeout=5.0)
-        battery = gcs.wait("BATTERY_STATUS", timeout=5.0)
-    finally:
-        gcs.close()
+    gcs.drain()
+    status = clock.wait_msg("SYS_STATUS", vehicle_timeout_s=5.0)
+    gps = clock.wait_msg("GPS_RAW_INT", vehicle_timeout_s=5.0)
+    battery = clock.wait_msg("BATTERY_STATUS", vehicle_timeout_s=5.0)
     assert status.onboard_control_sensors_present & GPS_BIT and not status.onboard_control_sensors_health & GPS_BIT
     assert status.onboard_control_sensors_present & VISION_BIT and status.onboard_control_sensors_health & VISION_BIT
     assert gps.fix_type == 0
     assert battery.current_consumed > 0 and 0 <= battery.battery_remaining < 100  # the plant's battery drained
 
 
-def test_end_effector_pose_then_return_surfaces_first(drive_stack):
+def test_end_effector_pose_then_return_surfaces_first(gcs, clock):
     """In SWIM: MAV_CMD_AVVMS_EE_POSE moves the end effector; RTL while swimming first rises in place."""
-    gcs = Gcs(drive_stack.gcs_port)
-    try:
-        gcs.wait("HEARTBEAT", timeout=5.0)
-        gcs.drain()
-        ee0 = gcs.wait("AVVMS_END_EFFECTOR").position
-        target = (ee0[0], ee0[1] + 0.2, ee0[2])
-        assert gcs.command(46100, 0, 0, 0, 3.0, *target).result == 0
-        assert gcs.wait("AVVMS_END_EFFECTOR", lambda m: math.dist(m.position, target) < 0.08, timeout=20.0)
-        p0 = gcs.wait("LOCAL_POSITION_NED")
-        assert gcs.command(20).result == 0
-        assert gcs.wait("HEARTBEAT", lambda m: (m.custom_mode >> 16) & 0xFF == 4 and m.custom_mode >> 24 == 5, 3.0)
-        risen = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < p0.z - 0.5, timeout=20.0)
-        assert risen is not None and abs(risen.x - p0.x) < 0.3 and abs(risen.y - p0.y) < 0.3  # straight up first
-    finally:
-        gcs.close()
+    gcs.drain()
+    ee0 = gcs.wait("AVVMS_END_EFFECTOR").position
+    target = (ee0[0], ee0[1] + 0.2, ee0[2])
+    assert gcs.command(46100, 0, 0, 0, 3.0, *target).result == 0
+    assert clock.wait_msg("AVVMS_END_EFFECTOR", lambda m: math.dist(m.position, target) < 0.08, vehicle_timeout_s=20.0)
+    p0 = gcs.wait("LOCAL_POSITION_NED")
+    assert gcs.command(20).result == 0
+    assert clock.wait_msg("HEARTBEAT", lambda m: (m.custom_mode >> 16) & 0xFF == 4 and m.custom_mode >> 24 == 5,
+                          vehicle_timeout_s=3.0)
+    risen = clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < p0.z - 0.5, vehicle_timeout_s=20.0)
+    assert risen is not None and abs(risen.x - p0.x) < 0.3 and abs(risen.y - p0.y) < 0.3  # straight up first
