@@ -16,8 +16,9 @@ Two ways to get one:
 
 Waits read (and so consume) the connection. `wait_s`, `until` and `run_for` first drop what is pending and
 count from the next message, so a backlog left while nobody read the socket never shortens them; `wait_msg`,
-`collect` and `command` keep the message order and count from the first message they read. The `async_*`
-variants poll without blocking the event loop, for asyncio tests.
+`collect` and `command` keep the message order and count from the first message they read. A vehicle time that
+goes back (a new plant run on the same autopilot) restarts the clock: a running wait counts again from the new
+time. The `async_*` variants poll without blocking the event loop, for asyncio tests.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ WALL_MARGIN_S = 60.0  # wall-clock allowance of any wait (s) ...
 WALL_PER_VEHICLE_S = 5.0  # ... plus this much wall clock per vehicle second (the sim at 1/5 of real time)
 POLL_WALL_S = 0.1  # how long one poll of `until` reads the link between two checks (wall s)
 SEND_PERIOD_WALL_S = 0.05  # `run_for` calls its action at about 20 Hz (wall)
+RESTART_JUMP_S = 1.0  # the vehicle time going back by more than this (s): a new plant run, the clock restarts
 MAV_RESULT_IN_PROGRESS = 5
 
 
@@ -53,6 +55,7 @@ class VehicleClock:
         self._owns_conn = owns_conn
         self._latest_s: float | None = None  # freshest vehicle time seen (s)
         self._count = 0  # messages with a vehicle time seen so far
+        self._restarts = 0  # vehicle time went back (a new plant run): running waits count from the new time
         self._advanced_wall_s = time.monotonic()  # wall time of the last advance of the vehicle clock
         self._last: dict[str, object] = {}
         conn.message_hooks.append(self._on_message)
@@ -76,6 +79,8 @@ class VehicleClock:
             return
         self._last[msg.get_type()] = msg
         t = ms / 1e3
+        if self._latest_s is not None and t < self._latest_s - RESTART_JUMP_S:
+            self._latest_s, self._restarts = None, self._restarts + 1
         if self._latest_s is None or t > self._latest_s:
             self._latest_s, self._advanced_wall_s = t, time.monotonic()
         self._count += 1
@@ -110,9 +115,11 @@ class VehicleClock:
         (after dropping the backlog if `fresh`); raises VehicleClockStalled on the wall-clock safety limits."""
         if fresh:
             self.drain()
-        count0, wall0, t0 = self._count, time.monotonic(), None
+        count0, restarts0, wall0, t0 = self._count, self._restarts, time.monotonic(), None
         limit = WALL_MARGIN_S + WALL_PER_VEHICLE_S * vehicle_s
         while True:
+            if self._restarts != restarts0:  # a new plant run: count again from its time
+                restarts0, t0 = self._restarts, self._latest_s
             if t0 is None and self._count > count0:
                 t0 = self._latest_s
             if t0 is not None and self._latest_s - t0 >= vehicle_s:
