@@ -1,0 +1,63 @@
+"""HIL link messages (PX4 simulator-MAVLink protocol + AVVMS dialect): pure pack/unpack helpers.
+
+Both ends import this package; it holds no sockets and no physics. Modules: `geodesy` (flat-earth
+NED <-> geodetic), `messages` (dataclasses and wire constants), `encode` (`HilCodec`), `decode` (the
+`*_from_msg` decoders and `SensorFrameAssembler`). This module re-exports their public names.
+
+Plant side (sitl): build a `SensorFrame` per lockstep step and `HilCodec.pack_sensor_frame` it; decode the
+autopilot's replies with `actuator_controls_from_msg` / `joint_torque_from_msg`.
+Autopilot side: feed received messages to `SensorFrameAssembler.add`, which returns a `SensorFrame` when
+the step is complete; answer with `HilCodec.pack_step_answer` (joint torques, optional, then actuators).
+
+Per step the plant sends, in this order (HIL_SENSOR last: it closes the step):
+HIL_STATE_QUATERNION (ground truth), ODOMETRY (float ground truth, world-origin NED), AVVMS_JOINT_STATE,
+AVVMS_DRIVE_STATE, AVVMS_CONTACT_STATE, BATTERY_STATUS (only on battery steps), HIL_GPS (only on GPS
+steps), HIL_SENSOR. Every message carries the step's sim time `time_usec` except BATTERY_STATUS, which
+has no time field and belongs to the next HIL_SENSOR.
+A frame whose `time_usec` equals the previous one is a re-send (the plant has not stepped): answer it
+again with the same command. Replies must carry the `time_usec` of the step they answer.
+
+Units on the wire follow PX4 (HIL_AND_BRIDGE_ANCHORS.md §1.2): pressure hPa, mag gauss, lat/lon degE7,
+alt mm AMSL, eph/epv cm, velocities cm/s, ground-truth acceleration mG, quaternion w, x, y, z.
+The dataclasses here use SI units (Pa, m, m/s, rad) and frames NED (world) / FRD (body).
+"""
+
+from mav_bridge.hil.decode import SensorFrameAssembler, actuator_controls_from_msg, joint_torque_from_msg
+from mav_bridge.hil.encode import HilCodec
+from mav_bridge.hil.geodesy import EARTH_RADIUS_M, GeodeticOrigin
+from mav_bridge.hil.messages import (
+    BEVEL_CHANNELS,
+    FIELDS_ACCEL,
+    FIELDS_ALL,
+    FIELDS_BARO,
+    FIELDS_GYRO,
+    FIELDS_MAG,
+    GPS_FIX_3D,
+    GPS_FIX_NONE,
+    INT16_UNKNOWN,
+    LOCKSTEP_FLAG,
+    MOTOR_CHANNELS,
+    N_JOINTS,
+    N_UNITS,
+    PLANT_COMPONENT_ID,
+    UINT16_UNKNOWN,
+    ActuatorControls,
+    BatteryStatus,
+    ContactState,
+    DriveState,
+    GpsFix,
+    GroundTruth,
+    ImuBaro,
+    JointState,
+    JointTorqueCommand,
+    Odometry,
+    SensorFrame,
+)
+
+__all__ = [
+    "BEVEL_CHANNELS", "EARTH_RADIUS_M", "FIELDS_ACCEL", "FIELDS_ALL", "FIELDS_BARO", "FIELDS_GYRO", "FIELDS_MAG",
+    "GPS_FIX_3D", "GPS_FIX_NONE", "INT16_UNKNOWN", "LOCKSTEP_FLAG", "MOTOR_CHANNELS", "N_JOINTS", "N_UNITS",
+    "PLANT_COMPONENT_ID", "UINT16_UNKNOWN", "ActuatorControls", "BatteryStatus", "ContactState", "DriveState",
+    "GeodeticOrigin", "GpsFix", "GroundTruth", "HilCodec", "ImuBaro", "JointState", "JointTorqueCommand", "Odometry",
+    "SensorFrame", "SensorFrameAssembler", "actuator_controls_from_msg", "joint_torque_from_msg",
+]

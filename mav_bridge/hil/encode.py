@@ -1,0 +1,162 @@
+"""`HilCodec`: packs the HIL link messages (PX4 wire units) with one MAVLink 2 sequence counter, parses bytes.
+
+Per step the plant sends, in this order (HIL_SENSOR last: it closes the step): HIL_STATE_QUATERNION,
+ODOMETRY, AVVMS_JOINT_STATE, AVVMS_DRIVE_STATE, AVVMS_CONTACT_STATE, BATTERY_STATUS (battery steps only),
+HIL_GPS (GPS steps only), HIL_SENSOR. The autopilot answers with `pack_step_answer`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from mav_bridge import dialect
+from mav_bridge.hil.messages import (
+    FIELDS_ALL,
+    INT16_UNKNOWN,
+    LOCKSTEP_FLAG,
+    N_JOINTS,
+    N_UNITS,
+    PLANT_COMPONENT_ID,
+    UINT16_UNKNOWN,
+    ActuatorControls,
+    BatteryStatus,
+    GpsFix,
+    JointTorqueCommand,
+    SensorFrame,
+)
+
+MAV_SEVERITY_ERROR = dialect.load().MAV_SEVERITY_ERROR
+
+
+def _int(value: float, lo: int, hi: int) -> int:
+    """Round to an integer field, clipped to its range; non-finite values become 0 (never raises)."""
+    if not math.isfinite(value):
+        return 0
+    return int(min(max(round(value), lo), hi))
+
+
+def _floats(values: Any, n: int) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=float).reshape(n)]
+
+
+class HilCodec:
+    """Packs HIL link messages with one MAVLink 2 sequence counter and parses received bytes robustly.
+
+    Packing the same messages in the same order gives the same bytes (no wall time is read).
+    """
+
+    def __init__(self, src_system: int = 1, src_component: int = PLANT_COMPONENT_ID):
+        self.mavlink = dialect.load()
+        self.mav = self.mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.mav.robust_parsing = True  # garbage, bad CRC and unknown ids come back as MAVLink_bad_data
+
+    def pack(self, msg: Any) -> bytes:
+        """Bytes of any pymavlink message of the dialect (e.g. a HEARTBEAT), advancing the sequence number."""
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return bytes(data)
+
+    def parse(self, data: bytes) -> list[Any]:
+        """Messages (and `MAVLink_bad_data` items for what could not be decoded) found in `data`."""
+        return self.mav.parse_buffer(data) or []
+
+    def pack_sensor_frame(self, frame: SensorFrame) -> bytes:
+        """All messages of one step, HIL_SENSOR last (see the module docstring for the order)."""
+        m, t = self.mavlink, frame.time_usec
+        out = []
+        if frame.truth is not None:
+            g = frame.truth
+            lat, lon, alt = g.lat_deg, g.lon_deg, g.alt_m
+            v, a = np.asarray(g.vel_ned_m_s) * 100.0, np.asarray(g.specific_force_frd) / 9.80665 * 1000.0
+            out.append(m.MAVLink_hil_state_quaternion_message(
+                t, _floats(g.quat_wxyz, 4), *_floats(g.rates_frd, 3),
+                _int(lat * 1e7, -2**31, 2**31 - 1), _int(lon * 1e7, -2**31, 2**31 - 1),
+                _int(alt * 1000.0, -2**31, 2**31 - 1), *(_int(x, -32768, 32767) for x in v),
+                _int(g.airspeed_m_s * 100.0, 0, 65534), _int(g.airspeed_m_s * 100.0, 0, 65534),
+                *(_int(x, -32768, 32767) for x in a)))
+        if frame.odometry is not None:
+            o = frame.odometry
+            unknown = [math.nan] + [0.0] * 20  # covariances not provided (MAVLink: NaN in the first element)
+            out.append(m.MAVLink_odometry_message(
+                t, m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD, *_floats(o.position_ned_m, 3), _floats(o.quat_wxyz, 4),
+                *_floats(o.vel_body_frd_m_s, 3), *_floats(o.rates_frd, 3), unknown, unknown, 0,
+                m.MAV_ESTIMATOR_TYPE_NAIVE, 100))
+        if frame.joints is not None:
+            j = frame.joints
+            out.append(m.MAVLink_avvms_joint_state_message(
+                t, _floats(j.position_rad, N_JOINTS), _floats(j.velocity_rad_s, N_JOINTS),
+                _floats(j.effort_n_m, N_JOINTS)))
+        if frame.drives is not None:
+            d = frame.drives
+            out.append(m.MAVLink_avvms_drive_state_message(
+                t, _floats(d.bevel_rad, N_UNITS), _floats(d.motor_speed_rad_s, N_UNITS), _floats(d.thrust_n, N_UNITS),
+                [_int(r, 0, 255) for r in d.role]))
+        if frame.contact is not None:
+            c = frame.contact
+            out.append(m.MAVLink_avvms_contact_state_message(
+                t, _floats(c.normal_force_n, N_UNITS), _int(c.contact_mask, 0, 255), float(c.submerged_fraction)))
+        if frame.battery is not None:
+            out.append(self._battery_message(frame.battery))
+        if frame.gps is not None:
+            out.append(self._gps_message(t, frame.gps))
+        s = frame.imu
+        out.append(m.MAVLink_hil_sensor_message(
+            t, *_floats(s.accel_frd, 3), *_floats(s.gyro_frd, 3), *_floats(s.mag_frd_gauss, 3),
+            float(s.abs_pressure_pa) / 100.0, 0.0, float(s.pressure_alt_m), float(s.temperature_c), FIELDS_ALL, 0))
+        return b"".join(self.pack(msg) for msg in out)
+
+    def _gps_message(self, t: int, g: GpsFix) -> Any:
+        m = self.mavlink
+        if not g.has_fix:
+            return m.MAVLink_hil_gps_message(t, g.fix_type, 0, 0, 0, UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN,
+                                             0, 0, 0, UINT16_UNKNOWN, _int(g.satellites, 0, 255), 0, 0)
+        vn, ve, vd = (float(x) for x in np.asarray(g.vel_ned_m_s, dtype=float))
+        speed = math.hypot(vn, ve)
+        cog = _int(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0, 0, 35999) if speed > 0.05 else UINT16_UNKNOWN
+        return m.MAVLink_hil_gps_message(
+            t, g.fix_type, _int(g.lat_deg * 1e7, -2**31, 2**31 - 1), _int(g.lon_deg * 1e7, -2**31, 2**31 - 1),
+            _int(g.alt_m * 1000.0, -2**31, 2**31 - 1), _int(g.eph_m * 100.0, 0, 65534),
+            _int(g.epv_m * 100.0, 0, 65534), _int(speed * 100.0, 0, 65534), _int(vn * 100.0, -32768, 32767),
+            _int(ve * 100.0, -32768, 32767), _int(vd * 100.0, -32768, 32767), cog, _int(g.satellites, 0, 255), 0, 0)
+
+    def _battery_message(self, b: BatteryStatus) -> Any:
+        """BATTERY_STATUS: cells in mV (UINT16_MAX for unused), cA, mAh, hJ, %, s; unknown values as MAVLink says."""
+        m = self.mavlink
+        cells = [_int(v * 1000.0, 0, 65534) for v in b.cell_voltages_v[:10]]
+        cells += [UINT16_UNKNOWN] * (10 - len(cells))
+        current = _int(b.current_a * 100.0, 0, 32767) if math.isfinite(b.current_a) else -1
+        consumed = _int(b.consumed_mah, 0, 2**31 - 1) if math.isfinite(b.consumed_mah) else -1
+        energy = _int(b.energy_consumed_j / 100.0, 0, 2**31 - 1) if math.isfinite(b.energy_consumed_j) else -1
+        remaining = _int(b.remaining * 100.0, 0, 100) if math.isfinite(b.remaining) else -1
+        left = _int(b.time_remaining_s, 1, 2**31 - 1) if math.isfinite(b.time_remaining_s) else 0
+        temperature = _int(b.temperature_c * 100.0, -32767, 32766) if math.isfinite(b.temperature_c) else INT16_UNKNOWN
+        return m.MAVLink_battery_status_message(
+            0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, temperature, cells, current, consumed, energy,
+            remaining, left, _int(b.charge_state, 0, 255), [0, 0, 0, 0], m.MAV_BATTERY_MODE_UNKNOWN, 0)
+
+    def pack_actuator_controls(self, ctrl: ActuatorControls) -> bytes:
+        """HIL_ACTUATOR_CONTROLS: channels 0-5 motors, 6-11 bevel / pi, flags bit 0 = lockstep."""
+        controls = _floats(ctrl.motor, N_UNITS) + [b / math.pi for b in _floats(ctrl.bevel_rad, N_UNITS)] + [0.0] * 4
+        return self.pack(self.mavlink.MAVLink_hil_actuator_controls_message(
+            ctrl.time_usec, controls, ctrl.mode, LOCKSTEP_FLAG if ctrl.lockstep else 0))
+
+    def pack_joint_torque(self, cmd: JointTorqueCommand) -> bytes:
+        return self.pack(self.mavlink.MAVLink_avvms_joint_torque_command_message(
+            cmd.time_usec, _floats(cmd.torque_n_m, N_JOINTS), LOCKSTEP_FLAG if cmd.lockstep else 0))
+
+    def pack_step_answer(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray,
+                         joint_torque_n_m: np.ndarray | None = None) -> bytes:
+        """The autopilot's lockstep answer to the sensor step `time_usec`: AVVMS_JOINT_TORQUE_COMMAND (if torques
+        are given; once sent, the plant waits for one every step) then HIL_ACTUATOR_CONTROLS, both flagged."""
+        data = b""
+        if joint_torque_n_m is not None:
+            data = self.pack_joint_torque(JointTorqueCommand(time_usec, np.asarray(joint_torque_n_m, float), True))
+        return data + self.pack_actuator_controls(ActuatorControls(time_usec, np.asarray(motor, float),
+                                                                   np.asarray(bevel_rad, float), True))
+
+    def pack_statustext(self, text: str, severity: int = MAV_SEVERITY_ERROR) -> bytes:
+        """STATUSTEXT (default MAV_SEVERITY_ERROR), text cut to 50 characters."""
+        return self.pack(self.mavlink.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0))
