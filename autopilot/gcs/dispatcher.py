@@ -20,6 +20,13 @@ from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse
 log = logging.getLogger(__name__)
 
 MAX_MESSAGES_PER_POLL = 200  # per link and step: bounded work even under a flood
+mavlink = dialect.load()
+OUR_COMPONENTS = (mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_COMP_ID_ALL)  # MAVProxy addresses component 0
+
+
+def addressed_to_us(msg, sysid: int) -> bool:
+    """True when `msg` targets system `sysid` (or 0, broadcast) and our component (1) or all components (0)."""
+    return msg.target_system in (sysid, 0) and msg.target_component in OUR_COMPONENTS
 
 
 @dataclass(frozen=True)
@@ -66,7 +73,7 @@ class Link:
         self.conn = mavutil.mavlink_connection(url.mavutil_device(), source_system=sysid, source_component=compid)
         self.peers: set[tuple[int, int]] = set()
         self.tlog = tlog
-        self._reset_length = dialect.load().HEADER_LEN_V1 + 2  # the parser's initial expected length
+        self._reset_length = mavlink.HEADER_LEN_V1 + 2  # the parser's initial expected length
 
     def send(self, msg) -> None:
         try:

@@ -13,10 +13,10 @@ from autopilot.modes.navigation import Domain, MainMode, encode_custom_mode
 from autopilot.vehicle_api import VehicleSnapshot
 from mav_bridge import dialect
 
-MAV_TYPE_BY_DOMAIN = {Domain.DRIVE: 10, Domain.FLY: 13, Domain.SWIM: 12}  # GROUND_ROVER, HEXAROTOR, SUBMARINE
-MAV_AUTOPILOT_PX4 = 12
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
-FLAG_CUSTOM, FLAG_AUTO, FLAG_GUIDED, FLAG_STABILIZE, FLAG_MANUAL, FLAG_ARMED = 1, 4, 8, 16, 64, 128
+mavlink = dialect.load()
+MAV_TYPE_BY_DOMAIN = {Domain.DRIVE: mavlink.MAV_TYPE_GROUND_ROVER, Domain.FLY: mavlink.MAV_TYPE_HEXAROTOR,
+                      Domain.SWIM: mavlink.MAV_TYPE_SUBMARINE}
+MAVLINK_VERSION = 3  # HEARTBEAT.mavlink_version as every MAVLink 1/2 stack sends it
 
 
 @dataclass(frozen=True)
@@ -31,13 +31,17 @@ class HeartbeatFields:
 def heartbeat_fields(snap: VehicleSnapshot, failsafe_active: bool) -> HeartbeatFields:
     """HEARTBEAT content for `snap` (DESIGN.md §3)."""
     mode = snap.nav_mode
-    base = FLAG_CUSTOM | (FLAG_ARMED if snap.armed else 0)
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if snap.armed else 0)
     if mode.main in (MainMode.MANUAL, MainMode.POSCTL):
-        base |= FLAG_MANUAL | FLAG_STABILIZE
+        base |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
     else:
-        base |= FLAG_AUTO | FLAG_GUIDED | FLAG_STABILIZE
-    status = MAV_STATE_CRITICAL if failsafe_active else (MAV_STATE_ACTIVE if snap.armed else MAV_STATE_STANDBY)
-    return HeartbeatFields(MAV_TYPE_BY_DOMAIN[Domain(snap.domain)], MAV_AUTOPILOT_PX4, base,
+        base |= (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+                 | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
+    if failsafe_active:
+        status = mavlink.MAV_STATE_CRITICAL
+    else:
+        status = mavlink.MAV_STATE_ACTIVE if snap.armed else mavlink.MAV_STATE_STANDBY
+    return HeartbeatFields(MAV_TYPE_BY_DOMAIN[Domain(snap.domain)], mavlink.MAV_AUTOPILOT_PX4, base,
                            encode_custom_mode(mode.main, mode.sub, int(snap.domain)), status)
 
 
@@ -66,6 +70,6 @@ class HeartbeatService:
             return None, False, set()
         if broadcast:
             self._last_vehicle_s, self._last_wall_s, self._last_fields = snap.time_s, wall_s, fields
-        msg = dialect.load().MAVLink_heartbeat_message(fields.type, fields.autopilot, fields.base_mode,
-                                                        fields.custom_mode, fields.system_status, 3)
+        msg = mavlink.MAVLink_heartbeat_message(fields.type, fields.autopilot, fields.base_mode, fields.custom_mode,
+                                                fields.system_status, MAVLINK_VERSION)
         return msg, broadcast, links

@@ -14,16 +14,19 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from autopilot.mission.store import MAX_ITEMS, MissionItem, MissionResult, MissionStore, validate_item, xy_scale
+from autopilot.gcs.dispatcher import addressed_to_us
+from autopilot.mission.store import MAX_ITEMS, MissionItem, MissionResult, MissionStore, validate_item
 from autopilot.vehicle_api import Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
+from mav_bridge.frames import xy_scale
 
 log = logging.getLogger(__name__)
 
 RETRY_S = 0.5
 MAX_RETRIES = 5
-MISSION_TYPES = (0, 1, 2)
-MISSION_TYPE_ALL = 255
+mavlink = dialect.load()
+MISSION_TYPES = (mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY)
+MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL
 
 
 @dataclass
@@ -52,10 +55,10 @@ class MissionService:
         self._last_current: int | None = None
 
     def _for_us(self, msg) -> bool:
-        return msg.target_system in (self.sysid, 0) and msg.target_component in (1, 0)
+        return addressed_to_us(msg, self.sysid)
 
     def _ack(self, link: str, peer: tuple[int, int], result: MissionResult, mission_type: int) -> None:
-        self._send(link, dialect.load().MAVLink_mission_ack_message(*peer, int(result), mission_type))
+        self._send(link, mavlink.MAVLink_mission_ack_message(*peer, int(result), mission_type))
 
     @staticmethod
     def _peer(msg) -> tuple[int, int]:
@@ -84,7 +87,7 @@ class MissionService:
         self._request(self._upload)
 
     def _request(self, up: _Upload) -> None:
-        request = dialect.load().MAVLink_mission_request_int_message(*up.peer, len(up.items), up.mission_type)
+        request = mavlink.MAVLink_mission_request_int_message(*up.peer, len(up.items), up.mission_type)
         self._send(up.link, request)
 
     def handle_item(self, msg, link: str, wall_s: float) -> None:
@@ -104,7 +107,7 @@ class MissionService:
                            msg.param3, msg.param4, int(x), int(y), msg.z, up.mission_type)
         result, reason = validate_item(item)
         if result != MissionResult.ACCEPTED:
-            self._statustext(4, f"mission upload refused: {reason}")
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"mission upload refused: {reason}")
             self._ack(link, up.peer, result, up.mission_type)
             self._upload = None
             return
@@ -122,7 +125,7 @@ class MissionService:
     def handle_request_list(self, msg, link: str) -> None:
         if self._for_us(msg):
             count = self.store.count(msg.mission_type) if msg.mission_type in MISSION_TYPES else 0
-            self._send(link, dialect.load().MAVLink_mission_count_message(*self._peer(msg), count, msg.mission_type))
+            self._send(link, mavlink.MAVLink_mission_count_message(*self._peer(msg), count, msg.mission_type))
 
     def handle_request_item(self, msg, link: str, snap: VehicleSnapshot) -> None:
         """MISSION_REQUEST_INT (answered with MISSION_ITEM_INT) or MISSION_REQUEST (MISSION_ITEM)."""
@@ -133,17 +136,16 @@ class MissionService:
             self._ack(link, self._peer(msg), MissionResult.INVALID_SEQUENCE, msg.mission_type)
             return
         it = items[msg.seq]
-        current = int(msg.mission_type == 0 and it.seq == snap.mission_current_seq)
-        m = dialect.load()
+        current = int(msg.mission_type == mavlink.MAV_MISSION_TYPE_MISSION and it.seq == snap.mission_current_seq)
         if msg.get_type() == "MISSION_REQUEST_INT":
-            out = m.MAVLink_mission_item_int_message(*self._peer(msg), it.seq, it.frame, it.command, current,
-                                                     it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                     it.x, it.y, it.z, it.mission_type)
+            out = mavlink.MAVLink_mission_item_int_message(*self._peer(msg), it.seq, it.frame, it.command, current,
+                                                           it.autocontinue, it.param1, it.param2, it.param3,
+                                                           it.param4, it.x, it.y, it.z, it.mission_type)
         else:
             s = xy_scale(it.frame)
-            out = m.MAVLink_mission_item_message(*self._peer(msg), it.seq, it.frame, it.command, current,
-                                                 it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                                                 it.x / s, it.y / s, it.z, it.mission_type)
+            out = mavlink.MAVLink_mission_item_message(*self._peer(msg), it.seq, it.frame, it.command, current,
+                                                       it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                       it.x / s, it.y / s, it.z, it.mission_type)
         self._send(link, out)
 
     def handle_clear_all(self, msg, link: str) -> None:
@@ -162,18 +164,18 @@ class MissionService:
             return
         n = self.store.count()
         if not 0 <= msg.seq < n:
-            self._statustext(4, f"MISSION_SET_CURRENT: seq {msg.seq} beyond the {n} items")
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"MISSION_SET_CURRENT: seq {msg.seq} beyond the {n} items")
         else:
             outcome = self.commander.set_mission_current(msg.seq)
             if outcome.result != Result.ACCEPTED:
-                self._statustext(4, f"MISSION_SET_CURRENT: {outcome.reason}")
+                self._statustext(mavlink.MAV_SEVERITY_WARNING, f"MISSION_SET_CURRENT: {outcome.reason}")
             else:
-                self._send(link, dialect.load().MAVLink_mission_current_message(msg.seq, n, int(snap.mission_state), 0))
+                self._send(link, mavlink.MAVLink_mission_current_message(msg.seq, n, int(snap.mission_state), 0))
                 return
         self._send(link, self.current_message(snap))
 
     def current_message(self, snap: VehicleSnapshot):
-        return dialect.load().MAVLink_mission_current_message(snap.mission_current_seq, self.store.count(),
+        return mavlink.MAVLink_mission_current_message(snap.mission_current_seq, self.store.count(),
                                                               int(snap.mission_state), 0)
 
     # -- per step ------------------------------------------------------------------------------------
@@ -182,7 +184,8 @@ class MissionService:
         if up is not None and wall_s - up.last_request_wall_s >= RETRY_S:
             if up.retries >= MAX_RETRIES:
                 log.warning("mission upload from %s: item %d never came, cancelled", up.peer, len(up.items))
-                self._statustext(4, f"mission upload cancelled: item {len(up.items)} not received")
+                self._statustext(mavlink.MAV_SEVERITY_WARNING,
+                                 f"mission upload cancelled: item {len(up.items)} not received")
                 self._ack(up.link, up.peer, MissionResult.OPERATION_CANCELLED, up.mission_type)
                 self._upload = None
             else:
@@ -192,7 +195,7 @@ class MissionService:
         if snap.mission_reached_seq != self._last_reached:
             self._last_reached = snap.mission_reached_seq
             if snap.mission_reached_seq >= 0:
-                self._broadcast(dialect.load().MAVLink_mission_item_reached_message(snap.mission_reached_seq))
+                self._broadcast(mavlink.MAVLink_mission_item_reached_message(snap.mission_reached_seq))
         if snap.mission_current_seq != self._last_current:
             self._last_current = snap.mission_current_seq
             self._broadcast(self.current_message(snap))

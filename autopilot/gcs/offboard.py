@@ -2,9 +2,9 @@
 
 Masked-out fields become NaN ("not controlled"); a used field that is NaN or inf rejects the message
 (the previous setpoint stays); so does one the commander refuses (it returns a non-ACCEPTED `Outcome`,
-e.g. SET_ATTITUDE_TARGET in DRIVE). Local frames: LOCAL_NED (1), LOCAL_OFFSET_NED (7, relative to the
-current position), BODY_NED (8: velocity/acceleration rotated by the heading), BODY_OFFSET_NED (9).
-Global setpoints are converted to local NED around home. The time of the last accepted setpoint
+e.g. SET_ATTITUDE_TARGET in DRIVE). Frames (`mav_bridge.frames`): LOCAL_NED, LOCAL_OFFSET_NED (relative to
+the current position), BODY_NED (velocity/acceleration rotated by the heading), BODY_OFFSET_NED (both);
+global setpoints are converted to local NED around home. The time of the last accepted setpoint
 (vehicle time) is what the offboard-loss failsafe watches.
 """
 
@@ -14,27 +14,30 @@ import logging
 import math
 from collections.abc import Callable
 
+from autopilot.gcs.dispatcher import addressed_to_us
 from autopilot.gcs.streams import euler_from_q
-from autopilot.vehicle_api import (
-    AttitudeSetpoint,
-    GeoPoint,
-    Result,
-    Setpoint,
-    VehicleCommander,
-    VehicleSnapshot,
-    geo_to_ned,
-)
+from autopilot.vehicle_api import AttitudeSetpoint, Result, Setpoint, VehicleCommander, VehicleSnapshot
+from mav_bridge import dialect
+from mav_bridge.frames import BODY_FRAMES, GLOBAL_FRAMES, LOCAL_FRAMES, OFFSET_FRAMES, global_to_ned, xy_scale
 
 log = logging.getLogger(__name__)
 
-IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
-IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
-IGNORE_AX, IGNORE_AY, IGNORE_AZ = 64, 128, 256
-IGNORE_YAW, IGNORE_YAW_RATE = 1024, 2048
-ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
-ATT_THRUST_BODY, ATT_IGNORE_THROTTLE, ATT_IGNORE_ATTITUDE = 32, 64, 128
-LOCAL_FRAMES = (1, 7, 8, 9)
-GLOBAL_FRAMES = (0, 3, 5, 6, 10, 11)
+mavlink = dialect.load()
+# POSITION_TARGET_TYPEMASK bits, in the order of the fields x, y, z, vx, vy, vz, afx, afy, afz, yaw, yaw_rate
+POSITION_IGNORE_BITS = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE, mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE,
+    mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+ATT_IGNORE_RATE_BITS = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
+                        mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
+                        mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+# ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET (bit 5) is in newer common.xml than this pymavlink's
+ATT_THRUST_BODY = getattr(mavlink, "ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET", 32)
+ATT_IGNORE_THROTTLE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+ATT_IGNORE_ATTITUDE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 
 
 def _masked(values, mask: int, bits) -> tuple[float, ...]:
@@ -60,18 +63,16 @@ def local_setpoint(msg, snap: VehicleSnapshot) -> Setpoint | str:
     if frame not in LOCAL_FRAMES:
         return f"frame {frame} not supported"
     raw = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz, msg.yaw, msg.yaw_rate)
-    bits = (IGNORE_X, IGNORE_Y, IGNORE_Z, IGNORE_VX, IGNORE_VY, IGNORE_VZ, IGNORE_AX, IGNORE_AY, IGNORE_AZ,
-            IGNORE_YAW, IGNORE_YAW_RATE)
-    if _used_nan(raw, mask, bits):
+    if _used_nan(raw, mask, POSITION_IGNORE_BITS):
         return "a used field is NaN or inf"
-    v = _masked(raw, mask, bits)
+    v = _masked(raw, mask, POSITION_IGNORE_BITS)
     pos, vel, acc = v[0:3], v[3:6], v[6:9]
     yaw_now = euler_from_q(snap.q_wxyz)[2]
-    if frame in (8, 9):
+    if frame in BODY_FRAMES:
         vel, acc = _rotate_yaw(vel, yaw_now), _rotate_yaw(acc, yaw_now)
-    if frame == 9:
+    if frame in BODY_FRAMES and frame in OFFSET_FRAMES:
         pos = _rotate_yaw(pos, yaw_now)
-    if frame in (7, 9):
+    if frame in OFFSET_FRAMES:
         pos = tuple(p + c for p, c in zip(pos, snap.position_ned_m))
     return Setpoint(pos, vel, acc, v[9], v[10])
 
@@ -82,20 +83,12 @@ def global_setpoint(msg, snap: VehicleSnapshot) -> Setpoint | str:
     if frame not in GLOBAL_FRAMES:
         return f"frame {frame} not supported"
     raw = (msg.lat_int, msg.lon_int, msg.alt, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz, msg.yaw, msg.yaw_rate)
-    bits = (IGNORE_X, IGNORE_Y, IGNORE_Z, IGNORE_VX, IGNORE_VY, IGNORE_VZ, IGNORE_AX, IGNORE_AY, IGNORE_AZ,
-            IGNORE_YAW, IGNORE_YAW_RATE)
-    if _used_nan(raw, mask, bits):
+    if _used_nan(raw, mask, POSITION_IGNORE_BITS):
         return "a used field is NaN or inf"
-    v = _masked(raw, mask, bits)
-    geo = snap.geo
-    lat = geo.lat_deg if math.isnan(v[0]) else v[0] / 1e7
-    lon = geo.lon_deg if math.isnan(v[1]) else v[1] / 1e7
-    if math.isnan(v[2]):
-        alt = geo.alt_m
-    else:
-        alt = v[2] if frame in (0, 5) else snap.home.geo.alt_m + v[2]
-    ned = geo_to_ned(snap.home.origin, GeoPoint(lat, lon, alt))
-    pos = tuple(math.nan if math.isnan(given) else p for given, p in zip(v[0:3], ned))
+    v = _masked(raw, mask, POSITION_IGNORE_BITS)
+    scale = xy_scale(frame)
+    ned = global_to_ned(frame, v[0] / scale, v[1] / scale, v[2], snap.home.origin, snap.home.geo.alt_m)
+    pos = tuple(float(p) for p in ned)  # masked-out axes are NaN
     return Setpoint(pos, v[3:6], v[6:9], v[9], v[10])
 
 
@@ -103,8 +96,7 @@ def attitude_setpoint(msg) -> AttitudeSetpoint | str:
     """AttitudeSetpoint from SET_ATTITUDE_TARGET, or the reason it is rejected."""
     mask = msg.type_mask
     q = tuple(float(x) for x in msg.q)
-    rates = _masked((msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), mask,
-                    (ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE))
+    rates = _masked((msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), mask, ATT_IGNORE_RATE_BITS)
     if not mask & ATT_IGNORE_ATTITUDE:
         norm = math.sqrt(sum(x * x for x in q)) if all(math.isfinite(x) for x in q) else math.nan
         if not (norm > 1e-6):
@@ -137,7 +129,7 @@ class OffboardService:
         self.rejected = 0
 
     def handle(self, msg, snap: VehicleSnapshot) -> None:
-        if msg.target_system not in (self.sysid, 0) or msg.target_component not in (1, 0):
+        if not addressed_to_us(msg, self.sysid):
             return
         kind = msg.get_type()
         if kind == "SET_POSITION_TARGET_LOCAL_NED":

@@ -13,14 +13,15 @@ import logging
 from collections import deque
 from collections.abc import Callable
 
+from autopilot.gcs.dispatcher import addressed_to_us
 from autopilot.params.store import ParamStore, ParamType, decode_wire, encode_wire
 from mav_bridge import dialect
 
 log = logging.getLogger(__name__)
 
+mavlink = dialect.load()
 LIST_BURST = 20  # PARAM_VALUEs per link and step while answering PARAM_REQUEST_LIST
-MAV_PARAM_ERROR_DOES_NOT_EXIST = 1
-FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 129, 10
+FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 129, 10  # MAVFTP opcode and error code (payload protocol: no dialect enum)
 
 
 def _name(raw) -> str:
@@ -42,11 +43,11 @@ class ParamService:
         self._queues: dict[str, deque[int]] = {}
 
     def _for_us(self, msg) -> bool:
-        return msg.target_system in (self.sysid, 0) and msg.target_component in (1, 0)
+        return addressed_to_us(msg, self.sysid)
 
     def value_message(self, name: str):
         spec = self.store.spec(name)
-        return dialect.load().MAVLink_param_value_message(
+        return mavlink.MAVLink_param_value_message(
             name.encode(), encode_wire(self.store.get(name), spec.type), int(spec.type), len(self.store),
             self.store.index_of(name))
 
@@ -83,7 +84,8 @@ class ParamService:
                 self._on_change(name, result.value)
         else:
             self._send(link, self.value_message(name))
-            self._statustext(4, f"param {result.reason}" if name in result.reason else f"param {name}: {result.reason}")
+            text = f"param {result.reason}" if name in result.reason else f"param {name}: {result.reason}"
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, text)
 
     def handle_ftp(self, msg, link: str) -> None:
         """NAK every MAVFTP request with FileNotFound (we implement no FTP)."""
@@ -96,7 +98,7 @@ class ParamService:
         reply[0:2] = ((seq + 1) & 0xFFFF).to_bytes(2, "little")
         reply[2], reply[3], reply[4], reply[5] = session, FTP_NAK, 1, opcode
         reply[12] = FTP_ERR_FILE_NOT_FOUND
-        self._send(link, dialect.load().MAVLink_file_transfer_protocol_message(
+        self._send(link, mavlink.MAVLink_file_transfer_protocol_message(
             0, msg.get_srcSystem(), msg.get_srcComponent(), list(reply)))
 
     def step(self) -> None:
@@ -109,5 +111,6 @@ class ParamService:
 
     def _error(self, msg, link: str, name: str, index: int) -> None:
         log.info("parameter %r (index %d) does not exist", name, index)
-        self._send(link, dialect.load().MAVLink_param_error_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), name.encode()[:16], index, MAV_PARAM_ERROR_DOES_NOT_EXIST))
+        self._send(link, mavlink.MAVLink_param_error_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), name.encode()[:16], index,
+            mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST))

@@ -11,7 +11,8 @@ import logging
 import time
 from collections.abc import Callable
 
-from autopilot.gcs.commands import CommandService, HandlerContext
+from autopilot.gcs.command_handlers import HANDLERS, HandlerContext
+from autopilot.gcs.commands import CommandService
 from autopilot.gcs.dispatcher import Dispatcher, Link, LinkSpec
 from autopilot.gcs.heartbeat import HeartbeatService
 from autopilot.gcs.manual import ManualService
@@ -29,9 +30,10 @@ from mav_bridge import dialect
 
 log = logging.getLogger(__name__)
 
-MAV_TYPE_GCS = 6
+mavlink = dialect.load()
 STATUSTEXT_CHUNK = 50
-SEVERITY_WARNING, SEVERITY_INFO, SEVERITY_CRITICAL = 4, 6, 2
+SEVERITY_WARNING, SEVERITY_INFO = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_INFO
+SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
 
 class GcsServer:
@@ -53,7 +55,7 @@ class GcsServer:
         self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))
         self.manual = ManualService(sysid, commander)
         ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready)
-        self.commands = CommandService(sysid, ctx, self._send_to, self.statustext)
+        self.commands = CommandService(sysid, HANDLERS, ctx, self._send_to, self.statustext)
         self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext,
                                           on_param_change)
         self.mission_service = MissionService(sysid, self.missions, commander, self._send_to,
@@ -100,29 +102,27 @@ class GcsServer:
         self._link(link_name).send(msg)
 
     def _on_heartbeat(self, msg, _link: Link) -> None:
-        if msg.type == MAV_TYPE_GCS:
+        if msg.type == mavlink.MAV_TYPE_GCS:
             self.last_gcs_heartbeat_s = self._snap.time_s
 
     def _on_ping(self, msg, link: Link) -> None:
         if msg.target_system == 0 and msg.target_component == 0:
-            link.send(dialect.load().MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(),
-                                                          msg.get_srcComponent()))
+            link.send(mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
 
     # -- public --------------------------------------------------------------------------------------
     def statustext(self, severity: int, text: str) -> None:
         """Announce `text` on every link (MAVLink 2 chunks of 50 characters when longer)."""
         log.log(logging.WARNING if severity <= SEVERITY_WARNING else logging.INFO, "STATUSTEXT: %s", text)
         data = text.encode("utf-8", "replace")
-        m = dialect.load()
         if len(data) <= STATUSTEXT_CHUNK:
-            self.dispatcher.broadcast(m.MAVLink_statustext_message(severity, data, 0, 0))
+            self.dispatcher.broadcast(mavlink.MAVLink_statustext_message(severity, data, 0, 0))
             return
         self._statustext_id = self._statustext_id % 65535 + 1
         chunks = [data[i:i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
         if len(chunks[-1]) == STATUSTEXT_CHUNK:
             chunks.append(b"")  # a full last chunk needs an empty terminator
         for seq, chunk in enumerate(chunks):
-            self.dispatcher.broadcast(m.MAVLink_statustext_message(severity, chunk, self._statustext_id, seq))
+            self.dispatcher.broadcast(mavlink.MAVLink_statustext_message(severity, chunk, self._statustext_id, seq))
 
     def step(self, snap: VehicleSnapshot) -> None:
         """One control step: receive, advance, failsafes, send."""
@@ -180,12 +180,13 @@ class GcsServer:
         """Messages sent on change as well as periodically: CURRENT_MODE, the modes monitor, HOME_POSITION."""
         mode_key = (snap.nav_mode, snap.domain, snap.intended_nav_mode)
         if self._last_mode_key is not None and mode_key != self._last_mode_key:
-            for msgid in (436, 437) if domain_changed else (436,):
+            monitor = mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR
+            for msgid in (mavlink.MAVLINK_MSG_ID_CURRENT_MODE,) + ((monitor,) if domain_changed else ()):
                 for msg in self.streams.build(msgid, snap) or []:
                     self.dispatcher.broadcast(msg)
         self._last_mode_key = mode_key
         if self._last_home is not None and snap.home != self._last_home:
-            for msg in self.streams.build(242, snap) or []:
+            for msg in self.streams.build(mavlink.MAVLINK_MSG_ID_HOME_POSITION, snap) or []:
                 self.dispatcher.broadcast(msg)
         self._last_home = snap.home
 

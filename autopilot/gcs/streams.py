@@ -16,16 +16,26 @@ from dataclasses import dataclass
 from autopilot.modes import navigation as nav
 from autopilot.vehicle_api import VehicleSnapshot
 from mav_bridge import dialect
+from mav_bridge.hil import INT16_UNKNOWN, UINT16_UNKNOWN
 
 log = logging.getLogger(__name__)
 
+mavlink = dialect.load()
 # MAV_SYS_STATUS_SENSOR bits
-GYRO, ACCEL, MAG, BARO, GPS, VISION = 0x1, 0x2, 0x4, 0x8, 0x20, 0x80
-MOTORS, AHRS, BATTERY, PREARM = 0x8000, 0x200000, 0x2000000, 0x10000000
+GYRO, ACCEL, MAG = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO, mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+                    mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG)
+BARO, GPS = mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, mavlink.MAV_SYS_STATUS_SENSOR_GPS
+VISION, MOTORS = mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+AHRS, BATTERY = mavlink.MAV_SYS_STATUS_AHRS, mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 # MAV_PROTOCOL_CAPABILITY bits (MAVLINK_CLIENTS.md §12.4; no FTP: we only NAK it)
-CAPABILITIES = (0x4 | 0x8 | 0x10 | 0x40 | 0x80 | 0x100 | 0x2000)  # MISSION_INT, COMMAND_INT, PARAM_ENCODE_BYTEWISE,
-# SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT, MAVLINK2
-FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255  # 0.1.0, FIRMWARE_VERSION_TYPE_OFFICIAL
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | mavlink.FIRMWARE_VERSION_TYPE_OFFICIAL  # 0.1.0
 
 
 @dataclass
@@ -59,21 +69,17 @@ def _clamp_int(v: float, lo: int, hi: int) -> int:
     return int(max(lo, min(hi, round(v)))) if math.isfinite(v) else 0
 
 
-def _m():
-    return dialect.load()
-
-
 def attitude(s: VehicleSnapshot, _c: StreamContext):
     r, p, y = euler_from_q(s.q_wxyz)
-    return _m().MAVLink_attitude_message(_ms(s), r, p, y, *s.angular_velocity_frd_rad_s)
+    return mavlink.MAVLink_attitude_message(_ms(s), r, p, y, *s.angular_velocity_frd_rad_s)
 
 
 def attitude_quaternion(s: VehicleSnapshot, _c: StreamContext):
-    return _m().MAVLink_attitude_quaternion_message(_ms(s), *s.q_wxyz, *s.angular_velocity_frd_rad_s)
+    return mavlink.MAVLink_attitude_quaternion_message(_ms(s), *s.q_wxyz, *s.angular_velocity_frd_rad_s)
 
 
 def local_position_ned(s: VehicleSnapshot, _c: StreamContext):
-    return _m().MAVLink_local_position_ned_message(_ms(s), *s.position_ned_m, *s.velocity_ned_m_s)
+    return mavlink.MAVLink_local_position_ned_message(_ms(s), *s.position_ned_m, *s.velocity_ned_m_s)
 
 
 def _heading_cdeg(s: VehicleSnapshot) -> int:
@@ -83,7 +89,7 @@ def _heading_cdeg(s: VehicleSnapshot) -> int:
 def global_position_int(s: VehicleSnapshot, _c: StreamContext):
     g, h = s.geo, s.home.geo
     v = s.velocity_ned_m_s
-    return _m().MAVLink_global_position_int_message(
+    return mavlink.MAVLink_global_position_int_message(
         _ms(s), round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3), round((g.alt_m - h.alt_m) * 1e3),
         _clamp_int(v[0] * 100, -32768, 32767), _clamp_int(v[1] * 100, -32768, 32767),
         _clamp_int(v[2] * 100, -32768, 32767), _heading_cdeg(s))
@@ -91,12 +97,12 @@ def global_position_int(s: VehicleSnapshot, _c: StreamContext):
 
 def gps_raw_int(s: VehicleSnapshot, _c: StreamContext):
     g, v = s.geo, s.velocity_ned_m_s
-    fix = 3 if s.health.gps else 0
+    fix = mavlink.GPS_FIX_TYPE_3D_FIX if s.health.gps else mavlink.GPS_FIX_TYPE_NO_GPS
     speed = math.hypot(v[0], v[1])
-    cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000 if speed > 0.05 else 65535
-    return _m().MAVLink_gps_raw_int_message(
+    cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000 if speed > 0.05 else UINT16_UNKNOWN
+    return mavlink.MAVLink_gps_raw_int_message(
         _us(s), fix, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3),
-        80 if fix else 65535, 120 if fix else 65535, _clamp_int(speed * 100, 0, 65534), cog,
+        80 if fix else UINT16_UNKNOWN, 120 if fix else UINT16_UNKNOWN, _clamp_int(speed * 100, 0, 65534), cog,
         s.gps_satellites if fix else 0)
 
 
@@ -107,7 +113,7 @@ def sys_status(s: VehicleSnapshot, _c: StreamContext):
     present = GYRO | ACCEL | MAG | BARO | GPS | MOTORS | AHRS | BATTERY | PREARM | (VISION if h.local_position else 0)
     health = sum(bit for bit, ok in flags.items() if ok) | (VISION if h.local_position else 0)
     b = s.battery
-    return _m().MAVLink_sys_status_message(
+    return mavlink.MAVLink_sys_status_message(
         present, present, health, 0, _clamp_int(b.voltage_v * 1e3, 0, 65534),
         _clamp_int(b.current_a * 100, -1, 32767) if math.isfinite(b.current_a) else -1,
         _clamp_int(b.remaining * 100, 0, 100) if math.isfinite(b.remaining) else -1, 0, 0, 0, 0, 0, 0)
@@ -115,53 +121,58 @@ def sys_status(s: VehicleSnapshot, _c: StreamContext):
 
 def battery_status(s: VehicleSnapshot, c: StreamContext):
     b = s.battery
-    volts = [_clamp_int(b.voltage_v * 1e3, 0, 65534)] + [65535] * 9
+    volts = [_clamp_int(b.voltage_v * 1e3, 0, 65534)] + [UINT16_UNKNOWN] * 9
     if not math.isfinite(b.remaining):
-        charge = 0  # UNDEFINED
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED
+    elif b.remaining <= c.battery_critical:
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL
+    elif b.remaining <= c.battery_low:
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_LOW
     else:
-        charge = 3 if b.remaining <= c.battery_critical else (2 if b.remaining <= c.battery_low else 1)
-    return _m().MAVLink_battery_status_message(
-        0, 1, 1, 32767, volts, _clamp_int(b.current_a * 100, -1, 32767) if math.isfinite(b.current_a) else -1,
+        charge = mavlink.MAV_BATTERY_CHARGE_STATE_OK
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, INT16_UNKNOWN, volts,
+        _clamp_int(b.current_a * 100, -1, 32767) if math.isfinite(b.current_a) else -1,
         _clamp_int(b.consumed_mah, 0, 2**31 - 1), -1,
         _clamp_int(b.remaining * 100, 0, 100) if math.isfinite(b.remaining) else -1, 0, charge)
 
 
 def extended_sys_state(s: VehicleSnapshot, _c: StreamContext):
-    return _m().MAVLink_extended_sys_state_message(0, int(s.landed_state))
+    return mavlink.MAVLink_extended_sys_state_message(0, int(s.landed_state))
 
 
 def home_position(s: VehicleSnapshot, _c: StreamContext):
     g = s.home.geo
-    return _m().MAVLink_home_position_message(
+    return mavlink.MAVLink_home_position_message(
         round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), round(g.alt_m * 1e3), *s.home.position_ned_m,
         [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, _us(s))
 
 
 def gps_global_origin(s: VehicleSnapshot, _c: StreamContext):
     o = s.home.origin
-    return _m().MAVLink_gps_global_origin_message(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7),
+    return mavlink.MAVLink_gps_global_origin_message(round(o.lat_deg * 1e7), round(o.lon_deg * 1e7),
                                                   round(o.alt_m * 1e3), _us(s))
 
 
 def vfr_hud(s: VehicleSnapshot, _c: StreamContext):
     v = s.velocity_ned_m_s
     speed = math.hypot(v[0], v[1])
-    return _m().MAVLink_vfr_hud_message(speed, speed, _heading_cdeg(s) // 100, _clamp_int(s.throttle * 100, 0, 100),
+    return mavlink.MAVLink_vfr_hud_message(speed, speed, _heading_cdeg(s) // 100, _clamp_int(s.throttle * 100, 0, 100),
                                         s.geo.alt_m, -v[2])
 
 
 def mission_current(s: VehicleSnapshot, _c: StreamContext, total: int = 0):
-    return _m().MAVLink_mission_current_message(s.mission_current_seq, total, int(s.mission_state), 0)
+    return mavlink.MAVLink_mission_current_message(s.mission_current_seq, total, int(s.mission_state), 0)
 
 
 def autopilot_version(s: VehicleSnapshot, c: StreamContext):
-    return _m().MAVLink_autopilot_version_message(
+    return mavlink.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x4156564D53000000 | c.sysid)
 
 
 def _mode_msg(mode: nav.NavMode, s: VehicleSnapshot, index: int, number: int):
     props = nav.MODE_PROPERTY_AUTO if nav.is_auto(mode) else 0
-    return _m().MAVLink_available_modes_message(
+    return mavlink.MAVLink_available_modes_message(
         number, index, int(nav.standard_mode(mode, s.domain)),
         nav.encode_custom_mode(mode.main, mode.sub, int(s.domain)), props, nav.display_name(mode).encode())
 
@@ -177,61 +188,61 @@ def available_modes(s: VehicleSnapshot, _c: StreamContext, index: int = 0) -> li
 def current_mode(s: VehicleSnapshot, _c: StreamContext):
     m, dom = s.nav_mode, int(s.domain)
     intended = s.intended_nav_mode or m
-    return _m().MAVLink_current_mode_message(int(nav.standard_mode(m, s.domain)),
+    return mavlink.MAVLink_current_mode_message(int(nav.standard_mode(m, s.domain)),
                                              nav.encode_custom_mode(m.main, m.sub, dom),
                                              nav.encode_custom_mode(intended.main, intended.sub, dom))
 
 
 def available_modes_monitor(_s: VehicleSnapshot, c: StreamContext):
-    return _m().MAVLink_available_modes_monitor_message(c.modes_seq & 0xFF)
+    return mavlink.MAVLink_available_modes_monitor_message(c.modes_seq & 0xFF)
 
 
 def joint_state(s: VehicleSnapshot, _c: StreamContext):
     j = s.joints
-    return _m().MAVLink_avvms_joint_state_message(_us(s), j.position_rad, j.velocity_rad_s, j.effort_n_m)
+    return mavlink.MAVLink_avvms_joint_state_message(_us(s), j.position_rad, j.velocity_rad_s, j.effort_n_m)
 
 
 def drive_state(s: VehicleSnapshot, _c: StreamContext):
     d = s.drives
-    return _m().MAVLink_avvms_drive_state_message(_us(s), d.bevel_angle_rad, d.motor_speed_rad_s, d.thrust_n, d.role)
+    return mavlink.MAVLink_avvms_drive_state_message(_us(s), d.bevel_angle_rad, d.motor_speed_rad_s, d.thrust_n, d.role)
 
 
 def end_effector(s: VehicleSnapshot, _c: StreamContext):
     e = s.ee
-    return _m().MAVLink_avvms_end_effector_message(_us(s), e.position_ned_m, e.q_wxyz, e.velocity_ned_m_s,
+    return mavlink.MAVLink_avvms_end_effector_message(_us(s), e.position_ned_m, e.q_wxyz, e.velocity_ned_m_s,
                                                    e.angular_velocity_ned_rad_s)
 
 
 def domain_status(s: VehicleSnapshot, _c: StreamContext):
     t = s.transition
     if t is None:
-        return _m().MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(s.domain), 0, 1.0)
-    return _m().MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(t.target), int(t.state), t.progress)
+        return mavlink.MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(s.domain), 0, 1.0)
+    return mavlink.MAVLink_avvms_domain_status_message(_us(s), int(s.domain), int(t.target), int(t.state), t.progress)
 
 
 Builder = Callable[[VehicleSnapshot, StreamContext], object]
 # msgid → (name, builder, default rate Hz; 0 = only on request)
 MESSAGES: dict[int, tuple[str, Builder, float]] = {
-    1: ("SYS_STATUS", sys_status, 1.0),
-    24: ("GPS_RAW_INT", gps_raw_int, 1.0),
-    30: ("ATTITUDE", attitude, 10.0),
-    31: ("ATTITUDE_QUATERNION", attitude_quaternion, 10.0),
-    32: ("LOCAL_POSITION_NED", local_position_ned, 10.0),
-    33: ("GLOBAL_POSITION_INT", global_position_int, 10.0),
-    42: ("MISSION_CURRENT", mission_current, 1.0),
-    49: ("GPS_GLOBAL_ORIGIN", gps_global_origin, 0.0),
-    74: ("VFR_HUD", vfr_hud, 2.0),
-    147: ("BATTERY_STATUS", battery_status, 1.0),
-    148: ("AUTOPILOT_VERSION", autopilot_version, 0.0),
-    242: ("HOME_POSITION", home_position, 0.5),
-    245: ("EXTENDED_SYS_STATE", extended_sys_state, 1.0),
-    435: ("AVAILABLE_MODES", available_modes, 0.0),
-    436: ("CURRENT_MODE", current_mode, 0.5),
-    437: ("AVAILABLE_MODES_MONITOR", available_modes_monitor, 0.3),
-    46001: ("AVVMS_JOINT_STATE", joint_state, 10.0),
-    46002: ("AVVMS_DRIVE_STATE", drive_state, 10.0),
-    46004: ("AVVMS_END_EFFECTOR", end_effector, 10.0),
-    46005: ("AVVMS_DOMAIN_STATUS", domain_status, 2.0),
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: ("SYS_STATUS", sys_status, 1.0),
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: ("GPS_RAW_INT", gps_raw_int, 1.0),
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: ("ATTITUDE", attitude, 10.0),
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("ATTITUDE_QUATERNION", attitude_quaternion, 10.0),
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("LOCAL_POSITION_NED", local_position_ned, 10.0),
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: ("GLOBAL_POSITION_INT", global_position_int, 10.0),
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: ("MISSION_CURRENT", mission_current, 1.0),
+    mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: ("GPS_GLOBAL_ORIGIN", gps_global_origin, 0.0),
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: ("VFR_HUD", vfr_hud, 2.0),
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: ("BATTERY_STATUS", battery_status, 1.0),
+    mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: ("AUTOPILOT_VERSION", autopilot_version, 0.0),
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: ("HOME_POSITION", home_position, 0.5),
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: ("EXTENDED_SYS_STATE", extended_sys_state, 1.0),
+    mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES: ("AVAILABLE_MODES", available_modes, 0.0),
+    mavlink.MAVLINK_MSG_ID_CURRENT_MODE: ("CURRENT_MODE", current_mode, 0.5),
+    mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: ("AVAILABLE_MODES_MONITOR", available_modes_monitor, 0.3),
+    mavlink.MAVLINK_MSG_ID_AVVMS_JOINT_STATE: ("AVVMS_JOINT_STATE", joint_state, 10.0),
+    mavlink.MAVLINK_MSG_ID_AVVMS_DRIVE_STATE: ("AVVMS_DRIVE_STATE", drive_state, 10.0),
+    mavlink.MAVLINK_MSG_ID_AVVMS_END_EFFECTOR: ("AVVMS_END_EFFECTOR", end_effector, 10.0),
+    mavlink.MAVLINK_MSG_ID_AVVMS_DOMAIN_STATUS: ("AVVMS_DOMAIN_STATUS", domain_status, 2.0),
 }
 _ID_BY_NAME = {name: mid for mid, (name, _b, _r) in MESSAGES.items()}
 MAX_RATE_HZ = 1000.0  # the server steps once per control period, so the control rate caps any stream
@@ -279,9 +290,9 @@ class StreamService:
             return None
         name, builder, _hz = entry
         try:
-            if msgid == 435:
+            if msgid == mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES:
                 return available_modes(snap, self.context, index)
-            if msgid == 42:
+            if msgid == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
                 return [mission_current(snap, self.context, self.mission_total)]
             out = builder(snap, self.context)
         except (ValueError, OverflowError, TypeError, struct.error) as e:  # NaN/inf or out-of-range state
@@ -296,7 +307,7 @@ class StreamService:
         out = []
         nxt = self._next[link]
         for msgid, hz in self._rates[link].items():
-            if hz <= 0 or msgid == 435:
+            if hz <= 0 or msgid == mavlink.MAVLINK_MSG_ID_AVAILABLE_MODES:
                 continue
             period, t = 1.0 / hz, nxt.get(msgid)
             if t is not None and t - period <= snap.time_s < t - TIME_TOLERANCE_S:

@@ -1,8 +1,9 @@
 """Mission items as the INT mission protocol carries them, their validation and atomic persistence.
 
 An item keeps MISSION_ITEM_INT's fields: x/y are degE7 in global frames, metres x 1e4 in local frames
-and raw integers in MAV_FRAME_MISSION; z is metres in the frame's altitude reference. The store holds
-one list per mission type (0 mission, 1 fence, 2 rally) and counts versions so the executor sees a change.
+and raw integers in MAV_FRAME_MISSION (`mav_bridge.frames.xy_scale`); z is metres in the frame's altitude
+reference. The store holds one list per mission type (0 mission, 1 fence, 2 rally) and counts versions
+so the executor sees a change.
 """
 
 from __future__ import annotations
@@ -15,58 +16,53 @@ from enum import IntEnum
 from pathlib import Path
 
 from autopilot.persistence import atomic_write_text
+from mav_bridge import dialect
+from mav_bridge.frames import (
+    GLOBAL_FRAMES,
+    Frame,
+    xy_scale,  # noqa: F401 - plan_files imports it from here (lead: repoint it, drop this)
+)
+
+mavlink = dialect.load()
 
 log = logging.getLogger(__name__)
-
-
-class Frame(IntEnum):
-    GLOBAL = 0
-    LOCAL_NED = 1
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-    GLOBAL_TERRAIN_ALT = 10
-    GLOBAL_TERRAIN_ALT_INT = 11
 
 
 class Cmd(IntEnum):
     """Mission item commands we execute."""
 
-    NAV_WAYPOINT = 16
-    NAV_LOITER_TIME = 19
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_SET_MODE = 176
-    DO_CHANGE_SPEED = 178
-    AVVMS_EE_POSE = 46100
+    NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+    NAV_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
+    NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    NAV_LAND = mavlink.MAV_CMD_NAV_LAND
+    NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+    DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+    DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+    AVVMS_EE_POSE = mavlink.MAV_CMD_AVVMS_EE_POSE
 
 
 class MissionResult(IntEnum):
     """MAV_MISSION_RESULT values we answer with."""
 
-    ACCEPTED = 0
-    ERROR = 1
-    UNSUPPORTED_FRAME = 2
-    UNSUPPORTED = 3
-    NO_SPACE = 4
-    INVALID = 5
-    INVALID_PARAM1 = 6
-    INVALID_PARAM2 = 7
-    INVALID_PARAM3 = 8
-    INVALID_PARAM4 = 9
-    INVALID_PARAM5_X = 10
-    INVALID_PARAM6_Y = 11
-    INVALID_PARAM7 = 12
-    INVALID_SEQUENCE = 13
-    DENIED = 14
-    OPERATION_CANCELLED = 15
+    ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+    ERROR = mavlink.MAV_MISSION_ERROR
+    UNSUPPORTED_FRAME = mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    UNSUPPORTED = mavlink.MAV_MISSION_UNSUPPORTED
+    NO_SPACE = mavlink.MAV_MISSION_NO_SPACE
+    INVALID = mavlink.MAV_MISSION_INVALID
+    INVALID_PARAM1 = mavlink.MAV_MISSION_INVALID_PARAM1
+    INVALID_PARAM2 = mavlink.MAV_MISSION_INVALID_PARAM2
+    INVALID_PARAM3 = mavlink.MAV_MISSION_INVALID_PARAM3
+    INVALID_PARAM4 = mavlink.MAV_MISSION_INVALID_PARAM4
+    INVALID_PARAM5_X = mavlink.MAV_MISSION_INVALID_PARAM5_X
+    INVALID_PARAM6_Y = mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    INVALID_PARAM7 = mavlink.MAV_MISSION_INVALID_PARAM7
+    INVALID_SEQUENCE = mavlink.MAV_MISSION_INVALID_SEQUENCE
+    DENIED = mavlink.MAV_MISSION_DENIED
+    OPERATION_CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
 
 
-GLOBAL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT,
-                           Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT})
-LOCAL_FRAMES = frozenset({Frame.LOCAL_NED})
+MISSION_LOCAL_FRAMES = frozenset({Frame.LOCAL_NED})  # the only local frame mission items may use
 POSITION_COMMANDS = frozenset({Cmd.NAV_WAYPOINT, Cmd.NAV_LOITER_TIME, Cmd.NAV_LAND, Cmd.NAV_TAKEOFF})
 MAX_ITEMS = 1000
 
@@ -90,15 +86,6 @@ class MissionItem:
     mission_type: int = 0
 
 
-def xy_scale(frame: int) -> float:
-    """Integer units per float unit of x/y in `frame`: 1e7 (degrees), 1e4 (metres) or 1 (raw)."""
-    if frame in GLOBAL_FRAMES:
-        return 1e7
-    if frame in LOCAL_FRAMES:
-        return 1e4
-    return 1.0
-
-
 def validate_item(item: MissionItem) -> tuple[MissionResult, str]:
     """(ACCEPTED, "") or the MAV_MISSION_RESULT and reason for refusing `item`."""
     try:
@@ -110,9 +97,9 @@ def validate_item(item: MissionItem) -> tuple[MissionResult, str]:
             code = MissionResult.INVALID_PARAM7 if i == 5 else MissionResult(MissionResult.INVALID_PARAM1 + i - 1)
             return code, f"item {item.seq}: param{7 if i == 5 else i} is infinite"
     if cmd in POSITION_COMMANDS or cmd == Cmd.NAV_RETURN_TO_LAUNCH:
-        allowed = GLOBAL_FRAMES | LOCAL_FRAMES | ({Frame.MISSION} if cmd == Cmd.NAV_RETURN_TO_LAUNCH else set())
+        allowed = GLOBAL_FRAMES | MISSION_LOCAL_FRAMES | ({Frame.MISSION} if cmd == Cmd.NAV_RETURN_TO_LAUNCH else set())
     elif cmd == Cmd.AVVMS_EE_POSE:
-        allowed = LOCAL_FRAMES | {Frame.MISSION}
+        allowed = MISSION_LOCAL_FRAMES | {Frame.MISSION}
     else:
         allowed = {Frame.MISSION} | GLOBAL_FRAMES  # DO_ items: position fields unused
     if item.frame not in allowed:
