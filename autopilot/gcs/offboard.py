@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable
 
 from autopilot.gcs.dispatcher import addressed_to_us
-from autopilot.gcs.streams import euler_from_q
+from autopilot.gcs.telemetry import euler_from_q
 from autopilot.vehicle_api import AttitudeSetpoint, Result, Setpoint, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
 from mav_bridge.frames import BODY_FRAMES, GLOBAL_FRAMES, LOCAL_FRAMES, OFFSET_FRAMES, global_to_ned, xy_scale
