@@ -8,6 +8,7 @@ time (s) from the plant's sensor stamps, so every timeout holds at any speed fac
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,11 +37,16 @@ class CommanderStatus:
 
 
 class Commander:
-    """Holds the armed flag, the domain, the active task and a running transition."""
+    """Holds the armed flag, the domain, the active task and a running transition.
+
+    `swim_submerged_fraction()` gives the DOM_SWIM_SUBM parameter, read at each domain request.
+    """
 
     def __init__(self, desc: VehicleDescription, stack: ControlStack, domain: Domain,
-                 transition_settings: TransitionSettings | None = None):
+                 transition_settings: TransitionSettings | None = None, *,
+                 swim_submerged_fraction: Callable[[], float]):
         self.desc = desc
+        self.swim_submerged_fraction = swim_submerged_fraction
         self.stack = stack
         self.domain = domain
         self.armed = False
@@ -84,14 +90,14 @@ class Commander:
         log.info("task %s started", task.name)
 
     def situation(self) -> DomainSituation:
+        """The domain guard's view of the last estimate (`landed` by the one rule)."""
         est = self._estimate
-        contact = bool(est and est.in_contact)
-        return DomainSituation(self.domain, self.transition is not None, contact,
-                               landed=contact, submerged_fraction=est.submerged_fraction if est else 0.0)
+        return DomainSituation.of(self.domain, self.transition is not None, bool(est and est.in_contact),
+                                  est.submerged_fraction if est else 0.0)
 
     def request_domain(self, target: Domain) -> GuardResult:
-        """Start the physical transition to `target` when the guards allow it."""
-        guard = check_transition(target, self.situation())
+        """Start the physical transition to `target` when the domain guard allows it (with DOM_SWIM_SUBM)."""
+        guard = check_transition(target, self.situation(), self.swim_submerged_fraction())
         if not guard.allowed or target == self.domain:
             if not guard.allowed:
                 log.warning("domain change to %s refused: %s", target.name, guard.reason)

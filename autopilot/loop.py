@@ -27,7 +27,7 @@ from autopilot.gcs.tlog import TlogWriter
 from autopilot.hil_client import HilClient
 from autopilot.mission.store import MissionStore
 from autopilot.modes.navigation import Domain
-from autopilot.navigator import Navigator
+from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
 from autopilot.snapshot import battery_of, build_snapshot
@@ -78,7 +78,8 @@ class AutopilotLoop:
         self.params = ParamStore(default_specs(), config.params_path)
         self.stack = ControlStack(desc, dt_s=config.control_period_s,
                                   gains=gains_from_params(self.params, config.control_period_s, config.controller))
-        self.commander = Commander(desc, self.stack, config.domain)
+        self.commander = Commander(desc, self.stack, config.domain,
+                                   swim_submerged_fraction=lambda: self.params.get("DOM_SWIM_SUBM"))
         self._gains_pending = False
         self._controller_kind = config.controller  # --controller (or CTRL_TYPE at start); a CTRL_TYPE set changes it
         self.script = script

@@ -1,6 +1,8 @@
 """Estimate + commander + navigator (+ the plant's battery report) → the `VehicleSnapshot` the GCS reports.
 
-World NED, body FRD; quaternions leave here as w, x, y, z (pinocchio stores x, y, z, w).
+World NED, body FRD; quaternions leave here as w, x, y, z (pinocchio stores x, y, z, w). The end effector's
+pose and twist (world NED, at the EE frame origin) come from one first-order forward-kinematics pass of the
+vehicle + arm model at the estimate's (q, v). "Landed" is the one rule `autopilot.modes.domain.landed`.
 Sensor health is honest: GPS is healthy while the plant reports a fix (not under water), the local
 (vision/DVL-like) position source is present under water (submerged at least DOM_SWIM_SUBM).
 """
@@ -15,10 +17,12 @@ import pinocchio as pin
 from autopilot import vehicle_api as api
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes import navigation as nav
+from autopilot.modes.domain import landed
 from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import TransitionState
+from autopilot.navigation.navigator import Navigator
 from autopilot.stack import StackOutput
-from autopilot.vehicle.rigid_body import end_effector_pose
+from autopilot.vehicle.rigid_body import EE_FRAME
 from mav_bridge.hil import BatteryStatus
 
 UNKNOWN_BATTERY = api.Battery(math.nan, math.nan, math.nan, math.nan)
@@ -35,23 +39,34 @@ def battery_of(status: BatteryStatus | None) -> api.Battery:
     return api.Battery(status.voltage_v, status.current_a, status.consumed_mah, status.remaining)
 
 
-def landed_state(domain: Domain, mode: nav.NavMode, on_ground: bool) -> api.LandedState:
+def end_effector_state(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> api.EndEffectorState:
+    """EE pose and twist (linear, angular; world NED) at configuration q and velocity v (fills `data`)."""
+    frame = model.getFrameId(EE_FRAME)
+    pin.forwardKinematics(model, data, q, v)
+    placement = pin.updateFramePlacement(model, data, frame)
+    twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    quat = pin.Quaternion(placement.rotation)
+    return api.EndEffectorState(_vec(placement.translation), (float(quat.w), float(quat.x), float(quat.y),
+                                float(quat.z)), _vec(twist.linear), _vec(twist.angular))
+
+
+def landed_state(domain: Domain, mode: nav.NavMode, landed_now: bool) -> api.LandedState:
+    """MAV_LANDED_STATE from the domain, the mode and the one landed rule."""
     if domain != Domain.FLY:
         return api.LandedState.ON_GROUND  # wheels or hull: never "in air" for the GCS
-    if on_ground:
+    if landed_now:
         return api.LandedState.TAKEOFF if mode == nav.TAKEOFF else api.LandedState.ON_GROUND
     if mode == nav.TAKEOFF:
         return api.LandedState.TAKEOFF
     return api.LandedState.LANDING if mode == nav.LAND else api.LandedState.IN_AIR
 
 
-def build_snapshot(est: VehicleEstimate, navigator, out: StackOutput | None, battery: api.Battery,
+def build_snapshot(est: VehicleEstimate, navigator: Navigator, out: StackOutput | None, battery: api.Battery,
                    fk_model: pin.Model, fk_data: pin.Data) -> api.VehicleSnapshot:
-    """One step's snapshot (vehicle time `est.t`)."""
-    c = navigator.c
+    """One step's snapshot (vehicle time `est.t`); `fk_model` is the vehicle + arm model, `fk_data` its data."""
+    c = navigator.commander
     q, v = est.state.q, est.state.v
     rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-    ee = end_effector_pose(fk_model, fk_data, q)
     swim_fraction = navigator.params.get("DOM_SWIM_SUBM")
     under_water = est.submerged_fraction >= swim_fraction
     health = api.SensorHealth(gps=bool(est.gps_fix), local_position=under_water,
@@ -66,19 +81,19 @@ def build_snapshot(est: VehicleEstimate, navigator, out: StackOutput | None, bat
                                           1.0 if c.last_transition_state == TransitionState.DONE else 0.0)
     motor = np.zeros(6) if out is None else np.abs(out.motor)
     thrust = np.zeros(6) if out is None else out.thrust_n
-    on_ground = est.in_contact or est.submerged_fraction > 0.0
+    landed_now = landed(c.domain, est.in_contact, est.submerged_fraction)
     intended = navigator.intended_mode()
     ex = navigator.mission
     return api.VehicleSnapshot(
         time_s=est.t, position_ned_m=_vec(q[:3]), velocity_ned_m_s=_vec(rot @ v[:3]),
         q_wxyz=(float(q[6]), float(q[3]), float(q[4]), float(q[5])), angular_velocity_frd_rad_s=_vec(v[3:6]),
         armed=c.armed, domain=c.domain, nav_mode=navigator.mode,
-        landed_state=landed_state(c.domain, navigator.mode, on_ground), ground_contact=est.in_contact,
+        landed_state=landed_state(c.domain, navigator.mode, landed_now), ground_contact=est.in_contact,
         submerged_fraction=float(est.submerged_fraction), home=navigator.home, battery=battery, health=health,
         joints=api.JointStates(_vec(q[7:]), _vec(v[6:]), _vec(est.joint_effort_n_m)),
         drives=api.DriveStates(_vec(est.bevel_rad), _vec(est.motor_speed_rad_s), _vec(thrust),
                                tuple(int(r) for r in est.role)),
-        ee=api.EndEffectorState(_vec(ee[:3]), (float(ee[6]), float(ee[3]), float(ee[4]), float(ee[5]))),
+        ee=end_effector_state(fk_model, fk_data, q, v),
         transition=transition, intended_nav_mode=intended,
         mission_current_seq=ex.current, mission_reached_seq=ex.reached, mission_state=ex.mission_state(),
         throttle=float(np.mean(motor)))

@@ -30,12 +30,24 @@ from autopilot.control.smc import SmcController
 from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import wrap_angle
+from autopilot.modes.transition import DOMAIN_KEYS, wrap_angle
 from autopilot.vehicle.description import VehicleDescription
+from autopilot.vehicle.geometry import unit_axes_frd
 
 log = logging.getLogger(__name__)
 
 CONTROLLERS = ("smc", "pid")
+
+
+def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
+    """Largest body-up force (N) of all units at full thrust with the domain's bevels (FLY or SWIM).
+
+    It is the force of a normalised collective thrust of 1 (OFFBOARD SET_ATTITUDE_TARGET).
+    """
+    drives = desc.drives
+    axes = unit_axes_frd(drives, np.asarray(drives.bevel_for_domain(DOMAIN_KEYS[domain]), float))
+    limits = thrust_limits(drives, "rotor" if domain == Domain.FLY else "thruster")
+    return float(np.sum(limits.max_n * np.maximum(-axes[:, 2], 0.0)))
 
 
 @dataclass

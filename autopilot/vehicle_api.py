@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Protocol
 
+from autopilot.modes.domain import landed
 from autopilot.modes.navigation import Domain, NavMode
 from autopilot.modes.transition import TransitionState
 from mav_bridge.hil import EARTH_RADIUS_M, GeodeticOrigin  # noqa: F401 - EARTH_RADIUS_M re-exported
@@ -160,6 +161,11 @@ class VehicleSnapshot:
     @property
     def geo(self) -> GeoPoint:
         return ned_to_geo(self.home.origin, self.position_ned_m)
+
+    @property
+    def landed(self) -> bool:
+        """The one "landed" rule (`autopilot.modes.domain.landed`) of this snapshot's domain, contact and water."""
+        return landed(self.domain, self.ground_contact, self.submerged_fraction)
 
 
 class Result(IntEnum):

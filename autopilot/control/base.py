@@ -13,6 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
+from autopilot.estimation.base import StateEstimate
+
 log = logging.getLogger(__name__)
 
 
@@ -46,15 +48,6 @@ def quat_error(quat_xyzw: np.ndarray, quat_d_xyzw: np.ndarray) -> tuple[float, n
     norm = np.sqrt(eta * eta + eps @ eps)
     sign = 1.0 if eta >= 0.0 else -1.0
     return sign * eta / norm, sign * eps / norm
-
-
-@dataclass(frozen=True)
-class StateEstimate:
-    """Estimated state: q (13), v (12) as pinocchio (LOCAL body velocities), t in s (vehicle time)."""
-
-    q: np.ndarray
-    v: np.ndarray
-    t: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,8 @@
-"""The `Estimator` interface: one HIL sensor frame in, one `VehicleEstimate` out (vehicle time from the plant)."""
+"""The estimates and the `Estimator` interface: one HIL sensor frame in, one `VehicleEstimate` out.
+
+Vehicle time comes from the plant's sensor stamps. `StateEstimate` is what the controllers read; `VehicleEstimate`
+adds the drive units, contact, submersion, GPS and battery that modes, navigation and the GCS read.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +11,16 @@ from typing import Protocol
 
 import numpy as np
 
-from autopilot.control.base import StateEstimate
 from mav_bridge.hil import BatteryStatus, SensorFrame
+
+
+@dataclass(frozen=True)
+class StateEstimate:
+    """Estimated state: q (13), v (12) as pinocchio (LOCAL body velocities), t in s (vehicle time)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    t: float = 0.0
 
 
 @dataclass(frozen=True)

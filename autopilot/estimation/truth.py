@@ -11,9 +11,9 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import pinocchio as pin
 
-from autopilot.control.base import StateEstimate, quat_to_matrix
-from autopilot.estimation.base import VehicleEstimate
+from autopilot.estimation.base import StateEstimate, VehicleEstimate
 from mav_bridge.hil import BatteryStatus, GeodeticOrigin, GroundTruth, Odometry, SensorFrame
 
 log = logging.getLogger(__name__)
@@ -77,7 +77,8 @@ class TruthEstimator:
         p_ned = self.home.to_ned(truth.lat_deg, truth.lon_deg, truth.alt_m)
         if quat_xyzw is None or not np.all(np.isfinite(p_ned)):
             return None
-        v_body = quat_to_matrix(quat_xyzw).T @ np.asarray(truth.vel_ned_m_s, dtype=float)
+        x, y, z, w = quat_xyzw
+        v_body = pin.Quaternion(w, x, y, z).toRotationMatrix().T @ np.asarray(truth.vel_ned_m_s, dtype=float)
         return p_ned, quat_xyzw, v_body, np.asarray(truth.rates_frd, dtype=float)
 
     @staticmethod

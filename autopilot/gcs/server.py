@@ -21,9 +21,9 @@ from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.mission.store import MissionStore
-from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor
+from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor, failsafe_settings
 from autopilot.modes.navigation import HOLD, Domain, MainMode
-from autopilot.params.store import ParamStore, default_specs, failsafe_settings
+from autopilot.params.store import ParamStore, default_specs
 from autopilot.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
 

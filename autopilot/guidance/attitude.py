@@ -2,7 +2,8 @@
 
 FLY and SWIM: the controller tracks the attitude (its moment rows); the body force is the commanded thrust,
 F_body = (0, 0, -thrust * max_collective) for the normalised collective `thrust` (FLY 0..1; SWIM -1..1,
-negative dives), or thrust_body * max_collective per axis when the client sends body thrust. The position
+negative dives; `max_collective` in N is given by the caller, e.g. `autopilot.stack.max_collective_n`),
+or thrust_body * max_collective per axis when the client sends body thrust. The position
 reference follows the vehicle (no position feedback) so the thrust alone moves it, as on a multirotor.
 Without a thrust (throttle ignored) the controller's own force holds the altitude/depth of the start.
 An ignored attitude integrates the body rates from the current attitude reference. World NED, body FRD,
@@ -15,24 +16,12 @@ import math
 
 import numpy as np
 
-from autopilot.allocation.effectiveness import thrust_limits
 from autopilot.control.base import Reference, quat_to_matrix
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DOMAIN_KEYS
-from autopilot.vehicle.description import VehicleDescription
-from autopilot.vehicle.geometry import unit_axes_frd
 from autopilot.vehicle_api import AttitudeSetpoint
 
 ZEROS3, ZEROS6 = np.zeros(3), np.zeros(6)
-
-
-def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
-    """Largest body-up force (N) of all units at full thrust with the domain's bevels: the thrust = 1 force."""
-    drives = desc.drives
-    axes = unit_axes_frd(drives, np.asarray(drives.bevel_for_domain(DOMAIN_KEYS[domain]), float))
-    limits = thrust_limits(drives, "rotor" if domain == Domain.FLY else "thruster")
-    return float(np.sum(limits.max_n * np.maximum(-axes[:, 2], 0.0)))
 
 
 def _integrate(quat_xyzw: np.ndarray, w_body: np.ndarray, dt_s: float) -> np.ndarray:

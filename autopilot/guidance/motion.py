@@ -1,4 +1,4 @@
-"""Tasks the navigator builds from commands: point-to-point moves, turns, descents, moving set-points, EE poses.
+"""Tasks the navigation plans build: point-to-point moves, turns, descents and moving set-points.
 
 World NED, body FRD, configuration q (13) as in `autopilot.vehicle.rigid_body`; vehicle time in s.
 A move is a clamped cubic between two poses (zero speed at both ends), timed so its peak speed
@@ -8,35 +8,20 @@ A move is a clamped cubic between two poses (zero speed at both ends), timed so 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from autopilot.control.base import Reference
-from autopilot.guidance.legs import Leg
-from autopilot.guidance.tasks import EndEffectorTask, JointTrajectoryTask, VehicleTrajectoryTask, yaw_of
+from autopilot.guidance.tasks import VehicleTrajectoryTask, level_quaternion, yaw_of
 from autopilot.modes.navigation import Domain
-from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
+from autopilot.trajectory.orientation import PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle_api import Setpoint, StickInput
-
-if TYPE_CHECKING:
-    from autopilot.navigator import Navigator
 
 PEAK_OVER_MEAN = 1.5
 MIN_MOVE_S = 1.0
 TURN_RATE_RAD_S = 0.5
-ARM_DEPLOY_S = 5.0
-EE_SPEED_M_S = 0.1
-# A working arm pose under the hull (the paper scenario's, 0.43 rad from every limit); EE moves start here.
-Q_WORK = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)
-POSTURE_GAIN = 0.5
 ZEROS6 = np.zeros(6)
-
-
-def _level(yaw: float) -> np.ndarray:
-    return np.array([0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)])
 
 
 def move_task(q_here: np.ndarray, target: np.ndarray, yaw_rad: float, speed_m_s: float, t0_s: float,
@@ -132,41 +117,8 @@ class SetpointTask:
             self.yaw += self.yaw_rate * dt_s
 
     def reference(self, t_s: float) -> Reference:
-        return Reference.from_world(self.p, self._v_ref, np.zeros(3), _level(self.yaw), np.zeros(3), np.zeros(3),
-                                    self.q_arm, ZEROS6, ZEROS6)
+        return Reference.from_world(self.p, self._v_ref, np.zeros(3), level_quaternion(self.yaw), np.zeros(3),
+                                    np.zeros(3), self.q_arm, ZEROS6, ZEROS6)
 
     def done(self, t_s: float) -> bool:
         return False
-
-
-def ee_pose_legs(nav: Navigator, position_ned: np.ndarray, rpy_rad: np.ndarray, duration_s: float) -> list:
-    """Legs of MAV_CMD_AVVMS_EE_POSE (SWIM): unfold the arm to Q_WORK if it is not there, then move the EE.
-
-    The EE path is a straight line + SLERP from the current EE pose, through the two-stage IK (MATH.md §5, §7)
-    with the vehicle free to move (so a target out of the arm's reach moves the vehicle).
-    """
-    from autopilot.ik.solver import IkSolver
-    from autopilot.vehicle.rigid_body import end_effector_pose
-
-    ik = nav.ik_model()
-    q_work = np.array(Q_WORK)
-
-    def deploy(est):
-        q = est.state.q
-        if np.max(np.abs(q[7:] - q_work)) < 0.1:
-            return None
-        joints = SplineTrajectory(np.array([0.0, ARM_DEPLOY_S]), np.vstack([q[7:], q_work]))
-        return JointTrajectoryTask(joints, np.r_[q[:3], _level(yaw_of(q[3:7]))], est.t, "deploy")
-
-    def move(est):
-        q0 = nav.c.task.reference(est.t).q.copy() if nav.c.task is not None else est.state.q.copy()
-        ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
-        rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
-        rot1 = pin.rpy.rpyToMatrix(*rpy_rad)
-        dist = float(np.linalg.norm(position_ned - ee0[:3]))
-        duration = duration_s if duration_s > 0 else max(dist / EE_SPEED_M_S, 3.0)
-        times = np.array([0.0, duration])
-        traj = PoseTrajectory(SplineTrajectory(times, np.vstack([ee0[:3], position_ned])),
-                              SlerpTrajectory(times, np.stack([rot0, rot1])))
-        return EndEffectorTask(traj, IkSolver(ik, q0, "wpi+exact"), est.t, nav.dt_s, name="ee_pose")
-    return [Leg(deploy), Leg(move)]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum, IntEnum
+from typing import Protocol
 
 
 class FailsafeAction(IntEnum):
@@ -38,6 +39,22 @@ class FailsafeSettings:
     battery_low_fraction: float = 0.15
     battery_critical_fraction: float = 0.07
     battery_action: FailsafeAction = FailsafeAction.RTL
+
+
+class ParamReader(Protocol):
+    """Anything that reads a parameter value by name (the `ParamStore`)."""
+
+    def get(self, name: str) -> float: ...
+
+
+def failsafe_settings(params: ParamReader) -> FailsafeSettings:
+    """The failsafe parameters as `FailsafeSettings` (timeouts in vehicle seconds)."""
+    return FailsafeSettings(
+        gcs_loss_timeout_s=params.get("COM_DL_LOSS_T"), gcs_loss_action=FailsafeAction(int(params.get("NAV_DLL_ACT"))),
+        offboard_loss_timeout_s=params.get("COM_OF_LOSS_T"),
+        offboard_loss_action=FailsafeAction(int(params.get("COM_OBL_ACT"))),
+        battery_low_fraction=params.get("BAT_LOW_THR"), battery_critical_fraction=params.get("BAT_CRIT_THR"),
+        battery_action=FailsafeAction(int(params.get("COM_LOW_BAT_ACT"))))
 
 
 @dataclass(frozen=True)

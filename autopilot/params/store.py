@@ -170,18 +170,6 @@ class ParamStore:
                 self._values[name] = float(value)
 
 
-def failsafe_settings(store: ParamStore):
-    """The failsafe parameters as `FailsafeSettings` (timeouts in vehicle seconds)."""
-    from autopilot.modes.failsafe import FailsafeAction, FailsafeSettings
-
-    return FailsafeSettings(
-        gcs_loss_timeout_s=store.get("COM_DL_LOSS_T"), gcs_loss_action=FailsafeAction(int(store.get("NAV_DLL_ACT"))),
-        offboard_loss_timeout_s=store.get("COM_OF_LOSS_T"),
-        offboard_loss_action=FailsafeAction(int(store.get("COM_OBL_ACT"))),
-        battery_low_fraction=store.get("BAT_LOW_THR"), battery_critical_fraction=store.get("BAT_CRIT_THR"),
-        battery_action=FailsafeAction(int(store.get("COM_LOW_BAT_ACT"))))
-
-
 _R, _I = ParamType.REAL32, ParamType.INT32
 _ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
 

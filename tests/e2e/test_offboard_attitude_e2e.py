@@ -12,8 +12,8 @@ import time
 
 import pytest
 
-from autopilot.guidance.attitude import max_collective_n
 from autopilot.modes.navigation import Domain, decode_custom_mode
+from autopilot.stack import max_collective_n
 from autopilot.vehicle.loader import load_description
 from tests.e2e.conftest import Gcs, start_stack
 

@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control.base import StateEstimate
-from autopilot.estimation.base import VehicleEstimate
-from autopilot.guidance.attitude import AttitudeTask, max_collective_n
+from autopilot.estimation.base import StateEstimate, VehicleEstimate
+from autopilot.guidance.attitude import AttitudeTask
 from autopilot.guidance.tasks import yaw_of
 from autopilot.modes.navigation import Domain
-from autopilot.stack import ControlStack
+from autopilot.stack import ControlStack, max_collective_n
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle_api import AttitudeSetpoint
 

@@ -1,0 +1,1 @@
+"""Navigation: the mode machine over the commander, its plans, preconditions and set-point switching."""
