@@ -106,8 +106,7 @@ class Navigator:
 
     # --- VehicleCommander ---------------------------------------------------------------------------------
     def arm(self, force: bool) -> Outcome:
-        refusal = pre.arm_refusal(self.est, self.prearm_failure(), force)
-        if refusal is not None:
+        if (refusal := pre.arm_refusal(self.est, self.prearm_failure(), force)) is not None:
             return refusal
         guard = self.commander.arm()
         if not guard.allowed:
@@ -118,8 +117,7 @@ class Navigator:
         return Outcome.accepted()
 
     def disarm(self, force: bool) -> Outcome:
-        refusal = pre.disarm_refusal(self.commander.domain, self.est, force)
-        if refusal is not None:
+        if (refusal := pre.disarm_refusal(self.commander.domain, self.est, force)) is not None:
             return refusal
         self.commander.disarm()
         self.legs.clear()
@@ -161,16 +159,14 @@ class Navigator:
 
     def takeoff(self, altitude_m: float) -> Outcome:
         c = self.commander
-        refusal = pre.takeoff_refusal(c.domain, c.armed, c.transition is not None)
-        if refusal is not None:
+        if (refusal := pre.takeoff_refusal(c.domain, c.armed, c.transition is not None)) is not None:
             return refusal
         self._enter(nav.TAKEOFF)
         self.run_legs(plans.takeoff_legs(self.plan_context(), altitude_m), lambda: self._enter(nav.HOLD))
         return Outcome.accepted()
 
     def land(self) -> Outcome:
-        refusal = pre.land_refusal(self.commander.domain)
-        if refusal is not None:
+        if (refusal := pre.land_refusal(self.commander.domain)) is not None:
             return refusal
         self._enter(nav.LAND)
         self.run_legs([plans.land_leg(self.plan_context())], self._landed)
@@ -184,8 +180,7 @@ class Navigator:
         self._enter(nav.HOLD)
 
     def rtl(self) -> Outcome:
-        refusal = pre.armed_refusal("return", self.commander.armed)
-        if refusal is not None:
+        if (refusal := pre.armed_refusal("return", self.commander.armed)) is not None:
             return refusal
         self._enter(nav.RTL)
         after = self._landed if self.commander.domain == Domain.FLY else lambda: self._enter(nav.HOLD)
@@ -193,8 +188,7 @@ class Navigator:
         return Outcome.accepted()
 
     def reposition(self, target: RepositionTarget) -> Outcome:
-        refusal = pre.armed_refusal("reposition", self.commander.armed)
-        if refusal is not None:
+        if (refusal := pre.armed_refusal("reposition", self.commander.armed)) is not None:
             return refusal
         if math.isfinite(target.speed_m_s) and target.speed_m_s > 0:
             self.speed_m_s = target.speed_m_s
@@ -223,8 +217,7 @@ class Navigator:
     def start_mission(self, first: int, last: int) -> Outcome:
         if self.mission.count() == 0:
             return Outcome.denied("no mission uploaded")
-        refusal = pre.armed_refusal("mission start", self.commander.armed)
-        if refusal is not None:
+        if (refusal := pre.armed_refusal("mission start", self.commander.armed)) is not None:
             return refusal
         self._enter(nav.MISSION)
         self.mission.start(first, last)
@@ -234,8 +227,7 @@ class Navigator:
         return self.mission.set_current(seq)
 
     def ee_pose(self, position_ned_m, rpy_rad, duration_s: float) -> Outcome:
-        refusal = pre.ee_refusal(self.commander.domain, self.commander.armed)
-        if refusal is not None:
+        if (refusal := pre.ee_refusal(self.commander.domain, self.commander.armed)) is not None:
             return refusal
         self._enter(nav.HOLD)
         legs = plans.ee_pose_legs(self.plan_context(), self.ik_model(), self._tracked_q, position_ned_m, rpy_rad,
@@ -244,8 +236,7 @@ class Navigator:
         return Outcome.accepted()
 
     def reboot(self) -> Outcome:
-        refusal = pre.reboot_refusal(self.commander.armed)
-        if refusal is not None:
+        if (refusal := pre.reboot_refusal(self.commander.armed)) is not None:
             return refusal
         self.legs.clear()
         self.mode = nav.HOLD
