@@ -15,11 +15,12 @@ import numpy as np
 
 from autopilot.control.base import Reference
 from autopilot.estimation.base import VehicleEstimate
-from autopilot.guidance.tasks import HoldTask, Task, level_quaternion, yaw_of
+from autopilot.guidance.tasks import HoldTask, Task, level_quaternion
 from autopilot.modes.domain import DomainSituation, GuardResult, check_transition
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DOMAIN_KEYS, DomainTransition, TransitionSettings, TransitionState
+from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState
 from autopilot.stack import ControlStack, StackOutput
+from autopilot.vehicle.angles import yaw_of
 from autopilot.vehicle.description import VehicleDescription
 
 log = logging.getLogger(__name__)
@@ -104,8 +105,8 @@ class Commander:
             return guard
         est = self._estimate
         drives = self.desc.drives
-        self.transition = DomainTransition(self.domain, target, drives.bevel_for_domain(DOMAIN_KEYS[self.domain]),
-                                           drives.bevel_for_domain(DOMAIN_KEYS[target]), est.t,
+        self.transition = DomainTransition(self.domain, target, drives.bevel_for_domain(self.domain),
+                                           drives.bevel_for_domain(target), est.t,
                                            self.transition_settings)
         log.info("domain transition %s -> %s started", self.domain.name, target.name)
         return guard
@@ -115,7 +116,7 @@ class Commander:
         """Advance transitions and tasks, then run the control stack; returns the output and reference."""
         self._estimate = est
         t = est.t
-        bevel_target = self.desc.drives.bevel_for_domain(DOMAIN_KEYS[self.domain])
+        bevel_target = self.desc.drives.bevel_for_domain(self.domain)
         if self.transition is not None:
             state = self.transition.update(t, est.bevel_rad)
             if state != TransitionState.IN_PROGRESS:
@@ -128,7 +129,7 @@ class Commander:
                 self.transition = None
                 self.stack.reset()
                 self.hold_here()
-                bevel_target = self.desc.drives.bevel_for_domain(DOMAIN_KEYS[self.domain])
+                bevel_target = self.desc.drives.bevel_for_domain(self.domain)
         if self.task is None:
             self.hold_here()
         reference = self.task.reference(t)

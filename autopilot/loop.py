@@ -35,6 +35,7 @@ from autopilot.stack import ControlStack
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model, end_effector_pose
 from autopilot.vehicle_api import GeoPoint
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin, SensorFrame
 
 log = logging.getLogger(__name__)
@@ -57,8 +58,8 @@ class AutopilotConfig:
     sysid: int = 1
     domain: Domain = Domain.DRIVE
     controller: str = "smc"
-    control_period_s: float = 0.008
-    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    control_period_s: float = DEFAULT_CONTROL_PERIOD_S
+    home: tuple[float, float, float] = DEFAULT_HOME
     record_path: Path | None = None
     exit_when_done: bool = False
     gcs_links: list = field(default_factory=list)  # autopilot.gcs.dispatcher.LinkSpec; empty: no GCS side
@@ -86,7 +87,7 @@ class AutopilotLoop:
         self.recorder = Recorder(config.record_path) if config.record_path else None
         self._fk_model = build_model(desc)
         self._fk_data = self._fk_model.createData()
-        self._idle = (np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
+        self._idle = (np.zeros(6), desc.drives.bevel_for_domain(Domain.DRIVE), np.zeros(6))
         self.navigator = Navigator(self.commander, self.params, MissionStore(config.mission_path),
                                    GeoPoint(*config.home), config.control_period_s)
         self.gcs: GcsServer | None = None

@@ -30,7 +30,7 @@ from autopilot.control.smc import SmcController
 from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DOMAIN_KEYS, wrap_angle
+from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.geometry import unit_axes_frd
 
@@ -45,7 +45,7 @@ def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
     It is the force of a normalised collective thrust of 1 (OFFBOARD SET_ATTITUDE_TARGET).
     """
     drives = desc.drives
-    axes = unit_axes_frd(drives, np.asarray(drives.bevel_for_domain(DOMAIN_KEYS[domain]), float))
+    axes = unit_axes_frd(drives, np.asarray(drives.bevel_for_domain(domain), float))
     limits = thrust_limits(drives, "rotor" if domain == Domain.FLY else "thruster")
     return float(np.sum(limits.max_n * np.maximum(-axes[:, 2], 0.0)))
 
@@ -67,7 +67,7 @@ class ControlStack:
     """Owns one controller per domain and the allocator; `step` is the hot path. `rebuild(gains)` swaps the
     controllers (new gains or SMC/PID) reusing the nominal models; the autopilot does it only while disarmed."""
 
-    def __init__(self, desc: VehicleDescription, *, controller: str = "smc", dt_s: float = 0.008,
+    def __init__(self, desc: VehicleDescription, *, controller: str = "smc", dt_s: float,
                  pid: PidParams | None = None, gains: ControllerGains | None = None):
         if gains is None:
             gains = ControllerGains.defaults(controller, dt_s)

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.base import Reference, StateEstimate, quat_to_matrix
+from autopilot.control.base import Reference, quat_to_matrix
 from autopilot.dynamics.nominal import NominalModel, law_terms
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.angles import wrap_angle, yaw_of_rotation
 from autopilot.vehicle.description import DrivesDescription
 

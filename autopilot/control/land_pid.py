@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_to_matrix
+from autopilot.control.base import ControlOutput, Reference, finite_state, quat_to_matrix
 from autopilot.control.land import ArmHold, TyreParams, WheelRealisation, elapsed_s, planar_errors
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.description import DrivesDescription
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state
+from autopilot.control.base import ControlOutput, Reference, finite_state
 from autopilot.control.land import (
     ArmHold,
     TyreParams,
@@ -35,6 +35,7 @@ from autopilot.control.land import (
     planar_errors,
 )
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.description import DrivesDescription
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, finite_state, quat_error, quat_to_matrix
+from autopilot.control.base import ControlOutput, Reference, finite_state, quat_error, quat_to_matrix
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms
+from autopilot.estimation.base import StateEstimate
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 

@@ -19,7 +19,6 @@ from autopilot.modes.domain import DomainSituation, check_transition
 from autopilot.params.store import ParamStore
 from autopilot.vehicle_api import (
     GeoPoint,
-    LandedState,
     Outcome,
     RepositionTarget,
     Result,
@@ -71,8 +70,7 @@ def _set_mode_to(ctx: HandlerContext, mode: nav.NavMode, domain: nav.Domain | No
         return Outcome.denied("OFFBOARD needs a recent setpoint first")
     if domain is not None and domain != snap.domain:
         busy = snap.transition is not None and snap.transition.state == TransitionState.IN_PROGRESS
-        situation = DomainSituation(snap.domain, busy, snap.ground_contact, snap.landed_state == LandedState.ON_GROUND,
-                                    snap.submerged_fraction)
+        situation = DomainSituation.of(snap.domain, busy, snap.ground_contact, snap.submerged_fraction)
         guard = check_transition(domain, situation, ctx.params.get("DOM_SWIM_SUBM"))
         if not guard.allowed:
             return Outcome(Result.TEMPORARILY_REJECTED if guard.temporary else Result.DENIED, guard.reason)

@@ -15,6 +15,7 @@ from pymavlink import mavutil
 
 from autopilot.gcs.tlog import TlogWriter
 from mav_bridge import dialect
+from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
 from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse_url
 
 log = logging.getLogger(__name__)
@@ -50,7 +51,7 @@ def bridge_rates(control_rate_hz: float) -> dict[str, float]:
 
 def default_link_specs(gcs: str = DEFAULT_GCS, api: str = DEFAULT_API, bridge: str = DEFAULT_BRIDGE_OUT,
                        extra: tuple[str, ...] = (), instance: int = 0,
-                       control_rate_hz: float = 125.0) -> list[LinkSpec]:
+                       control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ) -> list[LinkSpec]:
     """The autopilot's endpoints from the `--gcs/--api/--bridge-out/--mavlink-out` flags, +instance on every port."""
     def url(u: str) -> str:
         return str(parse_url(u).with_port_offset(instance))

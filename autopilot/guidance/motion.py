@@ -12,10 +12,11 @@ import math
 import numpy as np
 
 from autopilot.control.base import Reference
-from autopilot.guidance.tasks import VehicleTrajectoryTask, level_quaternion, yaw_of
+from autopilot.guidance.tasks import VehicleTrajectoryTask, level_quaternion
 from autopilot.modes.navigation import Domain
 from autopilot.trajectory.orientation import PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
+from autopilot.vehicle.angles import wrap_angle, yaw_of
 from autopilot.vehicle_api import Setpoint, StickInput
 
 PEAK_OVER_MEAN = 1.5
@@ -30,7 +31,7 @@ def move_task(q_here: np.ndarray, target: np.ndarray, yaw_rad: float, speed_m_s:
     p0 = q_here[:3].copy()
     target = np.where(np.isfinite(target), target, p0)
     yaw0 = yaw_of(q_here[3:7])
-    yaw1 = yaw0 if not math.isfinite(yaw_rad) else yaw0 + (yaw_rad - yaw0 + math.pi) % (2 * math.pi) - math.pi
+    yaw1 = yaw0 if not math.isfinite(yaw_rad) else yaw0 + wrap_angle(yaw_rad - yaw0)
     dist = float(np.linalg.norm(target - p0))
     duration = max(PEAK_OVER_MEAN * dist / max(speed_m_s, 1e-3), PEAK_OVER_MEAN * abs(yaw1 - yaw0) / TURN_RATE_RAD_S,
                    MIN_MOVE_S)
@@ -111,7 +112,7 @@ class SetpointTask:
         self.p = self.p + step
         self._v_ref = step / dt_s
         if math.isfinite(self.yaw_target):
-            err = (self.yaw_target - self.yaw + math.pi) % (2 * math.pi) - math.pi
+            err = wrap_angle(self.yaw_target - self.yaw)
             self.yaw += float(np.clip(err, -TURN_RATE_RAD_S * dt_s, TURN_RATE_RAD_S * dt_s))
         else:
             self.yaw += self.yaw_rate * dt_s

@@ -26,12 +26,6 @@ class Task(Protocol):
     def done(self, t_s: float) -> bool: ...
 
 
-def yaw_of(quat_xyzw: np.ndarray) -> float:
-    """Heading (rad) of a body->NED quaternion (x, y, z, w)."""
-    x, y, z, w = quat_xyzw
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
-
-
 def level_quaternion(yaw_rad: float) -> np.ndarray:
     """Quaternion (x, y, z, w) of roll = pitch = 0 and the given heading."""
     return np.array([0.0, 0.0, np.sin(yaw_rad / 2.0), np.cos(yaw_rad / 2.0)])

@@ -22,13 +22,14 @@ import numpy as np
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.guidance.legs import Leg
 from autopilot.ik.wpi import IkModel
-from autopilot.mission.store import GLOBAL_FRAMES, Cmd, MissionItem, MissionStore
+from autopilot.mission.store import Cmd, MissionItem, MissionStore
 from autopilot.modes.domain import GuardResult
 from autopilot.modes.navigation import Domain
 from autopilot.navigation import plans
 from autopilot.navigation.plans import PlanContext
 from autopilot.navigation.preconditions import ee_refusal, land_refusal, takeoff_refusal
-from autopilot.vehicle_api import GeoPoint, Home, MissionState, Outcome, geo_to_ned
+from autopilot.vehicle_api import Home, MissionState, Outcome
+from mav_bridge.frames import mission_item_to_ned
 
 log = logging.getLogger(__name__)
 
@@ -149,19 +150,8 @@ class MissionExecutor:
     # --- items ---------------------------------------------------------------------------------------------
     @staticmethod
     def _target(item: MissionItem, est: VehicleEstimate, home: Home) -> np.ndarray:
-        """The item's x/y/z as local NED (m); lat/lon 0 (or NaN) keep the current horizontal position."""
-        if item.frame in GLOBAL_FRAMES:
-            if item.x == 0 and item.y == 0:
-                n, e = est.position_ned[:2]
-                geo = None
-            else:
-                geo = (item.x / 1e7, item.y / 1e7)
-            rel = item.frame not in (0, 5)
-            alt = (home.geo.alt_m + item.z) if rel else item.z
-            if geo is None:
-                return np.array([n, e, home.origin.alt_m - alt])
-            return np.array(geo_to_ned(home.origin, GeoPoint(geo[0], geo[1], alt)))
-        return np.array([item.x / 1e4, item.y / 1e4, item.z])
+        """The item's x/y/z as local NED (m); lat/lon 0 keep the current horizontal position."""
+        return mission_item_to_ned(item.frame, item.x, item.y, item.z, home.origin, home.geo.alt_m, est.position_ned)
 
     def _begin(self, item: MissionItem, est: VehicleEstimate, ctx: MissionContext) -> ItemDone | None:
         """Start `item`; returns its done-predicate (None when the mission paused on it)."""

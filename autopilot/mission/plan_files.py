@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot.mission.store import MissionItem, xy_scale
+from autopilot.mission.store import MissionItem
+from mav_bridge.frames import xy_scale
 
 WPL_HEADER = "QGC WPL 110"
 

@@ -20,7 +20,6 @@ from mav_bridge import dialect
 from mav_bridge.frames import (
     GLOBAL_FRAMES,
     Frame,
-    xy_scale,  # noqa: F401 - plan_files imports it from here (lead: repoint it, drop this)
 )
 
 mavlink = dialect.load()

@@ -14,8 +14,7 @@ from enum import IntEnum
 import numpy as np
 
 from autopilot.modes.navigation import Domain
-
-DOMAIN_KEYS = {Domain.DRIVE: "drive", Domain.FLY: "fly", Domain.SWIM: "swim"}
+from autopilot.vehicle.angles import wrap_angle
 
 
 class TransitionState(IntEnum):
@@ -25,11 +24,6 @@ class TransitionState(IntEnum):
     IN_PROGRESS = 1
     DONE = 2
     FAILED = 3
-
-
-def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi)."""
-    return (np.asarray(angle_rad) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @dataclass(frozen=True)

@@ -23,13 +23,13 @@ from autopilot.guidance.tasks import (
     HoldTask,
     JointTrajectoryTask,
     level_quaternion,
-    yaw_of,
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import IkModel
 from autopilot.modes.navigation import Domain
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
+from autopilot.vehicle.angles import wrap_angle, yaw_of
 from autopilot.vehicle.rigid_body import end_effector_pose
 
 CLIMB_SPEED_M_S = 0.8
@@ -108,7 +108,7 @@ def goto_legs(ctx: PlanContext, target_ned_m: np.ndarray, yaw_rad: float = math.
         return float(math.atan2(d[1], d[0])) if np.hypot(*d) > 0.3 else yaw_of(est.state.q[3:7])
 
     def turn(est: VehicleEstimate):
-        err = (heading(est) - yaw_of(est.state.q[3:7]) + math.pi) % (2 * math.pi) - math.pi
+        err = wrap_angle(heading(est) - yaw_of(est.state.q[3:7]))
         return turn_task(q_here(ctx, est), heading(est), est.t) if abs(err) > TURN_FIRST_RAD else None
 
     def drive(est: VehicleEstimate):

@@ -8,7 +8,7 @@ from autopilot.commander import Commander
 from autopilot.guidance.motion import move_task
 from autopilot.guidance.tasks import HoldTask, VehicleTrajectoryTask
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DOMAIN_KEYS, TransitionSettings, TransitionState
+from autopilot.modes.transition import TransitionSettings, TransitionState
 from tests.autopilot.navigation.harness import DESC, DT_S, FakeStack, level_q, make_estimate
 
 
@@ -18,7 +18,7 @@ def commander(domain: Domain = Domain.DRIVE, swim: float = 0.5, **kw) -> tuple[C
 
 
 def bevel(domain: Domain) -> np.ndarray:
-    return np.asarray(DESC.drives.bevel_for_domain(DOMAIN_KEYS[domain]), float)
+    return np.asarray(DESC.drives.bevel_for_domain(domain), float)
 
 
 def test_arm_needs_an_estimate_then_holds_where_it_is():

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from autopilot.control.base import ControlOutput, Reference, StateEstimate, quat_error
+from autopilot.control.base import ControlOutput, Reference, quat_error
 from autopilot.dynamics.nominal import NominalModel, forward_dynamics
+from autopilot.estimation.base import StateEstimate
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import integrator
 

@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from autopilot.control.base import Reference, StateEstimate
+from autopilot.control.base import Reference
 from autopilot.control.land import WheelRealisation
 from autopilot.control.land_pid import LandPidController
 from autopilot.control.land_smc import LandSmcController
 from autopilot.dynamics.nominal import build_nominal_model, inertia_diagonal, law_terms
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.control.base import Reference, StateEstimate
+from autopilot.control.base import Reference
 from autopilot.control.pid import PidController, PidParams, pid_error
 from autopilot.dynamics.nominal import build_nominal_model, law_terms
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S

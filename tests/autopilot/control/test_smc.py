@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.control.base import Reference, StateEstimate, quat_error
+from autopilot.control.base import Reference, quat_error
 from autopilot.control.pid import PidController
 from autopilot.control.smc import SmcController, reference_velocity, smc_params_for
 from autopilot.dynamics.nominal import build_nominal_model, inverse_dynamics
+from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S

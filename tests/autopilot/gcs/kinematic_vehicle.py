@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.mission.store import GLOBAL_FRAMES, Cmd, MissionStore
+from autopilot.mission.store import Cmd, MissionStore
 from autopilot.modes import navigation as nav
 from autopilot.modes.navigation import Domain, NavMode
 from autopilot.params.store import ParamStore
@@ -29,6 +29,7 @@ from autopilot.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
+from mav_bridge.frames import mission_item_to_ned
 
 TRANSITION_S = 1.0
 DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
@@ -180,11 +181,7 @@ class KinematicVehicle:
         return dist - step <= self.params.get("NAV_ACC_RAD") * 0.2
 
     def _item_target(self, it) -> list[float]:
-        if it.frame in GLOBAL_FRAMES:
-            rel = it.frame not in (0, 5)
-            alt = self.home.geo.alt_m + it.z if rel else it.z
-            return list(geo_to_ned(self.home.origin, GeoPoint(it.x / 1e7, it.y / 1e7, alt)))
-        return [it.x / 1e4, it.y / 1e4, it.z]
+        return mission_item_to_ned(it.frame, it.x, it.y, it.z, self.home.origin, self.home.geo.alt_m, self.pos).tolist()
 
     def _run_mission(self, dt: float) -> None:
         items = self.missions.items()

@@ -10,11 +10,12 @@ import pytest
 
 from autopilot.estimation.base import StateEstimate, VehicleEstimate
 from autopilot.guidance.attitude import AttitudeTask
-from autopilot.guidance.tasks import yaw_of
 from autopilot.modes.navigation import Domain
 from autopilot.stack import ControlStack, max_collective_n
+from autopilot.vehicle.angles import yaw_of
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle_api import AttitudeSetpoint
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
 DESC = load_description()
 NAN3 = (math.nan,) * 3
@@ -67,7 +68,7 @@ def test_attitude_ignored_integrates_the_body_rates():
 
 
 def test_stack_commands_the_collective_and_controls_the_moment():
-    stack = ControlStack(DESC, dt_s=0.008)
+    stack = ControlStack(DESC, dt_s=DEFAULT_CONTROL_PERIOD_S)
     task = AttitudeTask(_q0(), max_collective_n(DESC, Domain.FLY), Domain.FLY)
     yaw = math.radians(30)
     task.set_target(AttitudeSetpoint((math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)), NAN3, 0.6))

@@ -3,7 +3,8 @@
 import numpy as np
 
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState, wrap_angle
+from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState
+from autopilot.vehicle.angles import wrap_angle
 
 
 def _servo(beta, target, rate, dt):

@@ -14,7 +14,6 @@ from autopilot.commander import Commander
 from autopilot.estimation.base import StateEstimate, VehicleEstimate
 from autopilot.mission.store import MissionStore
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DOMAIN_KEYS
 from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.stack import StackOutput
@@ -49,7 +48,7 @@ class FakeStack:
 def make_estimate(q: np.ndarray, t: float, domain: Domain = Domain.DRIVE, *, contact: bool = True,
                   submerged: float = 0.0, gps: bool = True, bevel: np.ndarray | None = None,
                   v: np.ndarray | None = None) -> VehicleEstimate:
-    bevel = DESC.drives.bevel_for_domain(DOMAIN_KEYS[domain]) if bevel is None else bevel
+    bevel = DESC.drives.bevel_for_domain(domain) if bevel is None else bevel
     return VehicleEstimate(StateEstimate(np.asarray(q, float), np.zeros(12) if v is None else v, t),
                            np.asarray(bevel, float), np.zeros(6), (0,) * 6, 0b111111 if contact else 0,
                            np.zeros(6), submerged, np.zeros(6), gps, np.zeros(3))
@@ -76,7 +75,7 @@ class PointVehicle:
         self.commander.start_task = lambda task: (self.tasks.append(task.name), start_task(task))[1]
         self.q = level_q(p_ned)
         self.t = 0.0
-        self.bevel = np.asarray(DESC.drives.bevel_for_domain(DOMAIN_KEYS[domain]), float)
+        self.bevel = np.asarray(DESC.drives.bevel_for_domain(domain), float)
         self.submerged, self.gps, self.ground_z = submerged, gps, ground_z
         self.contact: bool | None = None  # None: from the height
 
