@@ -1,7 +1,9 @@
-"""Child-process supervision for `avvms sim` and scenarios: start, wait until ready, supervise, stop.
+"""Child processes for `avvms sim`, the scenarios and the tests: start, wait until ready, supervise, stop.
 
-Every child gets PR_SET_PDEATHSIG (Linux) so it dies with the launcher, its stdout+stderr go to a log file
-in the run directory, and `stop()` sends SIGTERM then SIGKILL, so a run never leaves orphans behind.
+`ProcessGroup` holds the children of one run: every child gets PR_SET_PDEATHSIG (Linux) so it dies with the
+launcher, its stdout+stderr go to a log file in the run directory, and `stop()` sends SIGTERM then SIGKILL,
+so a run never leaves orphans behind. `start_vehicle` is the one start-up sequence of a vehicle: the plant
+(wait until it listens), the autopilot on the plant's HIL link (wait until it connects), optionally the bridge.
 """
 
 from __future__ import annotations
@@ -16,7 +18,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from avvms.ports import LOOPBACK, free_tcp_port
+from mav_bridge import links
+
 log = logging.getLogger(__name__)
+
+SITL_READY = "sitl: listening on "  # + the URL the plant listens on
+AUTOPILOT_READY = "autopilot: connecting"
+BRIDGE_READY = "avvms bridge: MAVLink in"
 
 _PR_SET_PDEATHSIG = 1
 
@@ -30,10 +39,13 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
 
 @dataclass
 class Child:
+    """One started process: its argv, where its output goes, when it started (time.monotonic(), s)."""
+
     name: str
     argv: list[str]
     log_path: Path
     process: subprocess.Popen
+    started_s: float
     ready_text: str | None = None
 
 
@@ -42,26 +54,27 @@ class ProcessGroup:
     """The processes of one run. Use as a context manager: leaving it stops every child."""
 
     run_dir: Path
+    env: dict[str, str] | None = None  # the children's environment (None: this process's)
     children: dict[str, Child] = field(default_factory=dict)
 
     def __enter__(self) -> ProcessGroup:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         return self
 
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    def start(self, name: str, args: list[str], *, env: dict[str, str] | None = None) -> Child:
+    def start(self, name: str, args: list[str]) -> Child:
         """Start `python -m avvms <args>` as child `name`; output goes to <run_dir>/<name>.out."""
         argv = [sys.executable, "-m", "avvms", *args]
+        self.run_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.run_dir / f"{name}.out"
         out = open(log_path, "wb")  # noqa: SIM115 - owned by the child for its lifetime
-        child_env = dict(os.environ if env is None else env)
+        child_env = dict(os.environ if self.env is None else self.env)
         child_env.setdefault("PYTHONUNBUFFERED", "1")
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 env=child_env, preexec_fn=_die_with_parent)
         out.close()
-        child = Child(name, argv, log_path, proc)
+        child = Child(name, argv, log_path, proc, time.monotonic())
         self.children[name] = child
         log.info("started %s (pid %d): %s", name, proc.pid, " ".join(args))
         return child
@@ -80,6 +93,13 @@ class ProcessGroup:
                                    f"see {child.log_path}:\n{self.tail(name)}")
             time.sleep(0.05)
         raise TimeoutError(f"{name} not ready after {timeout_s} s (waiting for {text!r}); see {child.log_path}")
+
+    def forget(self, name: str) -> None:
+        """Stop child `name` if it runs and drop it from the group (its log file stays)."""
+        child = self.children.pop(name)
+        if child.process.poll() is None:
+            child.process.kill()
+        child.process.wait()
 
     def tail(self, name: str, lines: int = 15) -> str:
         return "\n".join(self.children[name].log_path.read_text(errors="replace").splitlines()[-lines:])
@@ -104,3 +124,94 @@ class ProcessGroup:
                 log.warning("%s did not stop on SIGTERM; killing it", child.name)
                 child.process.kill()
                 child.process.wait()
+
+
+@dataclass(frozen=True)
+class VehicleLaunch:
+    """One vehicle's processes. `hil` is the HIL URL before the instance offset (None: a free loopback port,
+    retried if another process takes it first; instance 0 only); `gcs`/`api`/`bridge_out` the autopilot's
+    MAVLink endpoints (None: its defaults, DESIGN.md §1); `*_args` go after the launcher's flags; the bridge
+    starts only with `bridge_args` not None. Children are named sitl<suffix>, autopilot<suffix>, bridge<suffix>;
+    every child gets `--log-dir log_dir` and `--instance instance`."""
+
+    log_dir: Path
+    hil: str | None = None
+    instance: int = 0
+    gcs: str | None = None
+    api: str | None = None
+    bridge_out: str | None = None
+    sitl_args: tuple[str, ...] = ()
+    autopilot_args: tuple[str, ...] = ()
+    bridge_args: tuple[str, ...] | None = None
+    suffix: str = ""
+    wait_autopilot: bool = True  # wait for its AUTOPILOT_READY line (False: return once it is started)
+    ready_timeout_s: float = 60.0
+
+
+@dataclass(frozen=True)
+class VehicleEndpoints:
+    """Where a started vehicle is: the plant's HIL URL (as it printed it), the autopilot's MAVLink outputs
+    (instance offset applied) and its children."""
+
+    hil: str
+    gcs: str
+    api: str
+    bridge_out: str
+    sitl: Child
+    autopilot: Child
+    bridge: Child | None
+
+
+def child_args(launch: VehicleLaunch, hil: str) -> dict[str, list[str]]:
+    """The `python -m avvms` arguments of each child of `launch` with the plant on `hil` (a URL template)."""
+    common = ["--instance", str(launch.instance), "--log-dir", str(launch.log_dir)]
+    sitl = ["sitl", "--hil", hil, *common, *launch.sitl_args]
+    autopilot = ["autopilot", "--hil", hil]
+    for flag, url in (("--gcs", launch.gcs), ("--api", launch.api), ("--bridge-out", launch.bridge_out)):
+        if url is not None:
+            autopilot += [flag, url]
+    out = {"sitl": sitl, "autopilot": [*autopilot, *common, *launch.autopilot_args]}
+    if launch.bridge_args is not None:
+        out["bridge"] = ["bridge", *common, *launch.bridge_args]
+    return out
+
+
+def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -> tuple[str, Child]:
+    """Start the plant and wait until it listens; returns (HIL URL, child). A free port lost to another
+    process between the pick and the bind (`cannot listen`) is retried with a new one."""
+    name = f"sitl{launch.suffix}"
+    for attempt in range(attempts):
+        hil = launch.hil or f"tcp://{LOOPBACK}:{free_tcp_port()}"
+        child = group.start(name, child_args(launch, hil)["sitl"])
+        try:
+            line = group.wait_ready(name, SITL_READY, timeout_s=launch.ready_timeout_s)
+        except RuntimeError:
+            if launch.hil is not None or "cannot listen" not in group.tail(name) or attempt == attempts - 1:
+                raise
+            group.forget(name)
+            continue
+        return line.split(SITL_READY, 1)[1].split()[0], child
+    raise AssertionError("unreachable")
+
+
+def start_vehicle(group: ProcessGroup, launch: VehicleLaunch) -> VehicleEndpoints:
+    """The start-up sequence of one vehicle in `group`: plant, autopilot, bridge (see `VehicleLaunch`).
+    Raises RuntimeError (a child exited) or TimeoutError (not ready in time) with the child's log tail."""
+    if launch.hil is None and launch.instance != 0:
+        raise ValueError("a free HIL port is picked for instance 0 only; give the HIL URL of a fleet")
+    listening, sitl = _start_sitl(group, launch)
+    hil = launch.hil or listening  # the template: the children apply the instance offset themselves
+    args = child_args(launch, hil)
+    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"])
+    if launch.wait_autopilot:
+        group.wait_ready(autopilot.name, AUTOPILOT_READY, timeout_s=launch.ready_timeout_s)
+    bridge = None
+    if "bridge" in args:
+        bridge = group.start(f"bridge{launch.suffix}", args["bridge"])
+        group.wait_ready(bridge.name, BRIDGE_READY, timeout_s=launch.ready_timeout_s)
+
+    def out(url: str | None, default: str) -> str:
+        return str(links.instance_url(url or default, launch.instance))
+
+    return VehicleEndpoints(listening, out(launch.gcs, links.DEFAULT_GCS), out(launch.api, links.DEFAULT_API),
+                            out(launch.bridge_out, links.DEFAULT_BRIDGE_OUT), sitl, autopilot, bridge)

@@ -13,17 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from avvms.launcher import SITL_READY
+from avvms.ports import free_port
 from mav_bridge.hil import HilCodec, SensorFrame, SensorFrameAssembler
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-READY_PREFIX = "sitl: listening on "
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago (bind to port 0, read it, release it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def subprocess_env() -> dict[str, str]:
@@ -83,8 +77,8 @@ def start_sitl(args: Sequence[str], log_dir: Path, timeout_s: float = 60.0, atte
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline and proc.poll() is None:
             text = (log_dir / "stdout.txt").read_text()
-            if READY_PREFIX in text:
-                sitl.url = text.split(READY_PREFIX, 1)[1].split()[0]
+            if SITL_READY in text:
+                sitl.url = text.split(SITL_READY, 1)[1].split()[0]
                 sitl.port = int(sitl.url.rsplit(":", 1)[1])
                 return sitl
             time.sleep(0.05)

@@ -1,1 +1,3 @@
-"""Scenarios: scripted runs of the real processes over the real links, with reports (one file each)."""
+"""Scenario scripts: the targets the autopilot flies with `--script NAME` (one file each); no processes, no sitl.
+
+They are started and scored by `avvms.scenarios`."""

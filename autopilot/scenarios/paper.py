@@ -36,7 +36,6 @@ from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
 from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import TransitionState
-from autopilot.scenarios.runner import ScenarioSpec
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.description import VehicleDescription
@@ -45,13 +44,6 @@ from autopilot.vehicle.rigid_body import end_effector_pose
 log = logging.getLogger(__name__)
 
 CURRENT_NED_M_S = (0.35, 0.1, 0.0)  # [paper]
-SPEC = ScenarioSpec(
-    name="paper",
-    sitl_args=("--world", "amphibious", "--domain", "drive", "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
-    autopilot_args=("--domain", "drive", "--script", "paper"),
-    notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
-           "current_ned_m_s": CURRENT_NED_M_S},
-)
 
 
 @dataclass(frozen=True)

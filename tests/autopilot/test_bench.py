@@ -1,4 +1,4 @@
-"""Smoke test of `python -m autopilot.bench`: tiny counts, every figure printed (values are not judged)."""
+"""Smoke test of `python -m avvms.bench.autopilot`: tiny counts, every figure printed (values are not judged)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ IN_LOOP = ("in land: estimate", "in land: trajectory sample", "in land: controll
 
 def test_bench_prints_every_stage_and_the_in_process_real_time_factor():
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-m", "autopilot.bench", "--calls", "12", "--no-scenario",
+    proc = subprocess.run([sys.executable, "-m", "avvms.bench.autopilot", "--calls", "12", "--no-scenario",
                            "--step-phase", "land", "--max-sim-s", "1.2"],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr[-2000:]

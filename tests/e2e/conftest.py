@@ -7,9 +7,6 @@ default; a test client listens (udpin) on one of them. Every process is stopped 
 from __future__ import annotations
 
 import math
-import socket
-import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,53 +14,46 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from avvms.launcher import ProcessGroup, VehicleEndpoints, VehicleLaunch, start_vehicle
+from avvms.ports import LOOPBACK, free_udp_port
 from mav_bridge import dialect
-from tests.helpers import REPO_ROOT, SitlProcess, start_sitl, subprocess_env
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.helpers import subprocess_env
 
 
 @dataclass
 class Stack:
     """A running sitl + autopilot pair; `gcs_port`/`api_port` are where the autopilot sends (listen there)."""
 
-    sitl: SitlProcess
-    autopilot: subprocess.Popen
+    group: ProcessGroup
+    endpoints: VehicleEndpoints
     gcs_port: int
     api_port: int
     bridge_port: int
     log_dir: Path
 
     def autopilot_log(self) -> str:
-        return (self.log_dir / "autopilot.out").read_text(errors="replace")
+        return self.endpoints.autopilot.log_path.read_text(errors="replace")
 
     def stop(self) -> None:
-        if self.autopilot.poll() is None:
-            self.autopilot.terminate()
-            try:
-                self.autopilot.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.autopilot.kill()
-                self.autopilot.wait(timeout=10)
-        self.sitl.stop()
+        self.group.stop(timeout_s=10.0)
 
 
 def start_stack(log_dir: Path, *, speed: str = "1", domain: str = "drive", world: str = "amphibious",
                 autopilot_args: tuple[str, ...] = (), sitl_args: tuple[str, ...] = ()) -> Stack:
-    log_dir.mkdir(parents=True, exist_ok=True)
-    sitl = start_sitl(["--speed", speed, "--domain", domain, "--world", world, *sitl_args], log_dir / "sitl")
+    """sitl + autopilot by the launcher's start-up sequence; child output in `log_dir` (<name>.out), the
+    processes' own logs (autopilot.tlog, params) in `log_dir`/ap."""
     ports = [free_udp_port() for _ in range(3)]
-    cmd = [sys.executable, "-m", "avvms", "autopilot", "--hil", sitl.url, "--domain", domain,
-           "--gcs", f"udpout://127.0.0.1:{ports[0]}", "--api", f"udpout://127.0.0.1:{ports[1]}",
-           "--bridge-out", f"udpout://127.0.0.1:{ports[2]}", "--log-dir", str(log_dir / "ap"), *autopilot_args]
-    out = open(log_dir / "autopilot.out", "w")
-    proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=subprocess_env(), cwd=REPO_ROOT)
-    out.close()
-    return Stack(sitl, proc, ports[0], ports[1], ports[2], log_dir)
+    gcs, api, bridge = (f"udpout://{LOOPBACK}:{port}" for port in ports)
+    launch = VehicleLaunch(log_dir / "ap", gcs=gcs, api=api, bridge_out=bridge,
+                           sitl_args=("--speed", speed, "--domain", domain, "--world", world, *sitl_args),
+                           autopilot_args=("--domain", domain, *autopilot_args))
+    group = ProcessGroup(log_dir, env=subprocess_env())
+    try:
+        endpoints = start_vehicle(group, launch)
+    except BaseException:
+        group.stop()
+        raise
+    return Stack(group, endpoints, ports[0], ports[1], ports[2], log_dir)
 
 
 class Gcs:

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from autopilot.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
+from avvms.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
 from mav_bridge import dialect
 from tests.e2e.conftest import Gcs
 

@@ -11,7 +11,7 @@ from dataclasses import astuple
 import pytest
 
 from autopilot.mission.plan_files import load_mission_file
-from autopilot.scenarios.mission import drive_fly_swim_items
+from avvms.scenarios.mission import drive_fly_swim_items
 from tests.helpers import REPO_ROOT, subprocess_env
 
 

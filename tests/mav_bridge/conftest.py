@@ -17,15 +17,10 @@ import pytest
 import zenoh
 from pymavlink import mavutil
 
+from avvms.ports import free_port
 from mav_bridge import dialect
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def subprocess_env() -> dict[str, str]:

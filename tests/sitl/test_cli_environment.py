@@ -7,7 +7,8 @@ import argparse
 import numpy as np
 import pytest
 
-from sitl.cli import add_arguments, build_stepper
+from avvms.cli.sitl import add_arguments, plant_config
+from sitl.stepper import build_stepper
 from tests.helpers import LockstepClient
 from tests.sitl.test_hil_domains import DRIVES, hold_arm
 
@@ -30,7 +31,7 @@ def test_current_and_wind_flags_parse_finite_ned_vectors():
 
 
 def test_flags_reach_the_plant_world():
-    stepper, _ = build_stepper(parse("--current", "0.35,0.1,0", "--wind", "3,-1,0.5", "--domain", "swim"))
+    stepper, _ = build_stepper(plant_config(parse("--current", "0.35,0.1,0", "--wind", "3,-1,0.5", "--domain", "swim")))
     np.testing.assert_array_equal(stepper.plant.world.current_ned(), [0.35, 0.1, 0.0])
     np.testing.assert_array_equal(stepper.plant.world.wind_ned(), [3.0, -1.0, 0.5])
 

@@ -11,7 +11,7 @@ from scipy.optimize import lsq_linear
 from autopilot.allocation.effectiveness import compute_effectiveness
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import build_model, neutral_configuration
-from avvms.flags import DEFAULT_HOME
+from avvms.cli.flags import DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin
 from tests.helpers import LockstepClient
 

@@ -8,14 +8,15 @@ from pathlib import Path
 
 import pytest
 
-from avvms import sim
+from avvms.cli import sim
+from avvms.launcher import child_args
 
 
 def commands(*argv: str) -> tuple[argparse.Namespace, list[dict[str, list[str]]]]:
     parser = argparse.ArgumentParser()
     sim.add_arguments(parser)
     args = parser.parse_args(list(argv))
-    return args, [sim._commands(args, i, Path("/run")) for i in range(args.instances)]
+    return args, [child_args(sim.vehicle_launch(args, i, Path("/run")), args.hil) for i in range(args.instances)]
 
 
 def values(argv: list[str], flag: str) -> list[str]:

@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from autopilot.estimation.truth import TruthEstimator
-from avvms.flags import DEFAULT_HOME
+from avvms.cli.flags import DEFAULT_HOME
+from avvms.cli.sitl import add_arguments, plant_config
 from mav_bridge.hil import GeodeticOrigin, HilCodec, SensorFrameAssembler
-from sitl.cli import add_arguments, build_stepper
+from sitl.stepper import build_stepper
 
 HOME = GeodeticOrigin(*DEFAULT_HOME)
 
@@ -22,7 +23,7 @@ HOME = GeodeticOrigin(*DEFAULT_HOME)
 def stepper(*argv: str):
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    return build_stepper(parser.parse_args(list(argv)))
+    return build_stepper(plant_config(parser.parse_args(list(argv))))
 
 
 def drive_and_compare(n_steps: int = 150) -> dict[str, np.ndarray]:

@@ -18,8 +18,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from avvms.flags import add_flags
-from avvms.launcher import ProcessGroup
+from avvms.cli.flags import add_flags
+from avvms.launcher import ProcessGroup, VehicleLaunch, start_vehicle
 from mav_bridge.links import instance_url
 
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
@@ -71,31 +71,32 @@ def zenoh_listen(args: argparse.Namespace, i: int) -> list[str] | None:
     return None if args.zenoh_config else [zenoh_endpoint(DEFAULT_ZENOH_LISTEN, i)]
 
 
-def _commands(args: argparse.Namespace, i: int, run_dir: Path) -> dict[str, list[str]]:
-    log_dir = str(run_dir / f"vehicle{i}")
-    rate = [] if args.control_rate is None else ["--control-rate", str(args.control_rate)]
-    sitl = ["sitl", "--hil", args.hil, "--instance", str(i), "--log-dir", log_dir, *rate, *_flag_args(args, SITL_FLAGS)]
+def vehicle_launch(args: argparse.Namespace, i: int, run_dir: Path) -> VehicleLaunch:
+    """Vehicle i of the fleet: each flag to the process it belongs to; logs in <run_dir>/vehicle<i>."""
+    rate = () if args.control_rate is None else ("--control-rate", str(args.control_rate))
+    sitl = [*rate, *_flag_args(args, SITL_FLAGS)]
     for name in ("current", "wind"):
         if getattr(args, name):
             sitl.append(f"--{name}={getattr(args, name)}")  # '=' so that a leading minus parses
-    autopilot = ["autopilot", "--hil", args.hil, "--gcs", args.gcs, "--api", args.api, "--bridge-out", args.bridge_out,
-                 "--instance", str(i), "--controller", args.controller, "--log-dir", log_dir, *rate,
-                 *_flag_args(args, AUTOPILOT_FLAGS)]
+    autopilot = ["--controller", args.controller, *rate, *_flag_args(args, AUTOPILOT_FLAGS)]
     for url in args.mavlink_out:
         autopilot += ["--mavlink-out", url]
-    bridge_in = args.bridge_out.replace("udpout://", "udpin://", 1)
-    bridge = ["bridge", "--mavlink", bridge_in, "--instance", str(i), "--log-dir", log_dir]
-    if args.zenoh_config:
-        bridge += ["--zenoh-config", args.zenoh_config]
-    for ep in zenoh_listen(args, i) or ():
-        bridge += ["--zenoh-listen", ep]
-    connect = list(args.zenoh_connect or ())
-    first = zenoh_listen(args, 0)
-    if i > 0 and first:  # the fleet meshes through bridge 0 (gossip then connects the peers directly)
-        connect.append(first[0].replace("0.0.0.0", "127.0.0.1", 1))
-    for ep in connect:
-        bridge += ["--zenoh-connect", ep]
-    return {"sitl": sitl, "autopilot": autopilot, "bridge": bridge}
+    bridge: list[str] | None = None
+    if not args.no_bridge:
+        bridge = ["--mavlink", args.bridge_out.replace("udpout://", "udpin://", 1)]
+        if args.zenoh_config:
+            bridge += ["--zenoh-config", args.zenoh_config]
+        for ep in zenoh_listen(args, i) or ():
+            bridge += ["--zenoh-listen", ep]
+        connect = list(args.zenoh_connect or ())
+        first = zenoh_listen(args, 0)
+        if i > 0 and first:  # the fleet meshes through bridge 0 (gossip then connects the peers directly)
+            connect.append(first[0].replace("0.0.0.0", "127.0.0.1", 1))
+        for ep in connect:
+            bridge += ["--zenoh-connect", ep]
+    return VehicleLaunch(run_dir / f"vehicle{i}", hil=args.hil, instance=i, gcs=args.gcs, api=args.api,
+                         bridge_out=args.bridge_out, sitl_args=tuple(sitl), autopilot_args=tuple(autopilot),
+                         bridge_args=None if bridge is None else tuple(bridge), suffix=str(i))
 
 
 def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
@@ -115,7 +116,7 @@ def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
 def _run_scenario(args: argparse.Namespace) -> int:
     """`avvms scenario run NAME` with the sim's controller, seed, speed (the sim's default 1 becomes free-run) and
     --out; parsed by the scenario command's own parser, so its defaults (e.g. the mission file) apply."""
-    from autopilot.scenarios import cli as scenario_cli
+    from avvms.cli import scenario as scenario_cli
 
     parser = argparse.ArgumentParser(prog="avvms sim --scenario")
     scenario_cli.add_arguments(parser)
@@ -145,14 +146,7 @@ def main(args: argparse.Namespace) -> int:
                 if stopping["signal"] is not None:  # stopped while starting: leave the with-block, stop the children
                     print(f"avvms sim: signal {stopping['signal']} while starting: stopping", flush=True)
                     return 0
-                cmds = _commands(args, i, run_dir)
-                group.start(f"sitl{i}", cmds["sitl"])
-                group.wait_ready(f"sitl{i}", "sitl: listening on")
-                group.start(f"autopilot{i}", cmds["autopilot"])
-                group.wait_ready(f"autopilot{i}", "autopilot: connecting")
-                if not args.no_bridge:
-                    group.start(f"bridge{i}", cmds["bridge"])
-                    group.wait_ready(f"bridge{i}", "avvms bridge: MAVLink in")
+                start_vehicle(group, vehicle_launch(args, i, run_dir))
         except (RuntimeError, TimeoutError) as exc:
             print(f"avvms sim: {exc}", file=sys.stderr)
             return 1

@@ -1,4 +1,8 @@
-"""`avvms autopilot`: the controller process (connects to the plant's HIL server, serves ground stations)."""
+"""`avvms autopilot`: the controller process (connects to the plant's HIL server, serves ground stations).
+
+The flags become an `autopilot.loop.AutopilotConfig` (and, with `--script paper`, the paper's script); prints
+`autopilot: connecting to URL ...` on stdout once built.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,8 @@ import signal
 import sys
 from pathlib import Path
 
-from avvms.flags import add_flags
+from avvms.cli.flags import add_flags
+from avvms.launcher import AUTOPILOT_READY
 
 SCRIPTS = ("paper",)
 
@@ -83,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
     gcs_text = ", ".join(f"{spec.name} {spec.url}" for spec in links) or "none"
-    print(f"autopilot: connecting to {config.hil_url} (sysid {config.sysid}, {controller}); GCS links: {gcs_text}",
+    print(f"{AUTOPILOT_READY} to {config.hil_url} (sysid {config.sysid}, {controller}); GCS links: {gcs_text}",
           flush=True)
     loop.run(lambda: stopping["flag"])
     if loop.finished():

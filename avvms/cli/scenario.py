@@ -34,22 +34,42 @@ def summary(report: dict) -> str:
     return "\n".join(lines)
 
 
+def _controllers(choice: str) -> list[str]:
+    return ["smc", "pid"] if choice == "both" else [choice]
+
+
+def _run_mission(args: argparse.Namespace) -> int:
+    """`avvms scenario run mission --mission FILE [--controller C --out DIR --speed X --seed N]`."""
+    from autopilot.mission.plan_files import PlanFileError
+    from avvms.scenarios.mission import run_mission
+
+    try:
+        report = run_mission(args.mission, args.out, _controllers(args.controller), speed=args.speed, seed=args.seed,
+                             progress=lambda text: print(text, flush=True))
+    except (OSError, PlanFileError, RuntimeError, TimeoutError, ValueError) as exc:
+        print(f"scenario mission failed: {exc}", file=sys.stderr)
+        return 1
+    for name, ctrl in report["controllers"].items():
+        print(f"{name}: mission complete, {len(ctrl['reached'])}/{report['items']} items in {ctrl['sim_s']:.1f} s sim "
+              f"({ctrl['wall_s']:.1f} s wall), final domain {ctrl['final_domain']}")
+    print(summary(report))
+    print(json.dumps({"report": f"{args.out}/report.json"}))
+    return 0
+
+
 def main(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s scenario %(levelname)s: %(message)s")
     if args.action == "list":
         print("\n".join(SCENARIOS))
         return 0
     if args.name == "mission":
-        from autopilot.scenarios.mission import main_mission
+        return _run_mission(args)
+    from avvms.scenarios.runner import run_scenario
+    from avvms.scenarios.specs import SCRIPTED
 
-        return main_mission(args)
-    from autopilot.scenarios.paper import SPEC
-    from autopilot.scenarios.runner import run_scenario
-
-    controllers = ["smc", "pid"] if args.controller == "both" else [args.controller]
     try:
-        report = run_scenario(SPEC, controllers, args.out, seed=args.seed, speed=args.speed,
-                              progress=lambda text: print(text, flush=True))
+        report = run_scenario(SCRIPTED[args.name], _controllers(args.controller), args.out, seed=args.seed,
+                              speed=args.speed, progress=lambda text: print(text, flush=True))
     except (RuntimeError, TimeoutError, ValueError) as exc:
         print(f"scenario {args.name} failed: {exc}", file=sys.stderr)
         return 1

@@ -1,6 +1,7 @@
 """Benchmark (not a test): GcsServer.step cost and COMMAND_LONG → COMMAND_ACK latency over loopback.
 
-Run: cd /work/main && /tmp/venv/bin/python -m tests.autopilot.gcs.bench_gcs
+Run from a checkout: `python -m avvms.bench.gcs`. The vehicle behind the server is the tests' kinematic
+vehicle and loopback harness (`tests/autopilot/gcs/`), so the figures match what the GCS tests exercise.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from autopilot.gcs.dispatcher import LinkSpec
 from autopilot.gcs.server import GcsServer
 from autopilot.mission.store import MissionStore
 from autopilot.params.store import ParamStore, default_specs
-from tests.autopilot.gcs.conftest import Harness, free_udp_port
+from avvms.ports import free_udp_port
+from tests.autopilot.gcs.conftest import Harness
 from tests.autopilot.gcs.kinematic_vehicle import KinematicVehicle
 
 

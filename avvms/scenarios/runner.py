@@ -1,22 +1,21 @@
-"""Run a scenario end to end: the real `avvms sitl` and `avvms autopilot` processes over the real HIL link.
+"""Run a scripted scenario end to end: the real `avvms sitl` and `avvms autopilot` processes over the real HIL
+link (started by `avvms.launcher.start_vehicle`), until the autopilot's script has finished.
 
 Each controller gets its own run directory (logs, time-series CSV, plots); `report.json` gathers them.
-The autopilot never imports sitl: the plant is a child process like any other.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from autopilot.scenarios.plots import write_plots
-from autopilot.scenarios.report import controller_report, load_series
-from avvms.launcher import ProcessGroup
+from avvms.launcher import ProcessGroup, VehicleLaunch, start_vehicle
+from avvms.scenarios.plots import write_plots
+from avvms.scenarios.report import controller_report, load_series
 
 log = logging.getLogger(__name__)
 
@@ -32,26 +31,17 @@ class ScenarioSpec:
     notes: dict = field(default_factory=dict)
 
 
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run_controller(spec: ScenarioSpec, controller: str, out_dir: Path, seed: int, speed: float,
                    progress: Callable[[str], None] = print) -> dict:
     """One run of `spec` with `controller`; returns its report section."""
     run_dir = out_dir / controller
-    hil = f"tcp://127.0.0.1:{free_tcp_port()}"
     csv_path = run_dir / "timeseries.csv"
+    launch = VehicleLaunch(run_dir, sitl_args=("--seed", str(seed), "--speed", str(speed), *spec.sitl_args),
+                           autopilot_args=("--controller", controller, "--record", str(csv_path), "--exit-when-done",
+                                           *spec.autopilot_args), wait_autopilot=False)
     with ProcessGroup(run_dir) as group:
-        group.start("sitl", ["sitl", "--hil", hil, "--seed", str(seed), "--speed", str(speed),
-                             "--log-dir", str(run_dir), *spec.sitl_args])
-        group.wait_ready("sitl", "listening on", timeout_s=60)
-        t0 = time.monotonic()
-        autopilot = group.start("autopilot", ["autopilot", "--hil", hil, "--controller", controller,
-                                              "--record", str(csv_path), "--exit-when-done", "--log-dir", str(run_dir),
-                                              *spec.autopilot_args])
+        autopilot = start_vehicle(group, launch).autopilot
+        t0 = autopilot.started_s
         last = 0.0
         while autopilot.process.poll() is None:
             dead = group.first_dead()

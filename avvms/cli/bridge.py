@@ -1,4 +1,8 @@
-"""`avvms bridge`: MAVLink (any URL) -> Zenoh key space of DESIGN.md §5, optionally mirrored to ROS 2 CDR."""
+"""`avvms bridge`: MAVLink (any URL) -> Zenoh key space of DESIGN.md §5, optionally mirrored to ROS 2 CDR.
+
+Also the entry for a companion computer running the bridge alone. Prints `avvms bridge: MAVLink in URL; ...`
+on stdout once the Zenoh session is open and the MAVLink input bound.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,8 @@ import sys
 import threading
 from pathlib import Path
 
-from avvms.flags import add_flags
+from avvms.cli.flags import add_flags
+from avvms.launcher import BRIDGE_READY
 
 log = logging.getLogger("mav_bridge.bridge")
 
@@ -84,7 +89,7 @@ def main(args: argparse.Namespace) -> int:
         stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
-    print(f"avvms bridge: MAVLink in {url}; Zenoh {zenoh_config.describe(config)}; keys {keys.everything()}"
+    print(f"{BRIDGE_READY} {url}; Zenoh {zenoh_config.describe(config)}; keys {keys.everything()}"
           + (f"; ROS 2 egress {args.ros2}" if args.ros2 else ""), flush=True)
     try:
         run(connection, bridge, stop)
@@ -97,8 +102,3 @@ def main(args: argparse.Namespace) -> int:
         logging.shutdown()
     return 0
 
-
-if __name__ == "__main__":  # `python -m mav_bridge.bridge_cli`: the bridge alone, e.g. on a companion computer
-    _parser = argparse.ArgumentParser(prog="avvms bridge", description=__doc__)
-    add_arguments(_parser)
-    sys.exit(main(_parser.parse_args()))

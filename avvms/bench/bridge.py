@@ -1,6 +1,6 @@
 """Bridge benchmark: MAVLink-in -> Zenoh-out latency (median, p99) and bridge CPU at the control rate.
 
-`python -m mav_bridge.bench [--rate 250] [--duration 10] [--ros2 ros2dds]` starts the real `avvms bridge` as a
+`python -m avvms.bench.bridge [--rate 250] [--duration 10] [--ros2 ros2dds]` starts the real `avvms bridge` as a
 subprocess on free loopback ports, sends a vehicle's telemetry mix with pymavlink over UDP (pose, position, joints and
 end effector at --rate, drives at 50 Hz, heartbeat and SYS_STATUS at 1 Hz) and subscribes with a Zenoh client
 session in this process. Latency = sample callback time - time just before the UDP send (both CLOCK_MONOTONIC),
@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -24,15 +23,11 @@ import numpy as np
 import zenoh
 from pymavlink import mavutil
 
+from avvms.launcher import BRIDGE_READY
+from avvms.ports import free_tcp_port, free_udp_port
 from mav_bridge import dialect
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-def _free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -49,14 +44,14 @@ def _percentiles(latencies_ms: list[float]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m mav_bridge.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m avvms.bench.bridge", description=__doc__.splitlines()[0])
     parser.add_argument("--rate", type=float, default=250.0, help="control-rate streams, Hz (default 250)")
     parser.add_argument("--duration", type=float, default=10.0, help="measurement window, s (default 10)")
     parser.add_argument("--ros2", choices=("ros2dds", "rmw_zenoh"), default=None, help="also run the ROS 2 egress")
     args = parser.parse_args(argv)
 
     module = dialect.use_in_mavutil()
-    udp_port, endpoint = _free_port(socket.SOCK_DGRAM), f"tcp/127.0.0.1:{_free_port(socket.SOCK_STREAM)}"
+    udp_port, endpoint = free_udp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
     cmd = [sys.executable, "-m", "avvms", "bridge", "--mavlink", f"udpin://127.0.0.1:{udp_port}",
            "--zenoh-listen", endpoint, "--log-level", "warning"] + (["--ros2", args.ros2] if args.ros2 else [])
     env = dict(os.environ, PYTHONPATH=str(REPO))
@@ -76,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             received.setdefault((key, round(t * 1e6)), now)
 
     try:
-        if "avvms bridge:" not in bridge.stdout.readline():
+        if BRIDGE_READY not in bridge.stdout.readline():
             print("bridge did not start", file=sys.stderr)
             return 1
         config = zenoh.Config()

@@ -7,7 +7,7 @@ import signal
 import sys
 import threading
 
-from avvms.flags import add_flags
+from avvms.cli.flags import add_flags
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,8 +57,3 @@ def main(args: argparse.Namespace) -> int:
         session.close()
     return 0
 
-
-if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="avvms telemetry", description=__doc__)
-    add_arguments(_parser)
-    sys.exit(main(_parser.parse_args()))

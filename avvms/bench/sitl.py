@@ -1,4 +1,4 @@
-"""Plant benchmark: `python -m sitl.bench [--steps N] [--hil-steps N]`.
+"""Plant benchmark: `python -m avvms.bench.sitl [--steps N] [--hil-steps N]`.
 
 1. Plant cost per control period (µs, median and p99) per domain: `Plant.step` alone, and the sensor
    sampling + MAVLink encoding of the step (what the HIL server adds).
@@ -21,7 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+from avvms.cli.flags import DEFAULT_HOME
+from avvms.launcher import SITL_READY
+from avvms.ports import free_tcp_port
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
 COMMANDS = {"drive": 0.5, "fly": 0.75, "swim": 0.2}  # a representative motor command per domain
 
 
@@ -44,7 +48,7 @@ def bench_plant(steps: int, seed: int) -> None:
         plant_rng, sensor_rng = np.random.default_rng(seed).spawn(2)
         world = make_world("amphibious")
         plant = Plant(PlantModel.from_description(desc, plant_rng), world, domain=domain)
-        suite = SensorSuite(SensorParams.for_world(GeodeticOrigin(47.397742, 8.545594, 488.0), world.water_surface_z,
+        suite = SensorSuite(SensorParams.for_world(GeodeticOrigin(*DEFAULT_HOME), world.water_surface_z,
                                                    env.gravity_m_s2, env.water_density_kg_m3), world, sensor_rng)
         codec = HilCodec()
         cmd = ActuatorCommand(motor=np.full(6, u), bevel_rad=desc.drives.bevel_for_domain(domain))
@@ -62,25 +66,19 @@ def bench_plant(steps: int, seed: int) -> None:
         print(f"  {domain:5s}  sensors + encode   {_stats_us(sense_s)}")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def bench_hil(steps: int, domain: str) -> None:
     import math
 
     from mav_bridge.hil import ActuatorControls, HilCodec
 
-    port = _free_port()
+    port = free_tcp_port()
     env = dict(os.environ, PYTHONPATH=str(REPO_ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     cmd = [sys.executable, "-m", "avvms", "sitl", "--speed", "0", "--domain", domain, "--log-level", "warning",
            "--hil", f"tcp://127.0.0.1:{port}"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, text=True)
     try:
         line = proc.stdout.readline()
-        if "listening" not in line:
+        if SITL_READY not in line:
             raise RuntimeError(f"avvms sitl did not start: {line!r}")
         sock = socket.create_connection(("127.0.0.1", port), timeout=30)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -106,7 +104,7 @@ def bench_hil(steps: int, domain: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sitl.bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m avvms.bench.sitl", description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300, help="plant steps timed per domain")
     parser.add_argument("--hil-steps", type=int, default=500, help="lockstep steps over the HIL link")
     parser.add_argument("--seed", type=int, default=1)

@@ -1,0 +1,225 @@
+"""Autopilot benchmark: µs per control step for each stage (median, p99) and the paper scenario's real-time factor.
+
+Run: `python -m avvms.bench.autopilot [--calls N] [--no-scenario]`. A script, not a test: the numbers depend
+on the machine and its load. The stages alone are timed by `avvms.bench.autopilot_stages`. The whole step
+is `AutopilotLoop.step` in the paper script, run in process against the SITL stepper (no sockets, the lead's
+debug-harness way), with the stages inside the loop timed by wrapping the loop's own objects; the HIL figure
+runs the real `avvms sitl` + `avvms autopilot` through the scenario runner (its wall time includes the
+autopilot's start-up).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from avvms.bench.autopilot_stages import (
+    DT_S,
+    air_references,
+    bench_allocation,
+    bench_control,
+    bench_estimate,
+    bench_ik,
+    decode,
+    perturbed_states,
+    sitl_stepper,
+    stats_us,
+)
+
+
+class InLoopTimer:
+    """Times the stages inside `AutopilotLoop.step` by wrapping the bound methods of the loop's own objects."""
+
+    def __init__(self) -> None:
+        self.step_ns: dict[str, int] = {}  # per-stage sums over the current step
+        self._wrapped: set[int] = set()
+
+    def wrap(self, obj, method: str, stage: str) -> None:
+        if id(obj) in self._wrapped:
+            return
+        self._wrapped.add(id(obj))
+        inner = getattr(obj, method)
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter_ns()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.step_ns[stage] = self.step_ns.get(stage, 0) + time.perf_counter_ns() - t0
+
+        setattr(obj, method, timed)
+
+    def wrap_task(self, task) -> None:
+        """The active task's trajectory sampling and, for the end-effector task, its IK solver."""
+        if hasattr(task, "trajectory"):
+            self.wrap(task.trajectory, "sample", "trajectory sample")
+        if hasattr(task, "solver"):
+            self.wrap(task.solver, "step", "ik")
+
+
+def run_in_process(seed: int, n: int, step_phase: str, max_sim_s: float) -> tuple[dict, dict]:
+    """The paper script in process (SITL stepper + AutopilotLoop, no sockets); loop.step timed per phase,
+    and its stages inside the loop during `step_phase`."""
+    from autopilot.loop import AutopilotConfig, AutopilotLoop
+    from autopilot.modes.navigation import Domain
+    from autopilot.scenarios.paper import CURRENT_NED_M_S, PaperScript
+    from mav_bridge.hil import HilCodec, SensorFrameAssembler
+
+    stepper, desc = sitl_stepper(seed)
+    stepper.plant.world.set_current(np.array(CURRENT_NED_M_S))
+    script = PaperScript(desc, dt_s=DT_S)
+    loop = AutopilotLoop(desc, AutopilotConfig(domain=Domain.DRIVE, controller="smc", control_period_s=DT_S), script)
+    timer = InLoopTimer()
+    timer.wrap(loop.estimator, "update", "estimate")
+    for ctrl in loop.stack.controllers.values():
+        timer.wrap(ctrl, "compute", "controller")
+    timer.wrap(loop.stack.allocator, "allocate", "allocation")
+    codec, assembler = HilCodec(), SensorFrameAssembler()
+    per_phase: dict[str, list[int]] = {}
+    in_loop: dict[str, list[int]] = {}
+    plant_ns: list[int] = []
+    wall0 = time.perf_counter()
+    while not script.finished and stepper.time_usec * 1e-6 < max_sim_s:
+        frame = decode(codec, assembler, stepper.frame_bytes)
+        if loop.commander.task is not None:
+            timer.wrap_task(loop.commander.task)
+        timer.step_ns.clear()
+        t0 = time.perf_counter_ns()
+        motor, bevel, torque = loop.step(frame)
+        t1 = time.perf_counter_ns()
+        stepper.advance(motor, np.clip(bevel, -np.pi, np.pi), torque)
+        plant_ns.append(time.perf_counter_ns() - t1)
+        per_phase.setdefault(script.phase, []).append(t1 - t0)
+        if script.phase == step_phase and len(per_phase[step_phase]) <= n:
+            for stage, ns in {**timer.step_ns, "rest": t1 - t0 - sum(timer.step_ns.values())}.items():
+                in_loop.setdefault(stage, []).append(ns)
+    wall = time.perf_counter() - wall0
+    sim = stepper.time_usec * 1e-6
+    results = {}
+    for phase in dict.fromkeys(("land", "air", "water", step_phase)):
+        if phase in per_phase:
+            main = " (the whole-step figure)" if phase == step_phase else ""
+            results[f"autopilot step [{phase}]"] = stats_us(per_phase[phase][:n], f"AutopilotLoop.step{main}")
+    notes = {"estimate": "TruthEstimator.update", "trajectory sample": "task trajectory.sample, summed per step",
+             "ik": "EndEffectorTask's IkSolver.step", "controller": "controller.compute",
+             "allocation": "QpAllocator.allocate", "rest": "the step minus the above (commander, script, B, motor map)"}
+    for stage in notes:
+        if stage in in_loop:
+            results[f"in {step_phase}: {stage}"] = stats_us(in_loop[stage], notes[stage])
+    results["plant step (sitl)"] = stats_us(plant_ns[:n], "PlantStepper.advance (physics + sensors + encode)")
+    rtf = {"sim_s": sim, "wall_s": wall, "real_time_factor": sim / wall, "completed": script.finished,
+           "final_phase": script.phase, "current_ned_m_s": list(CURRENT_NED_M_S)}
+    return results, rtf
+
+
+def run_hil(seed: int, out_dir: Path) -> dict:
+    """The paper scenario over the real HIL link (runner); without --current if `avvms sitl` lacks it."""
+    from avvms.scenarios.runner import run_scenario
+    from avvms.scenarios.specs import PAPER as SPEC
+
+    quiet = lambda _msg: None  # noqa: E731
+    note = "run_scenario(SPEC, ['smc']): real avvms sitl + avvms autopilot, free-run (--speed 0)"
+    try:
+        report = run_scenario(SPEC, ["smc"], out_dir / "with_current", seed=seed, progress=quiet)
+    except RuntimeError as exc:
+        if "--current" not in str(exc):
+            raise
+        args, i = list(SPEC.sitl_args), SPEC.sitl_args.index("--current")
+        del args[i:i + 2]
+        note = ("avvms sitl rejected --current, so the two processes ran WITHOUT the current "
+                "(run_scenario with SPEC minus --current): " + str(exc).strip().splitlines()[-1][:160])
+        report = run_scenario(replace(SPEC, sitl_args=tuple(args)), ["smc"], out_dir / "no_current", seed=seed,
+                              progress=quiet)
+    smc = report["controllers"]["smc"]
+    return {"sim_s": smc["sim_s"], "wall_s": smc["wall_s"], "real_time_factor": smc["real_time_factor"],
+            "note": note}
+
+
+def header() -> dict:
+    import osqp
+    import pinocchio as pin
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).resolve().parents[2], timeout=5).stdout.strip()
+    except OSError:
+        commit = ""
+    return {"python": platform.python_version(), "numpy": np.__version__, "pinocchio": pin.__version__,
+            "osqp": osqp.__version__, "nproc": len(os.sched_getaffinity(0)), "machine": platform.machine(),
+            "loadavg_1m": round(os.getloadavg()[0], 2), "commit": commit,
+            "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def print_report(head: dict, stages: dict, rtf: dict) -> None:
+    print("AVVMS autopilot benchmark  " + "  ".join(f"{k} {v}" for k, v in head.items()))
+    width = max(len(k) for k in stages) + 2
+    print(f"{'stage':{width}s}  {'median_us':>10s}  {'p99_us':>10s}  {'calls':>6s}  note")
+    for name, s in stages.items():
+        name = "  " + name if name.startswith("in ") else name
+        print(f"{name:{width}s}  {s['median_us']:10.1f}  {s['p99_us']:10.1f}  {s['calls']:6d}  {s['note']}")
+    for name, r in rtf.items():
+        if "error" in r:
+            print(f"real-time factor {name}: FAILED ({r['error']})")
+            continue
+        extra = {k: v for k, v in r.items() if k not in ("sim_s", "wall_s", "real_time_factor")}
+        print(f"real-time factor {name}: {r['real_time_factor']:.2f}  (sim {r['sim_s']:.1f} s / wall "
+              f"{r['wall_s']:.1f} s)  {json.dumps(extra)}")
+    print("BENCH_JSON " + json.dumps({"header": head, "stages": stages, "real_time_factor": rtf}))
+
+
+def main(argv: list[str] | None = None) -> int:
+    import logging
+
+    parser = argparse.ArgumentParser(prog="python -m avvms.bench.autopilot", description=__doc__.splitlines()[0])
+    parser.add_argument("--calls", type=int, default=3000, help="calls per stage (default 3000 = 24 s of steps)")
+    parser.add_argument("--seed", type=int, default=1, help="plant and noise seed")
+    parser.add_argument("--no-scenario", action="store_true", help="skip the paper scenario over the HIL link")
+    parser.add_argument("--step-phase", default="water", help="phase of the whole-step figure (default water)")
+    parser.add_argument("--max-sim-s", type=float, default=400.0,
+                        help="stop the in-process paper run after this much vehicle time (default: to the end)")
+    parser.add_argument("--out", default=None, help="keep the HIL run directory here (default: a temp dir)")
+    args = parser.parse_args(argv)
+    if args.calls < 1:
+        parser.error("--calls must be >= 1")
+    logging.basicConfig(level=logging.ERROR, stream=sys.stderr)
+    from autopilot.vehicle.loader import load_description
+
+    desc = load_description()
+    rng = np.random.default_rng(args.seed)
+    n = args.calls
+    stepper, _ = sitl_stepper(args.seed)
+    estimate, p_start = bench_estimate(stepper, desc, n)
+    ik, water_refs = bench_ik(desc, n)
+    land_refs, air_refs = air_references(desc, p_start, n)
+    cases = {name: (refs, perturbed_states(refs, rng)) for name, refs in
+             (("land", land_refs), ("air", air_refs), ("water", water_refs))}
+    control, wrenches = bench_control(desc, cases, n)
+    allocation = bench_allocation(desc, wrenches, n, rng)
+    in_process, rtf_in = run_in_process(args.seed, n, args.step_phase, args.max_sim_s)
+    stages = {**estimate, **ik, **control, **allocation, **in_process}
+    rtf = {"in-process (no sockets)": rtf_in}
+    if not args.no_scenario:
+        try:
+            if args.out:
+                rtf["HIL link"] = run_hil(args.seed, Path(args.out))
+            else:
+                with tempfile.TemporaryDirectory(prefix="avvms-bench-") as tmp:
+                    rtf["HIL link"] = run_hil(args.seed, Path(tmp))
+        except (RuntimeError, TimeoutError, OSError, KeyError) as exc:
+            rtf["HIL link"] = {"error": str(exc).strip().splitlines()[0][:300]}
+    print_report(header(), stages, rtf)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

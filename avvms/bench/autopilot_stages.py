@@ -1,0 +1,204 @@
+"""The autopilot's stages timed alone (for `python -m avvms.bench.autopilot`): µs per call, median and p99.
+
+Stage inputs are real: sensor frames decoded from the plant's HIL bytes, the paper's water trajectory (IK),
+references and perturbed states along the paper's air and water paths (controllers, the ones `ControlStack`
+builds), the SMC's wrenches at noisy measured bevels (allocation).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from avvms.cli.flags import DEFAULT_HOME
+
+DT_S = 0.008
+
+
+def stats_us(samples_ns: list[int], note: str = "") -> dict:
+    a = np.asarray(samples_ns, dtype=float) / 1e3
+    return {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99)), "calls": int(a.size),
+            "note": note}
+
+
+def time_calls(fn: Callable[[int], object], n: int) -> list[int]:
+    samples = []
+    for k in range(n):
+        t0 = time.perf_counter_ns()
+        fn(k)
+        samples.append(time.perf_counter_ns() - t0)
+    return samples
+
+
+def sitl_stepper(seed: int):
+    """The plant as `avvms sitl --world amphibious --domain drive --seed N` builds it: (stepper, description)."""
+    from sitl.stepper import PlantConfig, build_stepper
+
+    return build_stepper(PlantConfig(home=DEFAULT_HOME, seed=seed, world="amphibious", domain="drive"))
+
+
+def decode(codec, assembler, data: bytes):
+    frame = None
+    for msg in codec.parse(data):
+        frame = assembler.add(msg) or frame
+    return frame
+
+
+def bench_estimate(stepper, desc, n: int) -> tuple[dict, np.ndarray]:
+    """HIL decode and TruthEstimator.update on frames the plant encoded (64 steps, cycled)."""
+    from autopilot.estimation.truth import TruthEstimator
+    from mav_bridge.hil import GeodeticOrigin, HilCodec, SensorFrameAssembler
+
+    blobs = []
+    for _ in range(64):
+        blobs.append(stepper.frame_bytes)
+        stepper.advance(np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
+    codec, assembler = HilCodec(), SensorFrameAssembler()
+    frames = []
+    decode = time_calls(lambda k: frames.append(decode(codec, assembler, blobs[k % 64])), n)
+    estimator = TruthEstimator(GeodeticOrigin(*DEFAULT_HOME))
+    update = time_calls(lambda k: estimator.update(frames[k]), n)
+    p0 = estimator.update(frames[0]).position_ned
+    return {"hil_decode": stats_us(decode, "codec.parse + SensorFrameAssembler"),
+            "estimate": stats_us(update, "TruthEstimator.update")}, p0
+
+
+def paper_water_task(desc):
+    """The paper's water-phase IK model, start configuration and end-effector trajectory (as PaperScript)."""
+    import pinocchio as pin
+
+    from autopilot.ik.wpi import build_ik_model
+    from autopilot.scenarios.paper import PaperPlan
+    from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
+    from autopilot.trajectory.spline import SplineTrajectory
+    from autopilot.vehicle.rigid_body import end_effector_pose, neutral_configuration
+
+    plan = PaperPlan()
+    ik = build_ik_model(desc, DT_S, posture_rad=plan.q_work, posture_gain=plan.posture_gain)
+    p_work = np.array([*plan.water_xy, plan.water_surface_z + plan.work_depth_m])
+    q0 = neutral_configuration(ik.model, p_work, np.array(plan.q_work))
+    ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
+    rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
+    times = np.asarray(plan.ee_times_s, dtype=float)
+    traj = PoseTrajectory(SplineTrajectory(times, ee0[:3] + np.asarray(plan.ee_offsets_m, dtype=float)),
+                          SlerpTrajectory(times[[0, -1]], np.stack([rot0, rot0])))
+    return ik, q0, traj, plan
+
+
+def bench_ik(desc, n: int) -> tuple[dict, list]:
+    """IkSolver.step (all four methods) along the paper's water trajectory, restarted at its end; returns the
+    wpi+exact references."""
+    from autopilot.control.base import Reference
+    from autopilot.ik.solver import IkSolver
+
+    ik, q0, traj, plan = paper_water_task(desc)
+    steps = int(round(plan.water_s / DT_S))
+    samples = [traj.sample(k * DT_S) for k in range(steps + 1)]
+    free = [not any(a <= k * DT_S < b for a, b in plan.hover_windows_s) for k in range(steps)]
+    results, references = {}, []
+    for method in ("wpi+exact", "qp+exact", "wpi", "qp"):
+        solver = IkSolver(ik, q0, method)
+        outs = []
+
+        def step(k: int, s=solver, outs=outs) -> None:
+            i = k % steps
+            if i == 0 and k > 0:
+                s.reset(q0)
+            outs.append(s.step(samples[i], samples[i + 1], vehicle_free=free[i]))
+
+        t = time_calls(step, n)
+        used = np.mean([o.exact_used for o in outs])
+        iters = np.mean([o.exact_iterations for o in outs])
+        results[f"ik {method}"] = stats_us(t, f"water trajectory; exact stage used {used:.0%}, {iters:.1f} it")
+        if method == "wpi+exact":
+            references = [Reference(o.xi_d, o.zeta_d, o.zeta_dot_d) for o in outs]
+    return results, references
+
+
+def air_references(desc, p_start: np.ndarray, n: int) -> tuple[list, list]:
+    """References of the paper's land and air paths (as PaperScript builds them), n of each."""
+    from autopilot.guidance.tasks import VehicleTrajectoryTask
+    from autopilot.scenarios.paper import PaperPlan
+    from autopilot.trajectory.orientation import PoseTrajectory, YawTrajectory
+    from autopilot.trajectory.spline import SplineTrajectory
+
+    plan = PaperPlan()
+    offset = p_start - np.asarray(plan.land_paper[0])
+
+    def task(points, duration):
+        traj = PoseTrajectory(SplineTrajectory(np.array([0.0, duration]), np.asarray(points) + offset),
+                              YawTrajectory(np.array([0.0, duration]), np.zeros(2)))
+        return VehicleTrajectoryTask(traj, np.array(desc.arm.stow_rad), 0.0)
+
+    land, air = task(plan.land_paper, plan.land_s), task(plan.air_paper, plan.air_s)
+    return ([land.reference((k * DT_S) % plan.land_s) for k in range(n)],
+            [air.reference((k * DT_S) % plan.air_s) for k in range(n)])
+
+
+def perturbed_states(references: list, rng: np.random.Generator) -> list:
+    """Estimates near each reference: 1 cm / 0.01 rad / 0.01 (m, rad)/s of seeded noise."""
+    from autopilot.control.base import StateEstimate
+
+    states = []
+    for r in references:
+        q = r.q + np.r_[rng.normal(0, 0.01, 7), rng.normal(0, 0.01, 6)]
+        q[3:7] /= np.linalg.norm(q[3:7])
+        states.append(StateEstimate(q, r.v + rng.normal(0, 0.01, 12)))
+    return states
+
+
+def bench_control(desc, cases: dict, n: int) -> tuple[dict, dict]:
+    """Controllers as `ControlStack` builds them; returns timings and the SMC wrenches per domain."""
+    from autopilot.modes.navigation import Domain
+    from autopilot.stack import ControlStack
+
+    smc, pid = ControlStack(desc, controller="smc", dt_s=DT_S), ControlStack(desc, controller="pid", dt_s=DT_S)
+    results, wrenches = {}, {}
+    rows = [("smc air (vehicle, arm locked)", smc, Domain.FLY, "air"), ("smc water (full 12 DOF)", smc, Domain.SWIM,
+            "water"), ("pid air", pid, Domain.FLY, "air"), ("pid water", pid, Domain.SWIM, "water"),
+            ("land (skid steer)", smc, Domain.DRIVE, "land")]
+    for name, stack, domain, case in rows:
+        refs, states = cases[case]
+        ctrl = stack.controllers[domain]
+        outs: list = []
+
+        def compute(k: int, c=ctrl, r=refs, x=states, o=outs) -> None:
+            o.append(c.compute(r[k], x[k]).wrench_body)
+
+        t = time_calls(compute, n)
+        results[name] = stats_us(t, f"{type(ctrl).__name__}.compute, paper {case} path")
+        if stack is smc:
+            wrenches[domain] = outs
+    return results, wrenches
+
+
+def bench_allocation(desc, wrenches: dict, n: int, rng: np.random.Generator) -> dict:
+    """QpAllocator.allocate with B at the fly / swim bevels + 0.01 rad noise, for the SMC's wrenches."""
+    from autopilot.allocation.effectiveness import compute_effectiveness, role_moment_constant, thrust_limits
+    from autopilot.allocation.qp import QpAllocator
+    from autopilot.modes.navigation import Domain
+
+    drives = desc.drives
+    weight = desc.total_mass_kg * desc.environment.gravity_m_s2
+    results = {}
+    saturated = [np.array([0.5, 0.0, -2.0 * weight, 0.2 * np.sin(0.02 * k), 0.0, 0.1]) for k in range(n)]
+    for name, bevels, role, taus in (("fly", "fly", "rotor", wrenches[Domain.FLY]),
+                                     ("swim", "swim", "thruster", wrenches[Domain.SWIM]),
+                                     ("fly saturated", "fly", "rotor", saturated)):
+        beta = drives.bevel_for_domain(bevels)
+        kappa = role_moment_constant(drives, role)
+        b_list = [compute_effectiveness(drives, beta + rng.normal(0, 0.01, 6), kappa) for _ in range(64)]
+        lim, alloc = thrust_limits(drives, role), QpAllocator()
+        status: list[str] = []
+
+        def allocate(k: int, a=alloc, b=b_list, lo=lim.min_n, hi=lim.max_n, w=taus, s=status) -> None:
+            s.append(a.allocate(b[k % 64], lo, hi, w[k]).status)
+
+        t = time_calls(allocate, n)
+        osqp_share = np.mean([s != "exact" for s in status])
+        results[f"allocation {name}"] = stats_us(t, f"QpAllocator.allocate, {role}s; OSQP path {osqp_share:.0%}")
+    eff = time_calls(lambda k: compute_effectiveness(drives, beta, kappa), n)
+    results["effectiveness B(beta)"] = stats_us(eff, "compute_effectiveness")
+    return results

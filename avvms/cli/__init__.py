@@ -1,0 +1,41 @@
+"""`avvms` command line: one entry point, one module per subcommand (`avvms.cli.<name>`).
+
+Each subcommand module exposes `add_arguments(parser)` and `main(args) -> int`; it turns the parsed flags into
+the package's own configuration dataclass and calls a plain constructor. argparse lives only here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "sim": ("avvms.cli.sim",
+            "launch sitl + autopilot + bridge (a fleet with --instances N), print endpoints, supervise"),
+    "sitl": ("avvms.cli.sitl", "run the SITL plant (HIL TCP server, clock master)"),
+    "autopilot": ("avvms.cli.autopilot", "run the autopilot (HIL client, controller, ground-station MAVLink)"),
+    "scenario": ("avvms.cli.scenario", "run a scripted scenario end to end (report.json, CSV, plots)"),
+    "bridge": ("avvms.cli.bridge", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
+    "telemetry": ("avvms.cli.telemetry", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="avvms", description="AVVMS amphibious vehicle-manipulator stack")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        module = importlib.import_module(module_name)
+        module.add_arguments(sp)
+        sp.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args._module.main(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Scenarios end to end: the real processes over the real links, scored into report.json, CSV and PNG plots."""

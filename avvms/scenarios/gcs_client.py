@@ -1,0 +1,90 @@
+"""`GcsClient`: a small pymavlink ground station for scenarios (and, later, tests): it listens where the
+autopilot sends (udpin), uploads missions with the INT protocol and sends COMMAND_LONGs.
+
+Every received message that carries `time_boot_ms` advances `vehicle_time_s`, so callers can measure in
+vehicle time (the autopilot's clock is the plant's) rather than wall time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+from avvms.ports import LOOPBACK
+
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_IN_PROGRESS = 5
+MAV_MISSION_ACCEPTED = 0
+
+
+class GcsClient:
+    """A pymavlink ground station on UDP `host:port` (port 0: a free one, read back in `port`)."""
+
+    def __init__(self, port: int = 0, host: str = LOOPBACK, sysid: int = 245, compid: int = 190,
+                 target: tuple[int, int] = (1, 1)) -> None:
+        from pymavlink import mavutil
+
+        from mav_bridge import dialect
+
+        dialect.use_in_mavutil()
+        self.conn = mavutil.mavlink_connection(f"udpin:{host}:{port}", source_system=sysid, source_component=compid)
+        self.host, self.port = host, int(self.conn.port.getsockname()[1])
+        self.target = target
+        self.vehicle_time_s = 0.0  # the newest time_boot_ms seen (s)
+
+    @property
+    def url(self) -> str:
+        """Where the autopilot must send to reach this client (its `--gcs` value)."""
+        return f"udpout://{self.host}:{self.port}"
+
+    def recv(self, types: str | Sequence[str] | None = None, timeout_s: float = 0.5):
+        """The next message of `types` (any if None) within `timeout_s` wall seconds, or None."""
+        deadline = time.monotonic() + timeout_s
+        wanted = None if types is None else ({types} if isinstance(types, str) else set(types))
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
+            if m is None:
+                continue
+            t_ms = getattr(m, "time_boot_ms", None)
+            if t_ms is not None:
+                self.vehicle_time_s = max(self.vehicle_time_s, t_ms / 1000.0)
+            if wanted is None or m.get_type() in wanted:
+                return m
+        return None
+
+    def wait_heartbeat(self, timeout_s: float = 60.0):
+        """The vehicle's first HEARTBEAT (then the autopilot knows this peer), or None."""
+        return self.recv("HEARTBEAT", timeout_s)
+
+    def command(self, command: int, *params: float, timeout_s: float = 30.0) -> int:
+        """COMMAND_LONG p1..p7 (missing: 0); returns the result of its final COMMAND_ACK (after IN_PROGRESS)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(*self.target, command, 0, *p)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            m = self.recv("COMMAND_ACK", 0.5)
+            if m is not None and m.command == command and m.result != MAV_RESULT_IN_PROGRESS:
+                return int(m.result)
+        raise TimeoutError(f"command {command}: no final COMMAND_ACK")
+
+    def upload_mission(self, items: Sequence, timeout_s: float = 10.0) -> None:
+        """INT mission protocol upload of `autopilot.mission.store.MissionItem`s (answering each request),
+        until MISSION_ACK accepted; raises RuntimeError if refused, TimeoutError without an ACK."""
+        self.conn.mav.mission_count_send(*self.target, len(items), 0)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            m = self.recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), 0.5)
+            if m is None:
+                continue
+            if m.get_type() == "MISSION_ACK":
+                if m.type != MAV_MISSION_ACCEPTED:
+                    raise RuntimeError(f"mission upload refused (MAV_MISSION_RESULT {m.type})")
+                return
+            it = items[m.seq]
+            self.conn.mav.mission_item_int_send(*self.target, it.seq, it.frame, it.command, int(it.seq == 0),
+                                                it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                                                it.x, it.y, it.z, 0)
+        raise TimeoutError("mission upload: no MISSION_ACK")
+
+    def close(self) -> None:
+        self.conn.close()

@@ -1,0 +1,20 @@
+"""The scripted scenarios by name: which plant and autopilot flags each runs with (`ScenarioSpec`).
+
+The script itself (targets, phases) lives in the autopilot (`autopilot/scenarios/<name>.py`, flown with
+`avvms autopilot --script <name>`); this module only says how to start the processes for it.
+"""
+
+from __future__ import annotations
+
+from autopilot.scenarios.paper import CURRENT_NED_M_S
+from avvms.scenarios.runner import ScenarioSpec
+
+PAPER = ScenarioSpec(
+    name="paper",
+    sitl_args=("--world", "amphibious", "--domain", "drive", "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
+    autopilot_args=("--domain", "drive", "--script", "paper"),
+    notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
+           "current_ned_m_s": CURRENT_NED_M_S},
+)
+
+SCRIPTED: dict[str, ScenarioSpec] = {PAPER.name: PAPER}

@@ -1,0 +1,125 @@
+"""The plant as the HIL server steps it: `PlantConfig` (plain values) -> `build_stepper` -> `PlantStepper`.
+
+`PlantStepper` joins plant, battery, sensors and codec: one control period per `advance`, and the encoded
+sensor set of the current step in `frame_bytes`. No argparse here: `avvms sitl` turns its flags into a
+`PlantConfig`; benchmarks and tests build one directly.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What the plant is built from. Units: Hz, mAh, m/s (world NED); `home` is (lat deg, lon deg, alt m AMSL),
+    the geodetic origin of the world's NED frame; `vehicle_path` None = the packaged description."""
+
+    home: tuple[float, float, float]
+    seed: int = 1
+    domain: str = "drive"
+    world: str = "amphibious"
+    vehicle_path: str | None = None
+    control_rate_hz: float = 125.0
+    physics_rate_hz: float = 500.0
+    gps_rate_hz: float = 25.0
+    battery_rate_hz: float = 5.0
+    battery_capacity_mah: float = 10000.0
+    battery_start: float = 1.0  # state of charge at start, 0..1
+    current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    perturb: bool = True  # seeded perturbation of the true parameters (False: true = description)
+
+
+class PlantStepper:
+    """Plant + battery + sensors + codec: one control period per `advance`, and the encoded sensor set of the
+    step. The battery (`sitl.battery`, optional) drains by the plant's motor power of each step taken."""
+
+    def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
+                 battery_start: float = 1.0):
+        self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
+        self.battery = battery  # BatteryModel | None
+        self.battery_data = battery.initial(battery_start) if battery is not None else None
+        self.step_index = 0
+        self.failures = 0  # plant steps that raised or diverged (not taken)
+        self.frame_bytes = self._encode()
+
+    @property
+    def time_usec(self) -> int:
+        """Sim time of the current step (us): step index x control period, exact."""
+        return self.step_index * self.period_us
+
+    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> bool:
+        """One control period; False (state restored, nothing stepped) if the physics raised or diverged."""
+        from sitl.model import ActuatorCommand
+
+        before = copy.deepcopy(self.plant.data)
+        try:
+            self.plant.step(ActuatorCommand(motor=np.array(motor, dtype=float),
+                                            bevel_rad=np.array(bevel_rad, dtype=float),
+                                            joint_torque=np.array(joint_torque, dtype=float)))
+            finite = bool(np.all(np.isfinite(self.plant.data.q)) and np.all(np.isfinite(self.plant.data.v)))
+        except Exception as exc:  # PhysicsError or a bug: never crash the plant, never take the step
+            self._failed(f"plant step at t={self.time_usec / 1e6:.3f} s failed ({exc!r})", before, traceback=True)
+            return False
+        if not finite:
+            self._failed(f"plant state diverged (non-finite) at t={self.time_usec / 1e6:.3f} s with motor "
+                         f"{motor.tolist()} bevel {bevel_rad.tolist()} torque {joint_torque.tolist()}", before, False)
+            return False
+        if self.battery is not None:
+            self.battery_data = self.battery.step(self.battery_data, self.plant.data.motor_power_w,
+                                                  self.period_us / 1e6)
+        self.step_index += 1
+        self.frame_bytes = self._encode()
+        return True
+
+    def _failed(self, what: str, before: Any, traceback: bool) -> None:
+        """Restore the state from before the step; log the first failure with its traceback, later ones briefly."""
+        self.plant.data = before
+        self.failures += 1
+        if self.failures == 1:
+            log.error("%s: state restored, step not taken", what, exc_info=traceback)
+        else:
+            log.debug("%s: state restored, step not taken (failure %d)", what, self.failures)
+
+    def _encode(self) -> bytes:
+        battery = self.battery.status(self.battery_data) if self.battery is not None else None
+        frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6, battery)
+        return self.codec.pack_sensor_frame(frame)
+
+
+def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
+    """Description, true model, world, plant, sensors and codec from `config`; returns (stepper, description).
+    Raises ValueError / KeyError / OSError for a bad world, vehicle file or rate."""
+    from autopilot.vehicle.loader import load_description
+    from mav_bridge.hil import GeodeticOrigin, HilCodec
+    from sitl.battery import BatteryModel
+    from sitl.model import PlantModel
+    from sitl.plant import Plant
+    from sitl.sensors import SensorParams, SensorSuite
+    from sitl.world import make_world
+
+    desc = load_description(config.vehicle_path)
+    plant_rng, sensor_rng = np.random.default_rng(config.seed).spawn(2)
+    model = PlantModel.from_description(desc, plant_rng, perturb=config.perturb)
+    world = make_world(config.world)
+    world.set_current(np.array(config.current_ned_m_s, dtype=float))
+    world.set_wind(np.array(config.wind_ned_m_s, dtype=float))
+    period_us = int(round(1e6 / config.control_rate_hz))
+    plant = Plant(model, world, domain=config.domain, control_period_s=period_us / 1e6,
+                  physics_rate_hz=config.physics_rate_hz)
+    origin = GeodeticOrigin(*config.home)
+    env = model.description.environment
+    params = SensorParams.for_world(origin, world.water_surface_z, env.gravity_m_s2, env.water_density_kg_m3,
+                                    gps_period_steps=max(1, round(config.control_rate_hz / config.gps_rate_hz)),
+                                    battery_period_steps=max(1, round(config.control_rate_hz / config.battery_rate_hz)))
+    suite = SensorSuite(params, world, sensor_rng)
+    battery = BatteryModel(capacity_mah=config.battery_capacity_mah)
+    return PlantStepper(plant, suite, HilCodec(), period_us, battery, config.battery_start), desc
