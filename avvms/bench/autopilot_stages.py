@@ -57,11 +57,11 @@ def bench_estimate(stepper, desc, n: int) -> tuple[dict, np.ndarray]:
         stepper.advance(np.zeros(6), desc.drives.bevel_for_domain("drive"), np.zeros(6))
     codec, assembler = HilCodec(), SensorFrameAssembler()
     frames = []
-    decode = time_calls(lambda k: frames.append(decode(codec, assembler, blobs[k % 64])), n)
+    decode_ns = time_calls(lambda k: frames.append(decode(codec, assembler, blobs[k % 64])), n)
     estimator = TruthEstimator(GeodeticOrigin(*DEFAULT_HOME))
     update = time_calls(lambda k: estimator.update(frames[k]), n)
     p0 = estimator.update(frames[0]).position_ned
-    return {"hil_decode": stats_us(decode, "codec.parse + SensorFrameAssembler"),
+    return {"hil_decode": stats_us(decode_ns, "codec.parse + SensorFrameAssembler"),
             "estimate": stats_us(update, "TruthEstimator.update")}, p0
 
 
