@@ -25,6 +25,7 @@ from pathlib import Path
 import zenoh
 from pymavlink import mavutil
 
+from avvms.ports import free_port
 from mav_bridge import dialect
 from tests.helpers import REPO_ROOT, subprocess_env
 
@@ -34,9 +35,7 @@ READY_LINE = "avvms sim: Ctrl-C to stop"
 def _port_block(kind: int, n: int, held: list[socket.socket]) -> int:
     """The first port of `n` consecutive free 127.0.0.1 ports of `kind`; the sockets stay bound in `held`."""
     for _attempt in range(200):
-        with socket.socket(socket.AF_INET, kind) as probe:
-            probe.bind(("127.0.0.1", 0))
-            base = probe.getsockname()[1]
+        base = free_port(kind)
         if base + n >= 65535:
             continue
         block: list[socket.socket] = []
