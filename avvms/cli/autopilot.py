@@ -11,9 +11,13 @@ import logging
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from avvms.cli.flags import add_flags
 from avvms.launcher import AUTOPILOT_READY
+
+if TYPE_CHECKING:
+    from autopilot.loop import AutopilotConfig
 
 SCRIPTS = ("paper",)
 
@@ -35,27 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--exit-when-done", action="store_true", help="exit when the script has finished")
 
 
-def main(args: argparse.Namespace) -> int:
+def autopilot_config(args: argparse.Namespace) -> AutopilotConfig:
+    """The autopilot's configuration from the parsed flags (instance offsets applied; files default into
+    --log-dir; no --controller: the CTRL_TYPE parameter decides)."""
     from autopilot.gcs.dispatcher import default_link_specs
-    from autopilot.loop import AutopilotConfig, AutopilotLoop
+    from autopilot.loop import AutopilotConfig
     from autopilot.modes.navigation import Domain
-    from autopilot.vehicle.loader import DescriptionError, load_description
     from mav_bridge.links import instance_url
 
-    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
-    if args.log_dir:
-        Path(args.log_dir).mkdir(parents=True, exist_ok=True)
-        handlers.append(logging.FileHandler(Path(args.log_dir) / "autopilot.log"))
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s autopilot %(levelname)s %(name)s: %(message)s",
-                        handlers=handlers)
-    try:
-        desc = load_description(args.vehicle)
-    except (DescriptionError, OSError) as exc:
-        logging.error("%s", exc)
-        return 2
-    if not args.control_rate > 0:
-        logging.error("--control-rate must be > 0")
-        return 2
     log_dir = Path(args.log_dir) if args.log_dir else None
     params = Path(args.params) if args.params else (log_dir / "params.json" if log_dir else None)
     controller = args.controller
@@ -67,17 +58,42 @@ def main(args: argparse.Namespace) -> int:
                                                       tuple(args.mavlink_out or ()), args.instance,
                                                       control_rate_hz=args.control_rate)
     mission = Path(args.mission) if args.mission else (log_dir / "mission.json" if log_dir else None)
-    script = None
-    if args.script == "paper":
-        from autopilot.scenarios.paper import PaperScript
-
-        script = PaperScript(desc, ik_method=args.ik, dt_s=1.0 / args.control_rate)
-    config = AutopilotConfig(
+    return AutopilotConfig(
         hil_url=str(instance_url(args.hil, args.instance)), sysid=args.sysid + args.instance,
         domain=Domain[args.domain.upper()], controller=controller, control_period_s=1.0 / args.control_rate,
         home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done,
         gcs_links=links, params_path=params, mission_path=mission,
         tlog_path=(log_dir / "autopilot.tlog") if log_dir and links else None)
+
+
+def _setup_logging(log_dir: str | None) -> None:
+    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
+    if log_dir:
+        Path(log_dir).mkdir(parents=True, exist_ok=True)
+        handlers.append(logging.FileHandler(Path(log_dir) / "autopilot.log"))
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s autopilot %(levelname)s %(name)s: %(message)s",
+                        handlers=handlers)
+
+
+def main(args: argparse.Namespace) -> int:
+    from autopilot.loop import AutopilotLoop
+    from autopilot.vehicle.loader import DescriptionError, load_description
+
+    _setup_logging(args.log_dir)
+    try:
+        desc = load_description(args.vehicle)
+    except (DescriptionError, OSError) as exc:
+        logging.error("%s", exc)
+        return 2
+    if not args.control_rate > 0:
+        logging.error("--control-rate must be > 0")
+        return 2
+    config = autopilot_config(args)
+    script = None
+    if args.script == "paper":
+        from autopilot.scenarios.paper import PaperScript
+
+        script = PaperScript(desc, ik_method=args.ik, dt_s=config.control_period_s)
     loop = AutopilotLoop(desc, config, script)
     stopping = {"flag": False}
 
@@ -87,8 +103,8 @@ def main(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    gcs_text = ", ".join(f"{spec.name} {spec.url}" for spec in links) or "none"
-    print(f"{AUTOPILOT_READY} to {config.hil_url} (sysid {config.sysid}, {controller}); GCS links: {gcs_text}",
+    gcs_text = ", ".join(f"{spec.name} {spec.url}" for spec in config.gcs_links) or "none"
+    print(f"{AUTOPILOT_READY} to {config.hil_url} (sysid {config.sysid}, {config.controller}); GCS links: {gcs_text}",
           flush=True)
     loop.run(lambda: stopping["flag"])
     if loop.finished():
