@@ -13,8 +13,9 @@ from collections.abc import Callable
 import numpy as np
 
 from avvms.cli.flags import DEFAULT_HOME
+from sitl.stepper import PlantConfig
 
-DT_S = 0.008
+DT_S = 1.0 / PlantConfig.control_rate_hz  # s: the default control period, as the paper scenario runs
 
 
 def stats_us(samples_ns: list[int], note: str = "") -> dict:
@@ -34,7 +35,7 @@ def time_calls(fn: Callable[[int], object], n: int) -> list[int]:
 
 def sitl_stepper(seed: int):
     """The plant as `avvms sitl --world amphibious --domain drive --seed N` builds it: (stepper, description)."""
-    from sitl.stepper import PlantConfig, build_stepper
+    from sitl.stepper import build_stepper
 
     return build_stepper(PlantConfig(home=DEFAULT_HOME, seed=seed, world="amphibious", domain="drive"))
 

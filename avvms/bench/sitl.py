@@ -24,8 +24,10 @@ import numpy as np
 from avvms.cli.flags import DEFAULT_HOME
 from avvms.launcher import SITL_READY
 from avvms.ports import free_tcp_port
+from sitl.stepper import PlantConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+PERIOD_S = 1.0 / PlantConfig.control_rate_hz  # the plant's default control period (8 ms)
 COMMANDS = {"drive": 0.5, "fly": 0.75, "swim": 0.2}  # a representative motor command per domain
 
 
@@ -57,7 +59,7 @@ def bench_plant(steps: int, seed: int) -> None:
             t0 = time.perf_counter()
             plant.step(cmd)
             t1 = time.perf_counter()
-            codec.pack_sensor_frame(suite.read(plant.data, k, k * 8000, 0.008))
+            codec.pack_sensor_frame(suite.read(plant.data, k, round(k * PERIOD_S * 1e6), PERIOD_S))
             t2 = time.perf_counter()
             if k >= 10:  # warm-up excluded
                 step_s.append(t1 - t0)
@@ -96,8 +98,8 @@ def bench_hil(steps: int, domain: str) -> None:
         elapsed = time.perf_counter() - start
         sock.close()
         rate = (steps - 1) / elapsed
-        print(f"  {domain:5s}  {steps} lockstep steps: {rate:7.1f} steps/s, real-time factor {rate * 0.008:5.2f}"
-              f" (control period 8 ms)")
+        print(f"  {domain:5s}  {steps} lockstep steps: {rate:7.1f} steps/s, real-time factor {rate * PERIOD_S:5.2f}"
+              f" (control period {PERIOD_S * 1e3:g} ms)")
     finally:
         proc.terminate()
         proc.wait(timeout=10)
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
           f"load average {os.getloadavg()[0]:.2f}")
     print(f"python {platform.python_version()}, numpy {np.__version__}, pinocchio {pinocchio.__version__}, "
           f"pymavlink {pymavlink.__version__}")
-    print("plant cost per control period (8 ms control period, 500 Hz physics, default integrator):")
+    print(f"plant cost per control period ({PERIOD_S * 1e3:g} ms control period, 500 Hz physics, default integrator):")
     bench_plant(args.steps, args.seed)
     print("HIL loop free-run (avvms sitl --speed 0 + minimal pymavlink lockstep client over TCP):")
     bench_hil(args.hil_steps, "drive")

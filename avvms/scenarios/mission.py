@@ -27,13 +27,14 @@ import numpy as np
 
 from autopilot.mission.store import Cmd, Frame, MissionItem
 from autopilot.vehicle_api import GeoPoint, ned_to_geo
+from avvms.cli.flags import DEFAULT_HOME
 from avvms.launcher import ProcessGroup, VehicleLaunch, start_vehicle
 from avvms.ports import LOOPBACK, free_udp_port
 from avvms.scenarios.gcs_client import MAV_RESULT_ACCEPTED, GcsClient
 from avvms.scenarios.plots import write_plots
 from avvms.scenarios.report import load_series, phase_metrics
 
-WORLD_ORIGIN = GeoPoint(47.397742, 8.545594, 488.0)
+WORLD_ORIGIN = GeoPoint(*DEFAULT_HOME)
 REL = Frame.GLOBAL_RELATIVE_ALT_INT
 
 
