@@ -36,7 +36,6 @@ from autopilot.guidance.tasks import (
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
 from autopilot.modes.transition import TransitionState
-from autopilot.scenarios.runner import ScenarioSpec
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.description import VehicleDescription
@@ -48,14 +47,6 @@ log = logging.getLogger(__name__)
 
 CURRENT_NED_M_S = (0.35, 0.1, 0.0)  # [paper]
 WORLD = world_geometry("amphibious")
-SPEC = ScenarioSpec(
-    name="paper",
-    sitl_args=("--world", WORLD.name, "--domain", Domain.DRIVE.key,
-               "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
-    autopilot_args=("--domain", Domain.DRIVE.key, "--script", "paper"),
-    notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
-           "current_ned_m_s": CURRENT_NED_M_S},
-)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from autopilot.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
+from avvms.scenarios.mission import EE_TARGET_NED, drive_fly_swim_items
 from mav_bridge import dialect
 from tests.support.vehicle_time import VehicleClock
 

@@ -29,15 +29,16 @@ from autopilot.vehicle_api import (
     VehicleSnapshot,
     geo_to_ned,
 )
+from mav_bridge.defaults import DEFAULT_HOME
 from mav_bridge.frames import mission_item_to_ned
 
 TRANSITION_S = 1.0
-DEFAULT_HOME = GeoPoint(47.397742, 8.545594, 488.0)
+HOME = GeoPoint(*DEFAULT_HOME)
 
 
 class KinematicVehicle:
     def __init__(self, params: ParamStore, missions: MissionStore, domain: Domain = Domain.FLY,
-                 home: GeoPoint = DEFAULT_HOME) -> None:
+                 home: GeoPoint = HOME) -> None:
         self.params, self.missions = params, missions
         self.t = 0.0
         self.pos = [0.0, 0.0, 0.0]

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from autopilot.vehicle.domains import DOMAIN_KEYS, Domain
+from autopilot.vehicle.worlds import DEFAULT_WORLD
 from mav_bridge import links
-
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)
+from mav_bridge.defaults import DEFAULT_HOME
 
 
 def _home(text: str) -> tuple[float, float, float]:
@@ -44,8 +45,8 @@ _FLAGS: dict[str, tuple[tuple, dict]] = {
     "instance": (("--instance",), dict(type=int, default=0, help="instance number: offsets every port and the sysid")),
     "seed": (("--seed",), dict(type=int, default=1, help="plant randomness seed")),
     "speed": (("--speed",), dict(type=_speed, default=1.0, help="pacing: 1 = real time, 0 = free-run")),
-    "domain": (("--domain",), dict(choices=("drive", "fly", "swim"), default="drive", help="initial domain")),
-    "world": (("--world",), dict(default="amphibious", help="world name")),
+    "domain": (("--domain",), dict(choices=DOMAIN_KEYS, default=Domain.DRIVE.key, help="initial domain")),
+    "world": (("--world",), dict(default=DEFAULT_WORLD, help="world name")),
     "vehicle": (("--vehicle",), dict(default=None, metavar="FILE", help="vehicle description TOML")),
     "params": (("--params",), dict(default=None, metavar="FILE", help="parameter file")),
     "home": (("--home",), dict(type=_home, default=DEFAULT_HOME, metavar="LAT,LON,ALT",
