@@ -31,8 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", default=None, metavar="FILE",
                         help="where the uploaded mission is kept (default: mission.json in --log-dir, else memory)")
     parser.add_argument("--no-gcs", action="store_true", help="no ground-station links (HIL only)")
-    parser.add_argument("--control-rate", type=float, default=DEFAULT_CONTROL_RATE_HZ, help="control loop rate (Hz); the plant "
-                        "sets the step, this must match its --control-rate")
+    parser.add_argument("--control-rate", type=float, default=DEFAULT_CONTROL_RATE_HZ,
+                        help="control loop rate (Hz); the plant sets the step, this must match its --control-rate")
     parser.add_argument("--ik", choices=("wpi+exact", "wpi", "qp+exact", "qp"), default="wpi+exact",
                         help="inverse kinematics: weighted pseudo-inverse or OSQP QP, with or without the exact stage")
     parser.add_argument("--script", choices=SCRIPTS, default=None, help="run a scripted scenario sequence")
