@@ -14,8 +14,9 @@ import pinocchio as pin
 
 from autopilot.control.base import Reference
 from autopilot.ik.solver import IkSolver
-from autopilot.trajectory.orientation import PoseSample, PoseTrajectory
+from autopilot.trajectory.orientation import PoseSample, PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
+from autopilot.vehicle.rigid_body import end_effector_pose
 
 
 class Task(Protocol):
@@ -24,6 +25,22 @@ class Task(Protocol):
     def reference(self, t_s: float) -> Reference: ...
 
     def done(self, t_s: float) -> bool: ...
+
+
+def end_effector_start(model: pin.Model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (m, world NED) and rotation (EE frame -> NED) of the end effector at configuration q0."""
+    ee0 = end_effector_pose(model, model.createData(), q0)
+    return ee0[:3], pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
+
+
+def end_effector_path(times_s: np.ndarray, points_ned_m: np.ndarray, start_rotation: np.ndarray,
+                      end_rotation: np.ndarray | None = None) -> PoseTrajectory:
+    """End-effector path: a clamped cubic spline through `points_ned_m` at `times_s` (task time, s) and a SLERP
+    from `start_rotation` to `end_rotation` (held when None) over the same span (docs/trajectory.md)."""
+    times = np.asarray(times_s, dtype=float)
+    end = start_rotation if end_rotation is None else end_rotation
+    return PoseTrajectory(SplineTrajectory(times, np.asarray(points_ned_m, dtype=float)),
+                          SlerpTrajectory(times[[0, -1]], np.stack([start_rotation, end])))
 
 
 def level_quaternion(yaw_rad: float) -> np.ndarray:

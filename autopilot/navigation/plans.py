@@ -22,15 +22,15 @@ from autopilot.guidance.tasks import (
     EndEffectorTask,
     HoldTask,
     JointTrajectoryTask,
+    end_effector_path,
+    end_effector_start,
     level_quaternion,
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import IkModel
 from autopilot.modes.navigation import Domain
-from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.angles import wrap_angle, yaw_of
-from autopilot.vehicle.rigid_body import end_effector_pose
 
 CLIMB_SPEED_M_S = 0.8
 LAND_SPEED_M_S = 0.5
@@ -166,13 +166,10 @@ def ee_pose_legs(ctx: PlanContext, ik: IkModel, tracked_q: Callable[[float], np.
     def move(est: VehicleEstimate):
         q0 = tracked_q(est.t)
         q0 = est.state.q.copy() if q0 is None else q0.copy()
-        ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
-        rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
-        rot1 = pin.rpy.rpyToMatrix(*rpy_rad)
-        dist = float(np.linalg.norm(position_ned_m - ee0[:3]))
+        p0, rot0 = end_effector_start(ik.model, q0)
+        dist = float(np.linalg.norm(position_ned_m - p0))
         duration = duration_s if duration_s > 0 else max(dist / EE_SPEED_M_S, MIN_EE_MOVE_S)
-        times = np.array([0.0, duration])
-        traj = PoseTrajectory(SplineTrajectory(times, np.vstack([ee0[:3], position_ned_m])),
-                              SlerpTrajectory(times, np.stack([rot0, rot1])))
+        traj = end_effector_path(np.array([0.0, duration]), np.vstack([p0, position_ned_m]), rot0,
+                                 pin.rpy.rpyToMatrix(*rpy_rad))
         return EndEffectorTask(traj, IkSolver(ik, q0, "wpi+exact"), est.t, ctx.dt_s, name="ee_pose")
     return [Leg(deploy), Leg(move)]

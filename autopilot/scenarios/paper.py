@@ -31,16 +31,17 @@ from autopilot.guidance.tasks import (
     EndEffectorTask,
     JointTrajectoryTask,
     VehicleTrajectoryTask,
+    end_effector_path,
+    end_effector_start,
     level_quaternion,
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
 from autopilot.modes.transition import TransitionState
-from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory, YawTrajectory
+from autopilot.trajectory.orientation import PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.domains import Domain
-from autopilot.vehicle.rigid_body import end_effector_pose
 from autopilot.vehicle.worlds import world_geometry
 
 log = logging.getLogger(__name__)
@@ -167,12 +168,7 @@ class PaperScript:
     def _start_water(self, t: float, q0: np.ndarray, cmd: Commander) -> None:
         plan = self.plan
         ik = build_ik_model(self.desc, self.dt_s, posture_rad=plan.q_work, posture_gain=plan.posture_gain)
-        ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
-        rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
-        points = ee0[:3] + np.asarray(plan.ee_offsets_m, dtype=float)
-        times = np.asarray(plan.ee_times_s, dtype=float)
-        traj = PoseTrajectory(SplineTrajectory(times, points),
-                              SlerpTrajectory(times[[0, -1]], np.stack([rot0, rot0])))
+        traj = water_trajectory(plan, ik.model, q0)
         solver = IkSolver(ik, q0, self.ik_method)
         self._ee_task = EndEffectorTask(traj, solver, t, self.dt_s, plan.hover_windows_s, "water")
         cmd.start_task(self._ee_task)
@@ -182,3 +178,10 @@ class PaperScript:
         log.error("paper scenario aborted: %s", why)
         self.phase = "failed"
         self.finished = True
+
+
+def water_trajectory(plan: PaperPlan, model: pin.Model, q0: np.ndarray) -> PoseTrajectory:
+    """The water phase's end-effector path: from the EE pose at q0 through `plan.ee_offsets_m` at
+    `plan.ee_times_s`, attitude held (the paper's Fig. 10 task, expressed relative to the start pose)."""
+    p0, rot0 = end_effector_start(model, q0)
+    return end_effector_path(plan.ee_times_s, p0 + np.asarray(plan.ee_offsets_m, dtype=float), rot0)

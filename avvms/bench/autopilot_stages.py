@@ -68,24 +68,16 @@ def bench_estimate(stepper, desc, n: int) -> tuple[dict, np.ndarray]:
 
 def paper_water_task(desc):
     """The paper's water-phase IK model, start configuration and end-effector trajectory (as PaperScript)."""
-    import pinocchio as pin
 
     from autopilot.ik.wpi import build_ik_model
-    from autopilot.scenarios.paper import PaperPlan
-    from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
-    from autopilot.trajectory.spline import SplineTrajectory
-    from autopilot.vehicle.rigid_body import end_effector_pose, neutral_configuration
+    from autopilot.scenarios.paper import PaperPlan, water_trajectory
+    from autopilot.vehicle.rigid_body import neutral_configuration
 
     plan = PaperPlan()
     ik = build_ik_model(desc, DT_S, posture_rad=plan.q_work, posture_gain=plan.posture_gain)
     p_work = np.array([*plan.water_xy, plan.water_surface_z + plan.work_depth_m])
     q0 = neutral_configuration(ik.model, p_work, np.array(plan.q_work))
-    ee0 = end_effector_pose(ik.model, ik.model.createData(), q0)
-    rot0 = pin.Quaternion(ee0[6], *ee0[3:6]).toRotationMatrix()
-    times = np.asarray(plan.ee_times_s, dtype=float)
-    traj = PoseTrajectory(SplineTrajectory(times, ee0[:3] + np.asarray(plan.ee_offsets_m, dtype=float)),
-                          SlerpTrajectory(times[[0, -1]], np.stack([rot0, rot0])))
-    return ik, q0, traj, plan
+    return ik, q0, water_trajectory(plan, ik.model, q0), plan
 
 
 def bench_ik(desc, n: int) -> tuple[dict, list]:
