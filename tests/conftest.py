@@ -1,36 +1,50 @@
-"""Shared pytest fixtures: a free port and the `avvms sitl` subprocess (always stopped)."""
+"""Test kinds by folder: the first folder under tests/ is the kind and its marker.
+
+- `unit`: in-process, fast, no sockets and no child processes (the guard of `tests.support.socket_guard`).
+- `simulation`: in-process physics and closed-loop runs over many seconds of vehicle time; same guard.
+- `loopback`: real processes or sockets on 127.0.0.1, no real ground-station client.
+- `e2e`: real clients (MAVSDK, MAVProxy, a pymavlink ground station) against the real sitl + autopilot.
+
+A test file outside these folders fails collection.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 
-from tests.helpers import SitlProcess, free_port, start_sitl
+from tests.support import socket_guard
+
+TESTS_DIR = Path(__file__).resolve().parent
+KINDS = ("unit", "simulation", "loopback", "e2e")
+SOCKET_FREE_KINDS = ("unit", "simulation")
 
 
-@pytest.fixture
-def port() -> int:
-    """A free TCP port on 127.0.0.1."""
-    return free_port()
-
-
-@pytest.fixture
-def sitl(tmp_path) -> Iterator[Callable[..., SitlProcess]]:
-    """Factory: `sitl("--domain", "fly", ...)` starts `python -m avvms sitl` on a free port (speed 0 unless
-    given) and waits until it listens; every process started is stopped at teardown."""
-    started: list[SitlProcess] = []
-
-    def start(*args: str) -> SitlProcess:
-        extra = list(args)
-        if "--speed" not in extra:
-            extra += ["--speed", "0"]
-        proc = start_sitl(extra, tmp_path / f"sitl{len(started)}")
-        started.append(proc)
-        return proc
-
+def kind_of(path: Path) -> str | None:
+    """The kind of the test file at `path`: its first folder under tests/ if that is a kind, else None."""
     try:
-        yield start
-    finally:
-        for proc in started:
-            proc.stop()
+        parts = path.resolve().relative_to(TESTS_DIR).parts
+    except ValueError:
+        return None
+    return parts[0] if len(parts) > 1 and parts[0] in KINDS else None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark every test with its folder's kind; a test outside the kind folders is an error."""
+    stray = []
+    for item in items:
+        kind = kind_of(Path(str(item.path)))
+        if kind is None:
+            stray.append(item.nodeid)
+        else:
+            item.add_marker(getattr(pytest.mark, kind))
+    if stray:
+        raise pytest.UsageError(f"tests outside tests/{{{','.join(KINDS)}}}/ (move them to their kind): {stray}")
+
+
+@pytest.fixture(autouse=True)
+def _socket_free_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Unit and simulation tests: opening a socket or starting a process fails the test."""
+    if any(request.node.get_closest_marker(kind) for kind in SOCKET_FREE_KINDS):
+        socket_guard.install(monkeypatch, request.node.nodeid)

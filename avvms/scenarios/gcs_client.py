@@ -1,5 +1,5 @@
-"""`GcsClient`: a small pymavlink ground station for scenarios (and, later, tests): it listens where the
-autopilot sends (udpin), uploads missions with the INT protocol and sends COMMAND_LONGs.
+"""`GcsClient`: the one pymavlink ground station of the scenarios and the tests: it listens where the
+autopilot sends (udpin), waits for messages, uploads missions with the INT protocol and sends COMMAND_LONGs.
 
 Every received message that carries `time_boot_ms` advances `vehicle_time_s`, so callers can measure in
 vehicle time (the autopilot's clock is the plant's) rather than wall time.
@@ -7,8 +7,9 @@ vehicle time (the autopilot's clock is the plant's) rather than wall time.
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from avvms.ports import LOOPBACK
 
@@ -37,6 +38,11 @@ class GcsClient:
         """Where the autopilot must send to reach this client (its `--gcs` value)."""
         return f"udpout://{self.host}:{self.port}"
 
+    @property
+    def mav(self):
+        """The pymavlink encoder of the link (`gcs.mav.param_set_send(...)`)."""
+        return self.conn.mav
+
     def recv(self, types: str | Sequence[str] | None = None, timeout_s: float = 0.5):
         """The next message of `types` (any if None) within `timeout_s` wall seconds, or None."""
         deadline = time.monotonic() + timeout_s
@@ -51,6 +57,42 @@ class GcsClient:
             if wanted is None or m.get_type() in wanted:
                 return m
         return None
+
+    def wait(self, kind: str | Sequence[str], cond: Callable[[object], object] = lambda _m: True,
+             timeout_s: float = 10.0):
+        """The first message of `kind` for which `cond(msg)` holds within `timeout_s` wall seconds, or None."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.recv(kind, min(left, 0.2))
+            if m is not None and cond(m):
+                return m
+        return None
+
+    def drain(self) -> None:
+        """Drop every message already received (vehicle time still advances)."""
+        while (m := self.conn.recv_msg()) is not None:
+            t_ms = getattr(m, "time_boot_ms", None)
+            if t_ms is not None:
+                self.vehicle_time_s = max(self.vehicle_time_s, t_ms / 1000.0)
+
+    def statustexts(self, timeout_s: float) -> list[str]:
+        """The text of every STATUSTEXT received during `timeout_s` wall seconds."""
+        out, deadline = [], time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.recv("STATUSTEXT", min(left, 0.2))
+            if m is not None:
+                out.append(m.text)
+        return out
+
+    def command_ack(self, command: int, *params: float, target: tuple[int, int] | None = None,
+                    timeout_s: float = 5.0, final: bool = True):
+        """COMMAND_LONG p1..p7 (missing: NaN) after a `drain`; the (final, if `final`) COMMAND_ACK message, or
+        None within `timeout_s` wall seconds."""
+        p = list(params) + [math.nan] * (7 - len(params))
+        self.drain()
+        self.conn.mav.command_long_send(*(target or self.target), command, 0, *p)
+        return self.wait("COMMAND_ACK", lambda m: m.command == command and (m.result != MAV_RESULT_IN_PROGRESS
+                                                                              or not final), timeout_s)
 
     def wait_heartbeat(self, timeout_s: float = 60.0):
         """The vehicle's first HEARTBEAT (then the autopilot knows this peer), or None."""

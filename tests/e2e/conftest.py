@@ -1,23 +1,21 @@
 """End-to-end fixtures: the REAL `avvms sitl` + `avvms autopilot` processes, GCS endpoints on free UDP ports.
 
 The autopilot sends (udpout) to three free ports (gcs, api, bridge) as it sends to 14550/14540/14560 by
-default; a test client listens (udpin) on one of them. Every process is stopped at teardown.
+default; a test client (`GcsClient`, the scenarios' ground station) listens (udpin) on one of them. Every
+process is stopped at teardown.
 """
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from pymavlink import mavutil
 
 from avvms.launcher import ProcessGroup, VehicleEndpoints, VehicleLaunch, start_vehicle
 from avvms.ports import LOOPBACK, free_udp_port
-from mav_bridge import dialect
-from tests.helpers import subprocess_env
+from avvms.scenarios.gcs_client import GcsClient
+from tests.support.processes import subprocess_env
 
 
 @dataclass
@@ -56,48 +54,6 @@ def start_stack(log_dir: Path, *, speed: str = "1", domain: str = "drive", world
     return Stack(group, endpoints, ports[0], ports[1], ports[2], log_dir)
 
 
-class Gcs:
-    """A pymavlink ground station listening where the autopilot sends; sends its own HEARTBEAT on demand."""
-
-    def __init__(self, port: int, sysid: int = 245):
-        dialect.use_in_mavutil()
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190)
-
-    @property
-    def mav(self):
-        return self.conn.mav
-
-    def wait(self, kind, cond=lambda m: True, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            m = self.conn.recv_match(type=kind, blocking=True, timeout=min(left, 0.2))
-            if m is not None and cond(m):
-                return m
-        return None
-
-    def drain(self) -> None:
-        while self.conn.recv_msg() is not None:
-            pass
-
-    def command(self, cmd: int, *params, target=(1, 1), timeout: float = 5.0, final: bool = True):
-        """COMMAND_LONG p1..p7 (missing → NaN); returns the (final, if `final`) COMMAND_ACK or None."""
-        p = list(params) + [math.nan] * (7 - len(params))
-        self.drain()
-        self.mav.command_long_send(target[0], target[1], cmd, 0, *p)
-        return self.wait("COMMAND_ACK", lambda m: m.command == cmd and (m.result != 5 or not final), timeout)
-
-    def statustexts(self, timeout: float) -> list[str]:
-        out, deadline = [], time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            m = self.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
-            if m is not None:
-                out.append(m.text)
-        return out
-
-    def close(self) -> None:
-        self.conn.close()
-
-
 @pytest.fixture(scope="module")
 def drive_stack(tmp_path_factory):
     """One sitl + autopilot, starting in DRIVE on the plateau of the amphibious world, real-time pacing."""
@@ -110,9 +66,9 @@ def drive_stack(tmp_path_factory):
 
 @pytest.fixture
 def gcs(drive_stack):
-    g = Gcs(drive_stack.gcs_port)
+    g = GcsClient(drive_stack.gcs_port)
     try:
-        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=60.0) is not None, \
+        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=60.0) is not None, \
             drive_stack.autopilot_log()[-3000:]
         yield g
     finally:

@@ -11,7 +11,8 @@ import struct
 import pytest
 
 from autopilot.modes.navigation import decode_custom_mode
-from tests.e2e.conftest import Gcs, start_stack
+from avvms.scenarios.gcs_client import GcsClient
+from tests.e2e.conftest import start_stack
 from tests.support.vehicle_time import VehicleClock
 
 ACTION_LAND = struct.unpack("<f", struct.pack("<i", 3))[0]  # INT32 parameter, bytewise
@@ -21,20 +22,20 @@ ACTION_LAND = struct.unpack("<f", struct.pack("<i", 3))[0]  # INT32 parameter, b
 def low_battery(tmp_path_factory):
     stack = start_stack(tmp_path_factory.mktemp("bat"), domain="fly",
                         sitl_args=("--battery-start", "0.16", "--battery-capacity-mah", "3000"))
-    g = Gcs(stack.gcs_port)
+    g = GcsClient(stack.gcs_port)
     try:
-        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=60.0), stack.autopilot_log()[-3000:]
+        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=60.0), stack.autopilot_log()[-3000:]
         yield g
     finally:
         g.close()
         stack.stop()
 
 
-def _whole(gcs: Gcs, first) -> str:
+def _whole(gcs: GcsClient, first) -> str:
     """The text of a STATUSTEXT split into 50-character chunks (MAVLink 2 id/chunk_seq)."""
     text = first.text
     while first.id != 0 and len(text) % 50 == 0:
-        more = gcs.wait("STATUSTEXT", lambda m: m.id == first.id, timeout=2.0)
+        more = gcs.wait("STATUSTEXT", lambda m: m.id == first.id, timeout_s=2.0)
         if more is None or not more.text:
             break
         text += more.text
@@ -44,14 +45,14 @@ def _whole(gcs: Gcs, first) -> str:
 def test_low_then_critical_battery_lands_and_disarms(low_battery):
     gcs, clock = low_battery, VehicleClock(low_battery.conn)
     gcs.mav.param_set_send(1, 1, b"BAT_CRIT_THR", 0.12, 9)
-    assert abs(gcs.wait("PARAM_VALUE", lambda m: m.param_id == "BAT_CRIT_THR", timeout=3.0).param_value - 0.12) < 1e-6
+    assert abs(gcs.wait("PARAM_VALUE", lambda m: m.param_id == "BAT_CRIT_THR", timeout_s=3.0).param_value - 0.12) < 1e-6
     gcs.mav.param_set_send(1, 1, b"COM_LOW_BAT_ACT", ACTION_LAND, 6)
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "COM_LOW_BAT_ACT", timeout=3.0) is not None
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "COM_LOW_BAT_ACT", timeout_s=3.0) is not None
     start = clock.wait_msg("BATTERY_STATUS", vehicle_timeout_s=5.0)
     assert 14 < start.battery_remaining <= 16  # percent, above the low threshold
     ground_z = gcs.wait("LOCAL_POSITION_NED").z
-    assert gcs.command(400, 1).result == 0
-    assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 2.0).result == 0
+    assert gcs.command_ack(400, 1).result == 0
+    assert gcs.command_ack(22, 0, 0, 0, math.nan, math.nan, math.nan, 2.0).result == 0
     low = clock.wait_msg("STATUSTEXT", lambda m: "battery low" in m.text, vehicle_timeout_s=30.0)
     assert low is not None and "WARN" in low.text
     critical = clock.wait_msg("STATUSTEXT", lambda m: "battery critical" in m.text, vehicle_timeout_s=30.0)

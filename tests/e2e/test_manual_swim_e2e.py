@@ -8,7 +8,8 @@ import math
 
 import pytest
 
-from tests.e2e.conftest import Gcs, start_stack
+from avvms.scenarios.gcs_client import GcsClient
+from tests.e2e.conftest import start_stack
 from tests.e2e.test_offboard_attitude_e2e import _sticks, heading_frame
 from tests.support.vehicle_time import VehicleClock
 
@@ -16,9 +17,9 @@ from tests.support.vehicle_time import VehicleClock
 @pytest.fixture(scope="module")
 def swim_gcs(tmp_path_factory):
     stack = start_stack(tmp_path_factory.mktemp("swim"), domain="swim")
-    g = Gcs(stack.gcs_port)
+    g = GcsClient(stack.gcs_port)
     try:
-        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=60.0), stack.autopilot_log()[-3000:]
+        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=60.0), stack.autopilot_log()[-3000:]
         yield g
     finally:
         g.close()
@@ -28,8 +29,8 @@ def swim_gcs(tmp_path_factory):
 def test_manual_control_sticks_swim_in_posctl_and_manual(swim_gcs):
     gcs, clock = swim_gcs, VehicleClock(swim_gcs.conn)
     assert clock.wait_msg("AVVMS_DOMAIN_STATUS", lambda m: m.domain == 3, vehicle_timeout_s=5.0)
-    assert gcs.command(400, 1).result == 0
-    assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
+    assert gcs.command_ack(400, 1).result == 0
+    assert gcs.command_ack(176, 1, 3, 0).result == 0  # POSCTL
     gcs.drain()
     p0 = gcs.wait("LOCAL_POSITION_NED")
     _sticks(gcs, clock, 3.0, x=1000, y=500)  # full forward, half right
@@ -38,7 +39,7 @@ def test_manual_control_sticks_swim_in_posctl_and_manual(swim_gcs):
     fwd, right = heading_frame(gcs, p0, p1)
     print(f"POSCTL: forward {fwd:+.2f} right {right:+.2f} dz {p1.z - p0.z:+.2f} m")
     assert fwd > 0.5 and right > 0.2 and abs(p1.z - p0.z) < 0.2  # forward, right, depth kept
-    assert gcs.command(176, 1, 1, 0).result == 0  # MANUAL
+    assert gcs.command_ack(176, 1, 1, 0).result == 0  # MANUAL
     gcs.drain()
     yaw0 = gcs.wait("ATTITUDE").yaw
     _sticks(gcs, clock, 3.0, z=0, r=-500)  # throttle down: dive; yaw left
@@ -47,4 +48,4 @@ def test_manual_control_sticks_swim_in_posctl_and_manual(swim_gcs):
     print(f"MANUAL: dz {p2.z - p1.z:+.2f} m, dyaw {math.degrees(att.yaw - yaw0):+.1f} deg")
     assert p2.z > p1.z + 0.4 and att.yaw - yaw0 < -math.radians(40)  # deeper, turned counter-clockwise
     _sticks(gcs, clock, 1.0)
-    assert gcs.command(400, 0).result == 0  # floating: disarm allowed
+    assert gcs.command_ack(400, 0).result == 0  # floating: disarm allowed

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.modes.navigation import decode_custom_mode
-from tests.e2e.conftest import Gcs
+from avvms.scenarios.gcs_client import GcsClient
 from tests.support.vehicle_time import VehicleClock
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
@@ -25,9 +25,9 @@ MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mav
 def test_mavproxy_arm_domain_change_params_wp(drive_stack, tmp_path):
     home = tmp_path / "home"
     home.mkdir()
-    gcs = Gcs(drive_stack.gcs_port)
+    gcs = GcsClient(drive_stack.gcs_port)
     clock = VehicleClock(gcs.conn)
-    assert gcs.wait("HEARTBEAT", timeout=60.0) is not None, drive_stack.autopilot_log()[-3000:]
+    assert gcs.wait("HEARTBEAT", timeout_s=60.0) is not None, drive_stack.autopilot_log()[-3000:]
     proc = subprocess.Popen([sys.executable, MAVPROXY, f"--master=udpin:127.0.0.1:{drive_stack.api_port}",
                              "--no-state", "--mav20"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, cwd=tmp_path, env=dict(os.environ, HOME=str(home)))
@@ -40,9 +40,9 @@ def test_mavproxy_arm_domain_change_params_wp(drive_stack, tmp_path):
             proc.stdin.flush()
         clock.wait_s(2.0)
         gcs.drain()
-        hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=3.0)
+        hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=3.0)
         gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
-        param = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT", timeout=3.0)
+        param = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT", timeout_s=3.0)
     finally:
         proc.terminate()
         out = proc.communicate(timeout=15)[0]

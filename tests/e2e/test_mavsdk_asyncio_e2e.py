@@ -16,7 +16,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.param import ParamAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync  # noqa: E402
 
-from tests.e2e.conftest import Gcs  # noqa: E402
+from avvms.scenarios.gcs_client import GcsClient  # noqa: E402
 from tests.support.vehicle_time import VehicleClock  # noqa: E402
 
 
@@ -59,12 +59,12 @@ def test_asyncio_telemetry_params_arm_then_domain_change(drive_stack):
     assert math.isnan(got["battery"].remaining_percent) or 0.0 <= got["battery"].remaining_percent <= 100.0
     assert got["landed"].name == "ON_GROUND"
     assert got["takeoff_alt"] == pytest.approx(1.5)
-    gcs = Gcs(drive_stack.gcs_port)  # MAVSDK has no domain API: the dialect's DO_SET_MODE param4 (DESIGN.md §3)
+    gcs = GcsClient(drive_stack.gcs_port)  # MAVSDK has no domain API: the dialect's DO_SET_MODE param4 (DESIGN.md §3)
     clock = VehicleClock(gcs.conn)
     try:
-        assert gcs.wait("HEARTBEAT", timeout=5.0) is not None  # udpin: learn the autopilot's address first
+        assert gcs.wait("HEARTBEAT", timeout_s=5.0) is not None  # udpin: learn the autopilot's address first
         assert clock.command(176, 1, 4, 3, 2, vehicle_timeout_s=20.0).result == 0  # the domain change takes a while
-        assert gcs.command(22, timeout=3.0).result == 0  # take-off to MIS_TAKEOFF_ALT
+        assert gcs.command_ack(22, timeout_s=3.0).result == 0  # take-off to MIS_TAKEOFF_ALT
         assert clock.wait_msg("GLOBAL_POSITION_INT", lambda m: m.relative_alt > 1300,
                               vehicle_timeout_s=20.0) is not None
     finally:

@@ -142,10 +142,10 @@ def test_end_effector_pose_then_return_surfaces_first(gcs, clock):
     gcs.drain()
     ee0 = gcs.wait("AVVMS_END_EFFECTOR").position
     target = (ee0[0], ee0[1] + 0.2, ee0[2])
-    assert gcs.command(46100, 0, 0, 0, 3.0, *target).result == 0
+    assert gcs.command_ack(46100, 0, 0, 0, 3.0, *target).result == 0
     assert clock.wait_msg("AVVMS_END_EFFECTOR", lambda m: math.dist(m.position, target) < 0.08, vehicle_timeout_s=20.0)
     p0 = gcs.wait("LOCAL_POSITION_NED")
-    assert gcs.command(20).result == 0
+    assert gcs.command_ack(20).result == 0
     assert clock.wait_msg("HEARTBEAT", lambda m: (m.custom_mode >> 16) & 0xFF == 4 and m.custom_mode >> 24 == 5,
                           vehicle_timeout_s=3.0)
     risen = clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < p0.z - 0.5, vehicle_timeout_s=20.0)

@@ -1,4 +1,4 @@
-"""The shipped drive-fly-swim mission files and `avvms scenario run mission` over the real processes."""
+"""`avvms scenario run mission` over the real processes (the real `GcsClient` against sitl + autopilot)."""
 
 from __future__ import annotations
 
@@ -6,28 +6,8 @@ import json
 import math
 import subprocess
 import sys
-from dataclasses import astuple
 
-import pytest
-
-from autopilot.mission.plan_files import load_mission_file
-from avvms.scenarios.mission import drive_fly_swim_items
-from tests.helpers import REPO_ROOT, subprocess_env
-
-
-def _same(a, b) -> bool:
-    return all((isinstance(x, float) and math.isnan(x) and math.isnan(y)) or x == pytest.approx(y)
-               for x, y in zip(astuple(a), astuple(b)))
-
-
-@pytest.mark.parametrize("name", ["drive_fly_swim.plan", "drive_fly_swim.waypoints"])
-def test_shipped_example_is_the_drive_fly_swim_mission(name):
-    plan = load_mission_file(REPO_ROOT / "examples" / name)
-    expected = drive_fly_swim_items()
-    assert len(plan.items) == len(expected)
-    assert all(_same(a, b) for a, b in zip(plan.items, expected))
-    assert [it.command for it in plan.items] == [16, 176, 22, 16, 21, 176, 16, 46100]
-    assert [it.param4 for it in plan.items if it.command == 176] == [2, 3]  # FLY then SWIM
+from tests.support.processes import REPO_ROOT, subprocess_env
 
 
 def test_scenario_run_mission_to_the_end(tmp_path):

@@ -15,7 +15,8 @@ import pytest
 from autopilot.modes.navigation import Domain, decode_custom_mode
 from autopilot.stack import max_collective_n
 from autopilot.vehicle.loader import load_description
-from tests.e2e.conftest import Gcs, start_stack
+from avvms.scenarios.gcs_client import GcsClient
+from tests.e2e.conftest import start_stack
 from tests.support.vehicle_time import VehicleClock
 
 YAW_RAD = math.radians(30.0)
@@ -25,9 +26,9 @@ IGNORE_BODY_RATES = 0b111
 @pytest.fixture(scope="module")
 def fly_gcs(tmp_path_factory):
     stack = start_stack(tmp_path_factory.mktemp("att"), domain="fly")
-    g = Gcs(stack.gcs_port)
+    g = GcsClient(stack.gcs_port)
     try:
-        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout=60.0), stack.autopilot_log()[-3000:]
+        assert g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=60.0), stack.autopilot_log()[-3000:]
         yield g
     finally:
         g.close()
@@ -57,8 +58,8 @@ def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs, fly_clock)
     hover = desc.total_mass_kg * 9.81 / max_collective_n(desc, Domain.FLY)
     assert 0.3 < hover < 0.9
     ground_z = gcs.wait("LOCAL_POSITION_NED").z
-    assert gcs.command(400, 1).result == 0
-    assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
+    assert gcs.command_ack(400, 1).result == 0
+    assert gcs.command_ack(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
     assert clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, 25.0)  # airborne
     assert _mode(clock, (4, 3), 10.0)  # take-off ends in HOLD
     clock.wait_s(1.0)
@@ -83,7 +84,7 @@ def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs, fly_clock)
     def hold_altitude(z: float, vz: float) -> float:  # the plant is perturbed: the nominal hover is not exact
         return min(1.0, max(0.0, hover + 0.08 * (z - z0) + 0.1 * vz))
     stream(0.3, hold_altitude)
-    assert gcs.command(176, 1, 6, 0).result == 0  # OFFBOARD
+    assert gcs.command_ack(176, 1, 6, 0).result == 0  # OFFBOARD
     sent = stream(5.0, hold_altitude)
     gcs.drain()
     att = gcs.wait("ATTITUDE")
@@ -104,17 +105,17 @@ def test_attitude_target_yaw_at_hover_thrust_then_loss_holds(fly_gcs, fly_clock)
     clock.wait_s(1.5)
     gcs.drain()
     assert abs(gcs.wait("LOCAL_POSITION_NED").vz) < 0.3  # HOLD holds the altitude
-    assert gcs.command(21).result == 0  # land (disarms on the ground)
+    assert gcs.command_ack(21).result == 0  # land (disarms on the ground)
     assert _disarmed(clock, 30.0)
 
 
-def _set_param(gcs: Gcs, name: str, value: float, ptype: int = 9) -> float:
+def _set_param(gcs: GcsClient, name: str, value: float, ptype: int = 9) -> float:
     gcs.mav.param_set_send(1, 1, name.encode(), value, ptype)
-    return gcs.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout=3.0).param_value
+    return gcs.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout_s=3.0).param_value
 
 
-def _text(gcs: Gcs, needle: str, timeout: float = 3.0):
-    return gcs.wait("STATUSTEXT", lambda m: needle in m.text, timeout=timeout)
+def _text(gcs: GcsClient, needle: str, timeout: float = 3.0):
+    return gcs.wait("STATUSTEXT", lambda m: needle in m.text, timeout_s=timeout)
 
 
 def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(fly_gcs, fly_clock):
@@ -125,13 +126,13 @@ def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(f
     rebuilt = _text(gcs, "Ctrl rebuilt: SMC")
     assert rebuilt is not None and "KsA20/1" in rebuilt.text and "KsW30/2" in rebuilt.text, rebuilt
     gcs.mav.param_request_read_send(1, 1, b"SMC_AIR_KS_F", -1)
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_AIR_KS_F", timeout=3.0).param_value == 20.0
-    assert gcs.command(400, 1).result == 0  # armed: a controller change waits for the disarm
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_AIR_KS_F", timeout_s=3.0).param_value == 20.0
+    assert gcs.command_ack(400, 1).result == 0  # armed: a controller change waits for the disarm
     gcs.drain()
     ctrl_type_pid = struct.unpack("<f", struct.pack("<i", 1))[0]  # INT32, bytewise
     gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", ctrl_type_pid, 6)
     assert _text(gcs, "CTRL_TYPE = 1: applies at the next disarm") is not None
-    assert gcs.command(400, 0).result == 0
+    assert gcs.command_ack(400, 0).result == 0
     rebuilt = _text(gcs, "Ctrl rebuilt: PID")
     assert rebuilt is not None and "w4/8/8" in rebuilt.text
     gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", 0.0, 6)  # back to SMC with the default gains
@@ -140,13 +141,14 @@ def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(f
     assert "KsA12/1" in _text(gcs, "Ctrl rebuilt: SMC").text
 
 
-def _sticks(gcs: Gcs, clock: VehicleClock, seconds: float, x: int = 0, y: int = 0, z: int = 500, r: int = 0) -> None:
+def _sticks(gcs: GcsClient, clock: VehicleClock, seconds: float, x: int = 0, y: int = 0, z: int = 500,
+            r: int = 0) -> None:
     """MANUAL_CONTROL at 20 Hz for `seconds` of vehicle time (x forward, y right, z throttle 0..1000 with
     500 = hold, r yaw)."""
     clock.run_for(seconds, lambda: gcs.mav.manual_control_send(1, x, y, z, r, 0))
 
 
-def heading_frame(gcs: Gcs, p0, p1) -> tuple[float, float]:
+def heading_frame(gcs: GcsClient, p0, p1) -> tuple[float, float]:
     """Displacement p0 -> p1 (LOCAL_POSITION_NED) as (forward, right) in the current heading frame (m)."""
     yaw = gcs.wait("ATTITUDE").yaw
     dx, dy = p1.x - p0.x, p1.y - p0.y
@@ -157,11 +159,11 @@ def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs, fly_clock):
     gcs, clock = fly_gcs, fly_clock
     assert _disarmed(clock, 5.0)
     ground_z = gcs.wait("LOCAL_POSITION_NED").z
-    assert gcs.command(400, 1).result == 0
-    assert gcs.command(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
+    assert gcs.command_ack(400, 1).result == 0
+    assert gcs.command_ack(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0
     assert clock.wait_msg("LOCAL_POSITION_NED", lambda m: m.z < ground_z - 1.3, 25.0)
     assert _mode(clock, (4, 3), 10.0)
-    assert gcs.command(176, 1, 3, 0).result == 0  # POSCTL
+    assert gcs.command_ack(176, 1, 3, 0).result == 0  # POSCTL
     gcs.drain()
     p0 = gcs.wait("LOCAL_POSITION_NED")
     _sticks(gcs, clock, 3.0, x=500, y=-500)  # half forward, half left
@@ -170,7 +172,7 @@ def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs, fly_clock):
     fwd, right = heading_frame(gcs, p0, p1)
     print(f"POSCTL: forward {fwd:+.2f} right {right:+.2f} dz {p1.z - p0.z:+.2f} m")
     assert fwd > 1.0 and right < -1.0 and abs(p1.z - p0.z) < 0.3  # forward, left, altitude kept
-    assert gcs.command(176, 1, 1, 0).result == 0  # MANUAL
+    assert gcs.command_ack(176, 1, 1, 0).result == 0  # MANUAL
     gcs.drain()
     yaw0 = gcs.wait("ATTITUDE").yaw
     _sticks(gcs, clock, 2.0, r=500)  # yaw right
@@ -183,5 +185,5 @@ def test_manual_control_sticks_fly_in_posctl_and_manual(fly_gcs, fly_clock):
     # the reference turns 0.4 rad/s x 2 s = 46 deg; the FLY yaw loop lags it (about 24 deg measured)
     assert att.yaw - yaw0 > math.radians(15) and p2.z < p1.z - 0.4  # turned clockwise, climbed
     _sticks(gcs, clock, 1.0)  # centred: stops
-    assert gcs.command(21).result == 0
+    assert gcs.command_ack(21).result == 0
     assert _disarmed(clock, 30.0)

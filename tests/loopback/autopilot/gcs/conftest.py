@@ -1,0 +1,110 @@
+"""Loopback harness: a `GcsServer` driven by the kinematic test vehicle in a thread, a pymavlink GCS client."""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+
+import pytest
+from pymavlink import mavutil
+
+from autopilot.gcs.dispatcher import LinkSpec
+from autopilot.gcs.server import GcsServer
+from autopilot.mission.store import MissionStore
+from autopilot.params.store import ParamStore, default_specs
+from mav_bridge import dialect
+from tests.support.kinematic_vehicle import KinematicVehicle
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Harness:
+    """Server + vehicle stepping at `wall_dt` with vehicle step `wall_dt * speed`; a GCS client on the link."""
+
+    def __init__(self, tmp_path, speed: float = 1.0, wall_dt: float = 0.005, params_path=None, mission_path=None,
+                 second_link: bool = False, **server_kwargs):
+        dialect.use_in_mavutil()
+        self.port = free_udp_port()
+        self.second_port = free_udp_port() if second_link else None  # for another client (MAVSDK, MAVProxy)
+        self.client = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=245,
+                                                 source_component=190)
+        self.params = ParamStore(default_specs(), params_path)
+        self.missions = MissionStore(mission_path)
+        self.vehicle = KinematicVehicle(self.params, self.missions)
+        links = [LinkSpec("gcs", f"udpout://127.0.0.1:{self.port}")]
+        if self.second_port is not None:
+            links.append(LinkSpec("api", f"udpout://127.0.0.1:{self.second_port}"))
+        self.server = GcsServer(self.vehicle, links, self.params, self.missions, **server_kwargs)
+        self.speed, self.wall_dt = speed, wall_dt
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self.snap = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        self.wait("HEARTBEAT")
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            with self.lock:
+                self.snap = self.vehicle.step(self.wall_dt * self.speed)
+                self.server.step(self.snap)
+            time.sleep(self.wall_dt)
+
+    @property
+    def mav(self):
+        return self.client.mav
+
+    def wait(self, kind: str, cond=lambda m: True, timeout: float = 3.0):
+        """The first `kind` message satisfying `cond` within `timeout` wall seconds (None otherwise)."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.client.recv_match(type=kind, blocking=True, timeout=min(left, 0.2))
+            if m is not None and cond(m):
+                return m
+        return None
+
+    def statustext(self, timeout: float = 3.0) -> str | None:
+        """The next STATUSTEXT, with MAVLink 2 chunks (same id) joined."""
+        first = self.wait("STATUSTEXT", timeout=timeout)
+        if first is None or first.id == 0 or len(first.text) < 50:
+            return None if first is None else first.text
+        parts = [first.text]
+        while (m := self.wait("STATUSTEXT", lambda m: m.id == first.id, timeout)) is not None:
+            parts.append(m.text)
+            if len(m.text) < 50:
+                break
+        return "".join(parts)
+
+    def drain(self) -> None:
+        while self.client.recv_msg() is not None:
+            pass
+
+    def command(self, cmd: int, *params, target=(1, 1), timeout=1.0):
+        """COMMAND_LONG with params p1..p7 (missing → NaN); returns (ACK or None, wall seconds to the ACK)."""
+        p = list(params) + [math.nan] * (7 - len(params))
+        self.drain()
+        t0 = time.monotonic()
+        self.mav.command_long_send(target[0], target[1], cmd, 0, *p)
+        ack = self.wait("COMMAND_ACK", lambda m: m.command == cmd and m.result != 5, timeout)
+        return ack, time.monotonic() - t0
+
+    def close(self) -> None:
+        self._stop.set()
+        self.thread.join(timeout=5)
+        self.server.close()
+        self.client.close()
+
+
+@pytest.fixture
+def harness(tmp_path):
+    h = Harness(tmp_path)
+    try:
+        yield h
+    finally:
+        h.close()

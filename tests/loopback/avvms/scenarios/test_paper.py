@@ -1,0 +1,62 @@
+"""Issue 3 item 10: the paper scenario through the real processes over the HIL link, SMC and PID.
+
+Targets are the paper's reported bounds (MATH.md §0): land and air vehicle position <= 0.05 m and
+orientation <= 2 deg; in water end effector <= 0.15 m and <= 3 deg, joints <= 2 deg; SMC better than PID in
+every phase.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.support.processes import REPO_ROOT
+
+ROOT = REPO_ROOT
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("paper")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "avvms", "scenario", "run", "paper", "--controller", "both",
+                           "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    data = json.loads((out / "report.json").read_text())
+    data["_out"] = str(out)
+    return data
+
+
+def test_report_has_the_contract_keys_and_outputs(report):
+    assert report["scenario"] == "paper" and report["seed"] == 1
+    out = Path(report["_out"])
+    for ctrl in ("smc", "pid"):
+        c = report["controllers"][ctrl]
+        assert c["sim_s"] > 72.0 and c["wall_s"] > 0 and c["real_time_factor"] > 0
+        assert set(c["phases"]) == {"land", "air", "water"}
+        assert (out / ctrl / "timeseries.csv").stat().st_size > 0
+        for fig in ("vehicle_position", "vehicle_orientation", "end_effector", "joints", "control"):
+            assert (out / ctrl / f"{ctrl}_{fig}.png").stat().st_size > 1000
+
+
+def test_smc_meets_the_papers_bounds(report):
+    ph = report["controllers"]["smc"]["phases"]
+    for phase in ("land", "air"):
+        assert ph[phase]["vehicle_pos_err_max_m"] <= 0.05, phase
+        assert ph[phase]["vehicle_att_err_max_deg"] <= 2.0, phase
+    assert ph["water"]["ee_pos_err_max_m"] <= 0.15
+    assert ph["water"]["ee_att_err_max_deg"] <= 3.0
+    assert ph["water"]["joint_err_max_deg"] <= 2.0
+
+
+def test_smc_is_better_than_pid_in_every_phase(report):
+    smc, pid = report["controllers"]["smc"]["phases"], report["controllers"]["pid"]["phases"]
+    for phase, keys in (("land", ("vehicle_pos_err_max_m",)), ("air", ("vehicle_pos_err_max_m",)),
+                        ("water", ("ee_pos_err_max_m", "ee_att_err_max_deg", "joint_err_max_deg"))):
+        for key in keys:
+            assert smc[phase][key] < pid[phase][key], (phase, key, smc[phase][key], pid[phase][key])

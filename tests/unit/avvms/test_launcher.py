@@ -1,0 +1,19 @@
+"""`avvms.launcher.child_args`: the argv the one start-up sequence gives each child."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from avvms.launcher import VehicleLaunch, child_args
+
+
+def test_child_args_give_every_child_the_instance_and_log_dir():
+    launch = VehicleLaunch(Path("/logs"), hil="tcp://127.0.0.1:5000", instance=2, gcs="udpout://127.0.0.1:6000",
+                           sitl_args=("--seed", "3"), autopilot_args=("--no-gcs",), bridge_args=("--namespace", "x"))
+    args = child_args(launch, launch.hil)
+    assert args["sitl"] == ["sitl", "--hil", "tcp://127.0.0.1:5000", "--instance", "2", "--log-dir", "/logs",
+                            "--seed", "3"]
+    assert args["autopilot"] == ["autopilot", "--hil", "tcp://127.0.0.1:5000", "--gcs", "udpout://127.0.0.1:6000",
+                                 "--instance", "2", "--log-dir", "/logs", "--no-gcs"]
+    assert args["bridge"] == ["bridge", "--instance", "2", "--log-dir", "/logs", "--namespace", "x"]
+    assert "bridge" not in child_args(VehicleLaunch(Path("/logs")), "tcp://127.0.0.1:5000")
