@@ -16,6 +16,8 @@ import pytest
 
 from tests.support import socket_guard
 
+pytest_plugins = ["pytester"]  # tests/unit/test_socket_guard.py runs a guarded test in a sandbox
+
 TESTS_DIR = Path(__file__).resolve().parent
 KINDS = ("unit", "simulation", "loopback", "e2e")
 SOCKET_FREE_KINDS = ("unit", "simulation")
