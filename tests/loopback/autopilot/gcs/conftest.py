@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import socket
 import threading
 import time
 
@@ -14,14 +13,9 @@ from autopilot.gcs.dispatcher import LinkSpec
 from autopilot.gcs.server import GcsServer
 from autopilot.mission.store import MissionStore
 from autopilot.params.store import ParamStore, default_specs
+from avvms.ports import free_udp_port
 from mav_bridge import dialect
 from tests.support.kinematic_vehicle import KinematicVehicle
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Harness:

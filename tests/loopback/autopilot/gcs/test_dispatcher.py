@@ -7,8 +7,8 @@ import time
 from pymavlink import mavutil
 
 from autopilot.gcs.dispatcher import Dispatcher, LinkSpec
+from avvms.ports import free_udp_port
 from mav_bridge import dialect
-from tests.loopback.autopilot.gcs.conftest import free_udp_port
 
 
 def test_udpin_link_receives_routes_and_replies_to_sender():

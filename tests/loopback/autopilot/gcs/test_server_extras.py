@@ -115,7 +115,7 @@ def test_non_finite_snapshot_does_not_crash_step(caplog):
     from autopilot.gcs.server import GcsServer
     from autopilot.mission.store import MissionStore
     from autopilot.params.store import ParamStore, default_specs
-    from tests.loopback.autopilot.gcs.conftest import free_udp_port
+    from avvms.ports import free_udp_port
     from tests.support.kinematic_vehicle import KinematicVehicle
 
     params, missions = ParamStore(default_specs()), MissionStore()

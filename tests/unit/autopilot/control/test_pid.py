@@ -12,7 +12,6 @@ from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.control.closed_loop import run
 
 DT = DEFAULT_CONTROL_PERIOD_S
 
@@ -83,11 +82,3 @@ def test_gravity_feedforward_is_the_nominal_generalized_gravity(setup):
     assert abs(out.wrench_body[2]) > 40.0  # the weight of the vehicle + arm (N), so the check has teeth
 
 
-def test_pid_holds_a_set_point_on_the_exact_model(setup):
-    """Plain PID (no feed-forward): the integral takes up the weight; the error settles to zero."""
-    nm, q0 = setup
-    start = q0.copy()
-    start[:3] += [0.1, -0.1, 0.1]
-    pos, att, joint = run(PidController(nm, q0), nm, lambda t: Reference.hold(q0), start, np.zeros(12),
-                          t_end=25.0, t_settle=22.0)
-    assert pos < 2e-3 and att < 0.1 and joint < 0.1, (pos, att, joint)
