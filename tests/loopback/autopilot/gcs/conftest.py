@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 from pymavlink import mavutil
@@ -16,6 +17,8 @@ from autopilot.params.store import ParamStore, default_specs
 from avvms.ports import free_udp_port
 from mav_bridge import dialect
 from tests.support.kinematic_vehicle import KinematicVehicle
+
+WALL_LIMIT_S = 60.0  # safety net of a vehicle-time wait (wall s): the vehicle thread stalled
 
 
 class Harness:
@@ -54,18 +57,35 @@ class Harness:
     def mav(self):
         return self.client.mav
 
-    def wait(self, kind: str, cond=lambda m: True, timeout: float = 3.0):
-        """The first `kind` message satisfying `cond` within `timeout` wall seconds (None otherwise)."""
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            m = self.client.recv_match(type=kind, blocking=True, timeout=min(left, 0.2))
+    def vehicle_time_s(self) -> float:
+        """The kinematic vehicle's clock (s), which the server's `time_boot_ms` carries."""
+        with self.lock:
+            return 0.0 if self.snap is None else self.snap.time_s
+
+    def vehicle_timer(self, vehicle_s: float, wall_limit_s: float = WALL_LIMIT_S) -> Callable[[], bool]:
+        """A predicate that turns true once `vehicle_s` of vehicle time have passed from now; `wall_limit_s` of
+        wall clock is only a safety net against a stalled vehicle thread."""
+        end_vehicle, end_wall = self.vehicle_time_s() + vehicle_s, time.monotonic() + wall_limit_s
+        return lambda: self.vehicle_time_s() >= end_vehicle or time.monotonic() >= end_wall
+
+    def wait(self, kind: str, cond=lambda m: True, timeout: float = 3.0, vehicle_timeout_s: float | None = None):
+        """The first `kind` message satisfying `cond` within `timeout` wall seconds or, if given, within
+        `vehicle_timeout_s` of vehicle time (None otherwise)."""
+        if vehicle_timeout_s is not None:
+            expired = self.vehicle_timer(vehicle_timeout_s)
+        else:
+            deadline = time.monotonic() + timeout
+            expired = lambda: time.monotonic() >= deadline  # noqa: E731
+        while not expired():
+            m = self.client.recv_match(type=kind, blocking=True, timeout=0.1)
             if m is not None and cond(m):
                 return m
         return None
 
-    def statustext(self, timeout: float = 3.0) -> str | None:
-        """The next STATUSTEXT, with MAVLink 2 chunks (same id) joined."""
-        first = self.wait("STATUSTEXT", timeout=timeout)
+    def statustext(self, timeout: float = 3.0, vehicle_timeout_s: float | None = None) -> str | None:
+        """The next STATUSTEXT (within `timeout` wall or `vehicle_timeout_s` vehicle seconds), with MAVLink 2
+        chunks (same id) joined."""
+        first = self.wait("STATUSTEXT", timeout=timeout, vehicle_timeout_s=vehicle_timeout_s)
         if first is None or first.id == 0 or len(first.text) < 50:
             return None if first is None else first.text
         parts = [first.text]

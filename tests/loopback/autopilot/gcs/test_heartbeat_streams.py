@@ -49,8 +49,8 @@ def test_streams_present_with_consistent_values(harness):
               "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "MISSION_CURRENT", "CURRENT_MODE",
               "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE", "AVVMS_END_EFFECTOR", "AVVMS_DOMAIN_STATUS"}
     seen: set[str] = set()
-    deadline = time.monotonic() + 3.0  # the slowest default streams run at 0.5 Hz
-    while not wanted <= seen and time.monotonic() < deadline:
+    expired = harness.vehicle_timer(3.0)  # the slowest default streams run at 0.5 Hz of vehicle time
+    while not wanted <= seen and not expired():
         m = harness.client.recv_match(blocking=True, timeout=0.1)
         if m is not None:
             seen.add(m.get_type())

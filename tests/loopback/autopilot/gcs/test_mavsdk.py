@@ -40,9 +40,10 @@ def link(tmp_path_factory):
         h.close()
 
 
-def _until(pred, timeout=5.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+def _until(h: Harness, pred, vehicle_s: float = 5.0) -> bool:
+    """Poll `pred()` (MAVSDK's view of the vehicle) until it holds or `vehicle_s` of vehicle time passed."""
+    expired = h.vehicle_timer(vehicle_s)
+    while not expired():
         if pred():
             return True
         time.sleep(0.05)
@@ -55,12 +56,12 @@ def test_identity_and_telemetry(link):
     tel = Telemetry(system)
     homes = []
     handle = tel.subscribe_home(lambda home, _ud: homes.append(home))
-    assert _until(lambda: tel.flight_mode().name == "HOLD")
-    assert _until(lambda: tel.health().is_armable and tel.health().is_global_position_ok)
-    assert _until(lambda: homes and abs(homes[-1].latitude_deg - 47.397742) < 1e-6, 6.0)
-    assert _until(lambda: abs(tel.position().absolute_altitude_m - 488.0) < 0.01)
-    assert _until(lambda: tel.battery().remaining_percent > 99.0)
-    assert _until(lambda: tel.landed_state().name == "ON_GROUND")
+    assert _until(h, lambda: tel.flight_mode().name == "HOLD")
+    assert _until(h, lambda: tel.health().is_armable and tel.health().is_global_position_ok)
+    assert _until(h, lambda: homes and abs(homes[-1].latitude_deg - 47.397742) < 1e-6, 6.0)
+    assert _until(h, lambda: abs(tel.position().absolute_altitude_m - 488.0) < 0.01)
+    assert _until(h, lambda: tel.battery().remaining_percent > 99.0)
+    assert _until(h, lambda: tel.landed_state().name == "ON_GROUND")
     assert tel.health_all_ok()
     tel.unsubscribe_home(handle)
 
@@ -81,16 +82,16 @@ def test_action_arm_takeoff_goto_land_disarm(link):
     h, system = link
     act, tel = Action(system), Telemetry(system)
     act.arm()
-    assert _until(lambda: tel.armed())
+    assert _until(h, lambda: tel.armed())
     act.takeoff()
-    assert _until(lambda: tel.in_air() and tel.position().relative_altitude_m > 2.9, 6.0)
+    assert _until(h, lambda: tel.in_air() and tel.position().relative_altitude_m > 2.9, 6.0)
     home = tel.home()
     act.goto_location(home.latitude_deg + 2e-5, home.longitude_deg, home.absolute_altitude_m + 3.0, 0.0)
-    assert _until(lambda: tel.position_velocity_ned().position.north_m > 2.0, 6.0)
+    assert _until(h, lambda: tel.position_velocity_ned().position.north_m > 2.0, 6.0)
     act.land()
-    assert _until(lambda: tel.landed_state().name == "ON_GROUND", 8.0)
+    assert _until(h, lambda: tel.landed_state().name == "ON_GROUND", 8.0)
     act.disarm()
-    assert _until(lambda: not tel.armed())
+    assert _until(h, lambda: not tel.armed())
 
 
 def test_domain_change_via_mavlink_direct_command(link):
@@ -99,14 +100,14 @@ def test_domain_change_via_mavlink_direct_command(link):
     md.load_custom_xml(dialect.dialect_xml())
     got = []
     handle = md.subscribe_message("AVVMS_DOMAIN_STATUS", lambda m, _ud: got.append(json.loads(m.fields_json)))
-    assert _until(lambda: got, 3.0)
+    assert _until(h, lambda: got, 3.0)
     cmd = {"target_system": 1, "target_component": 1, "command": 176, "confirmation": 0, "param1": 1, "param2": 4,
            "param3": 3, "param4": 1, "param5": 0, "param6": 0, "param7": 0}
     ack = md.send_command(mavsdk.plugins.mavlink_direct.MavlinkMessage("COMMAND_LONG", 0, 0, 1, 1, json.dumps(cmd)))
     assert json.loads(ack.fields_json)["result"] == 0  # final ACCEPTED after IN_PROGRESS
     assert h.vehicle.domain == Domain.DRIVE
-    assert _until(lambda: got[-1]["domain"] == 1, 3.0)
-    assert system.vehicle_type().name == "ROVER" or _until(lambda: system.vehicle_type().name == "ROVER")
+    assert _until(h, lambda: got[-1]["domain"] == 1, 3.0)
+    assert system.vehicle_type().name == "ROVER" or _until(h, lambda: system.vehicle_type().name == "ROVER")
     md.unsubscribe_message(handle)
     ack, _ = h.command(176, 1, 4, 3, 2, timeout=3.0)  # back to FLY for the next tests
     assert ack.result == 0 and h.vehicle.domain == Domain.FLY
@@ -126,7 +127,7 @@ def test_mission_raw_upload_download_progress(link):
     handle = mr.subscribe_mission_progress(lambda p, _ud: progress.append((p.current, p.total)))
     act.arm()
     mr.start_mission()
-    assert _until(lambda: mr.is_mission_finished(), 10.0)
+    assert _until(h, lambda: mr.is_mission_finished(), 10.0)
     assert progress and progress[-1] == (3, 3)
     mr.unsubscribe_mission_progress(handle)
 
@@ -146,12 +147,14 @@ def test_offboard_position(link):
     act.arm()
     off.set_position_ned(PositionNedYaw(1.0, 0.0, -2.0, 0.0))
     off.start()
-    assert _until(lambda: tel.flight_mode().name == "OFFBOARD")
-    assert _until(lambda: tel.position_velocity_ned().position.down_m < -1.9, 6.0)
-    time.sleep(3.5)  # past MAVSDK's 3 s watchdog: still streaming because the heartbeat shows OFFBOARD
+    assert _until(h, lambda: tel.flight_mode().name == "OFFBOARD")
+    assert _until(h, lambda: tel.position_velocity_ned().position.down_m < -1.9, 6.0)
+    # wall-clock on purpose: MAVSDK's offboard watchdog (3 s) runs on the wall clock; past it, MAVSDK still streams
+    # because the heartbeat shows OFFBOARD
+    time.sleep(3.5)
     assert off.is_active()
     off.stop()
-    assert _until(lambda: tel.flight_mode().name == "HOLD")
+    assert _until(h, lambda: tel.flight_mode().name == "HOLD")
 
 
 @pytest.mark.parametrize("main, sub, name", [(4, 3, "HOLD"), (4, 4, "MISSION"), (4, 5, "RETURN_TO_LAUNCH"),
@@ -160,7 +163,7 @@ def test_flight_mode_decoded_by_mavsdk(link, main, sub, name):
     h, system = link
     ack, _ = h.command(176, 1, main, sub)
     assert ack.result == 0
-    assert _until(lambda: Telemetry(system).flight_mode().name == name, 3.0)
+    assert _until(h, lambda: Telemetry(system).flight_mode().name == name, 3.0)
 
 
 def drive_fly_swim_items() -> list[MissionItem]:
@@ -202,7 +205,7 @@ def test_drive_fly_swim_mission_to_the_end(link):
             if not types or types[-1] != m.type:
                 types.append(m.type)
         return mr.is_mission_finished()
-    assert _until(finished, 20.0)
+    assert _until(h, finished, 20.0)
     assert mr.mission_progress().current == mr.mission_progress().total == 8
     assert types[-3:] == [10, 13, 12]  # GROUND_ROVER → HEXAROTOR → SUBMARINE
     assert h.vehicle.ee_target is not None and h.vehicle.domain == Domain.SWIM

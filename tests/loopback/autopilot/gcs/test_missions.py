@@ -119,8 +119,8 @@ def test_progress_reached_and_current_until_complete(harness):
     ack, _ = harness.command(176, 1, 4, 4)  # MAVSDK's start_mission: DO_SET_MODE MISSION
     assert ack.result == 0
     reached = []
-    deadline = time.monotonic() + 10.0
-    while len(reached) < 3 and time.monotonic() < deadline:
+    expired = harness.vehicle_timer(10.0)
+    while len(reached) < 3 and not expired():
         m = harness.wait("MISSION_ITEM_REACHED", timeout=1.0)
         if m is not None:
             reached.append(m.seq)

@@ -101,7 +101,7 @@ def test_gcs_loss_fires_after_the_same_vehicle_time_at_any_speed(tmp_path, speed
         time.sleep(0.05)
         heard = h.server.last_gcs_heartbeat_s
         assert heard is not None
-        text = h.statustext(timeout=2.0 / speed + 2.0)
+        text = h.statustext(vehicle_timeout_s=4.0)  # the loss fires 2 s of vehicle time after the heartbeat
         fired_at = h.snap.time_s
         assert text is not None and "GCS link lost" in text and "RTL" in text
         assert 2.0 <= fired_at - heard < 2.0 + 0.3 * speed  # within a few steps of 2 s of VEHICLE time
