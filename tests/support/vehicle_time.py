@@ -9,7 +9,7 @@ wait takes longer than `WALL_MARGIN_S + WALL_PER_VEHICLE_S * vehicle seconds` of
 
 Two ways to get one:
 
-- `VehicleClock(conn)` hooks into a pymavlink connection the test already reads (e.g. `Gcs.conn`): every
+- `VehicleClock(conn)` hooks into a pymavlink connection the test already reads (e.g. `GcsClient.conn`): every
   message read on it, by the test or by the clock, advances the clock.
 - `VehicleClock.listen(port)` opens its own `udpin` connection on a port the autopilot sends to and the test's
   client does not use (e.g. `Stack.gcs_port` in a MAVSDK test whose client talks on `api_port`).
@@ -157,7 +157,7 @@ class VehicleClock:
 
     def wait_msg(self, kind, cond: Callable[[object], object] = lambda _m: True, vehicle_timeout_s: float = 10.0):
         """The next message of type `kind` (a name or a list of names) for which `cond(msg)` holds, or None
-        after `vehicle_timeout_s` of vehicle time: `Gcs.wait` in vehicle time."""
+        after `vehicle_timeout_s` of vehicle time: `GcsClient.wait` in vehicle time."""
         for _ in self._budget(vehicle_timeout_s, f"wait_msg({kind})"):
             m = self.conn.recv_match(type=kind, blocking=True, timeout=POLL_WALL_S)
             if m is not None and cond(m):
@@ -174,13 +174,13 @@ class VehicleClock:
         return out
 
     def statustexts(self, vehicle_s: float) -> list[str]:
-        """The STATUSTEXT texts received during `vehicle_s` of vehicle time: `Gcs.statustexts` in vehicle time."""
+        """The STATUSTEXT texts received during `vehicle_s` of vehicle time: `GcsClient.statustexts` in vehicle time."""
         return [m.text for m in self.collect("STATUSTEXT", vehicle_s)]
 
     def command(self, cmd: int, *params: float, target: tuple[int, int] = (1, 1), vehicle_timeout_s: float = 5.0,
                 final: bool = True):
         """COMMAND_LONG p1..p7 (missing → NaN) sent on the clock's link; the (final, if `final`) COMMAND_ACK or
-        None after `vehicle_timeout_s`: `Gcs.command` in vehicle time, e.g. for a domain change."""
+        None after `vehicle_timeout_s`: `GcsClient.command_ack` in vehicle time, e.g. for a domain change."""
         p = list(params) + [math.nan] * (7 - len(params))
         self.drain()
         self.conn.mav.command_long_send(target[0], target[1], cmd, 0, *p)

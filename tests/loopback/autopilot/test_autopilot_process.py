@@ -5,9 +5,10 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
-import time
 
-from tests.support.processes import REPO_ROOT, subprocess_env
+from avvms.ports import LOOPBACK, free_udp_port
+from tests.support.processes import REPO_ROOT, start_sitl, subprocess_env
+from tests.support.vehicle_time import VehicleClock
 
 
 def _start_autopilot(url: str, log_path, *extra: str) -> subprocess.Popen:
@@ -36,27 +37,28 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def test_autopilot_runs_in_lockstep_and_survives_a_plant_restart(sitl, tmp_path):
+    gcs_port = free_udp_port()
+    clock = VehicleClock.listen(gcs_port)  # the autopilot's time_boot_ms is the plant's clock
     first = sitl()
-    autopilot = _start_autopilot(first.url, tmp_path / "autopilot.log")
+    autopilot = _start_autopilot(first.url, tmp_path / "autopilot.log", "--gcs", f"udpout://{LOOPBACK}:{gcs_port}")
     try:
         first.wait_for_log("connected", timeout_s=30)
-        time.sleep(2.0)
+        clock.wait_s(2.0)  # 2 s of vehicle time served
         served_first = _steps_served(first)
         assert served_first > 20  # the plant stepped only on the autopilot's lockstep answers
         assert autopilot.poll() is None  # the plant went away: the autopilot keeps running
         # a new plant on the same port: the autopilot reconnects and the new run advances
-        from tests.support.processes import start_sitl
-
         second = start_sitl(["--speed", "0", "--hil", first.url], tmp_path / "sitl-second")
         try:
             second.wait_for_log("connected", timeout_s=30)
-            time.sleep(2.0)
+            clock.wait_s(2.0)  # the new run's clock starts again from 0: the wait counts from its time
             assert _steps_served(second) > 20
         finally:
             second.stop()
         assert autopilot.poll() is None
     finally:
         _stop(autopilot)
+        clock.close()
     log = (tmp_path / "autopilot.log").read_text()
     assert log.count("HIL link connected") >= 2, log[-2000:]
 
