@@ -19,10 +19,11 @@ MAV_MISSION_ACCEPTED = 0
 
 
 class GcsClient:
-    """A pymavlink ground station on UDP `host:port` (port 0: a free one, read back in `port`)."""
+    """A pymavlink ground station on UDP `host:port` (port 0: a free one, read back in `port`); commands go to
+    `target` (system, component); with `target_only`, messages from other systems are dropped."""
 
     def __init__(self, port: int = 0, host: str = LOOPBACK, sysid: int = 245, compid: int = 190,
-                 target: tuple[int, int] = (1, 1)) -> None:
+                 target: tuple[int, int] = (1, 1), target_only: bool = False) -> None:
         from pymavlink import mavutil
 
         from mav_bridge import dialect
@@ -30,7 +31,7 @@ class GcsClient:
         dialect.use_in_mavutil()
         self.conn = mavutil.mavlink_connection(f"udpin:{host}:{port}", source_system=sysid, source_component=compid)
         self.host, self.port = host, int(self.conn.port.getsockname()[1])
-        self.target = target
+        self.target, self.target_only = target, target_only
         self.vehicle_time_s = 0.0  # the newest time_boot_ms seen (s)
 
     @property
@@ -49,7 +50,7 @@ class GcsClient:
         wanted = None if types is None else ({types} if isinstance(types, str) else set(types))
         while (left := deadline - time.monotonic()) > 0:
             m = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
-            if m is None:
+            if m is None or (self.target_only and m.get_srcSystem() != self.target[0]):
                 continue
             t_ms = getattr(m, "time_boot_ms", None)
             if t_ms is not None:

@@ -1,5 +1,5 @@
 """Full-stack fixtures: the REAL `python -m avvms sim` (sitl + autopilot + bridge children) on free ports, a Zenoh
-session in the test process (another process than the bridge), a pymavlink ground station on the GCS port, and a
+session in the test process (another process than the bridge), the scenarios' `GcsClient` on the GCS port, and a
 /proc scan for the processes of one run (psutil is not installed).
 
 Every port of a run is reserved as a block of `instances` consecutive free ports (instance i uses base + i), the log
@@ -23,10 +23,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
-from pymavlink import mavutil
 
 from avvms.ports import free_port
-from mav_bridge import dialect
+from avvms.scenarios.gcs_client import GcsClient
 from tests.support.processes import REPO_ROOT, subprocess_env
 
 READY_LINE = "avvms sim: Ctrl-C to stop"
@@ -238,41 +237,14 @@ class Liveliness:
         self.sub.undeclare()
 
 
-class Gcs:
-    """pymavlink ground station listening where the autopilot sends (udpin on its GCS port); never sends HEARTBEAT
-    (so the autopilot's GCS heartbeat-loss failsafe stays out of the way)."""
-
-    def __init__(self, port: int, sysid: int) -> None:
-        dialect.use_in_mavutil()
-        self.sysid = sysid
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190)
-
-    def wait(self, kind: str, cond: Callable = lambda m: True, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            m = self.conn.recv_match(type=kind, blocking=True, timeout=min(left, 0.2))
-            if m is not None and m.get_srcSystem() == self.sysid and cond(m):
-                return m
-        return None
-
-    def command(self, cmd: int, *params: float, timeout: float = 5.0):
-        """COMMAND_LONG (missing params NaN) to this vehicle; its final COMMAND_ACK or None."""
-        p = list(params) + [math.nan] * (7 - len(params))
-        while self.conn.recv_msg() is not None:
-            pass
-        self.conn.mav.command_long_send(self.sysid, 1, cmd, 0, *p)
-        return self.wait("COMMAND_ACK", lambda m: m.command == cmd and m.result != 5, timeout)
-
-    def close(self) -> None:
-        self.conn.close()
-
-
 @contextlib.contextmanager
 def gcs_of(sim: SimProcess, i: int = 0, sysid: int | None = None):
-    """A `Gcs` on instance i's GCS port, after the first HEARTBEAT of its vehicle (the autopilot's peer is known)."""
-    gcs = Gcs(sim.ports.gcs + i, sysid if sysid is not None else 1 + i)
+    """A `GcsClient` listening on instance i's GCS port (it never sends HEARTBEAT, so the autopilot's GCS-loss
+    failsafe stays out of the way), after the first HEARTBEAT of its vehicle (the autopilot's peer is known)."""
+    vehicle = sysid if sysid is not None else 1 + i
+    gcs = GcsClient(sim.ports.gcs + i, target=(vehicle, 1), target_only=True)
     try:
-        assert gcs.wait("HEARTBEAT", timeout=60.0) is not None, sim.output()[-3000:]
+        assert gcs.wait("HEARTBEAT", timeout_s=60.0) is not None, sim.output()[-3000:]
         yield gcs
     finally:
         gcs.close()

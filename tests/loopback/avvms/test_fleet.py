@@ -66,7 +66,7 @@ def test_each_vehicle_has_its_endpoints(fleet):
 
 def test_namespaces_are_apart(fleet):
     with gcs_of(fleet.sim, 1) as gcs:  # arm vehicle 2 (instance 1) only
-        assert gcs.command(MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+        assert gcs.command_ack(MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         try:
             since = time.monotonic()
             assert wait_until(lambda: any(s["armed"] for s in fleet.streams.of("avvms/2/status", since)), 10.0)
@@ -76,7 +76,7 @@ def test_namespaces_are_apart(fleet):
                 status = fleet.streams.of(f"avvms/{sysid}/status", since)[-1]
                 assert status["sysid"] == sysid and status["armed"] is (sysid == 2), status
         finally:
-            assert gcs.command(MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
+            assert gcs.command_ack(MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
 
     assert wait_until(lambda: all(fleet.alive.alive().get(f"avvms/{s}/alive") for s in range(1, N + 1)), 10.0), \
         fleet.alive.events

@@ -97,12 +97,12 @@ def test_the_stack_prints_truthful_endpoints(stack):
 def test_every_stream_arrives_with_content(stack):
     c, since = stack.collector, time.monotonic()
     with gcs_of(stack.sim) as gcs:
-        assert gcs.command(MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+        assert gcs.command_ack(MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         assert wait_until(lambda: any(s["armed"] for s in c.of("avvms/1/status", since)), 10.0)
-        ack = gcs.command(MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 2.0)  # refused while driving
+        ack = gcs.command_ack(MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 2.0)  # refused while driving
         assert ack is not None and ack.result != 0
         assert wait_until(lambda: c.of("avvms/1/statustext", since), 10.0), "no statustext for the refused take-off"
-        assert gcs.command(MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
+        assert gcs.command_ack(MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
         assert wait_until(lambda: not c.of("avvms/1/status", since)[-1]["armed"], 10.0)
     _window(c, "avvms/1/drives", since, 3.0, 30.0)
 
@@ -219,7 +219,7 @@ def test_telemetry_cli_json_prints_live_values_of_every_stream(stack, tmp_path):
         assert wait_until(lambda: any(x["key"] == "avvms/1/pose" for x in lines()), 30.0), \
             (tmp_path / "telemetry.err").read_text()
         with gcs_of(stack.sim) as gcs:  # an event while it runs: a refused take-off gives a STATUSTEXT
-            assert gcs.command(MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 2.0).result != 0
+            assert gcs.command_ack(MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 2.0).result != 0
         assert proc.wait(60) == 0, (tmp_path / "telemetry.err").read_text()
     finally:
         if proc.poll() is None:
