@@ -149,9 +149,9 @@ def test_offboard_position(link):
     off.start()
     assert _until(h, lambda: tel.flight_mode().name == "OFFBOARD")
     assert _until(h, lambda: tel.position_velocity_ned().position.down_m < -1.9, 6.0)
-    # wall-clock on purpose: MAVSDK's offboard watchdog (3 s) runs on the wall clock; past it, MAVSDK still streams
-    # because the heartbeat shows OFFBOARD
-    time.sleep(3.5)
+    # past MAVSDK's 3 s offboard watchdog, which runs on the wall clock: still streaming because the heartbeat
+    # shows OFFBOARD
+    time.sleep(3.5)  # wall-clock on purpose (MAVSDK's watchdog)
     assert off.is_active()
     off.stop()
     assert _until(h, lambda: tel.flight_mode().name == "HOLD")
