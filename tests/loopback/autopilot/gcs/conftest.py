@@ -1,21 +1,20 @@
-"""Loopback harness: a `GcsServer` driven by the kinematic test vehicle in a thread, a pymavlink GCS client."""
+"""Loopback harness: a `GcsServer` driven by the kinematic test vehicle in a thread, the scenarios' `GcsClient` as
+the ground station on its GCS link."""
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable
 
 import pytest
-from pymavlink import mavutil
 
 from autopilot.gcs.dispatcher import LinkSpec
 from autopilot.gcs.server import GcsServer
 from autopilot.mission.store import MissionStore
 from autopilot.params.store import ParamStore, default_specs
 from avvms.ports import free_udp_port
-from mav_bridge import dialect
+from avvms.scenarios.gcs_client import GcsClient
 from tests.support.kinematic_vehicle import KinematicVehicle
 
 WALL_LIMIT_S = 60.0  # safety net of a vehicle-time wait (wall s): the vehicle thread stalled
@@ -26,11 +25,9 @@ class Harness:
 
     def __init__(self, tmp_path, speed: float = 1.0, wall_dt: float = 0.005, params_path=None, mission_path=None,
                  second_link: bool = False, **server_kwargs):
-        dialect.use_in_mavutil()
-        self.port = free_udp_port()
+        self.gcs = GcsClient()  # udpin on a free port: the server's GCS link sends there
+        self.client, self.port = self.gcs.conn, self.gcs.port
         self.second_port = free_udp_port() if second_link else None  # for another client (MAVSDK, MAVProxy)
-        self.client = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=245,
-                                                 source_component=190)
         self.params = ParamStore(default_specs(), params_path)
         self.missions = MissionStore(mission_path)
         self.vehicle = KinematicVehicle(self.params, self.missions)
@@ -55,7 +52,7 @@ class Harness:
 
     @property
     def mav(self):
-        return self.client.mav
+        return self.gcs.mav
 
     def vehicle_time_s(self) -> float:
         """The kinematic vehicle's clock (s), which the server's `time_boot_ms` carries."""
@@ -71,13 +68,11 @@ class Harness:
     def wait(self, kind: str, cond=lambda m: True, timeout: float = 3.0, vehicle_timeout_s: float | None = None):
         """The first `kind` message satisfying `cond` within `timeout` wall seconds or, if given, within
         `vehicle_timeout_s` of vehicle time (None otherwise)."""
-        if vehicle_timeout_s is not None:
-            expired = self.vehicle_timer(vehicle_timeout_s)
-        else:
-            deadline = time.monotonic() + timeout
-            expired = lambda: time.monotonic() >= deadline  # noqa: E731
+        if vehicle_timeout_s is None:
+            return self.gcs.wait(kind, cond, timeout_s=timeout)
+        expired = self.vehicle_timer(vehicle_timeout_s)
         while not expired():
-            m = self.client.recv_match(type=kind, blocking=True, timeout=0.1)
+            m = self.gcs.recv(kind, 0.1)
             if m is not None and cond(m):
                 return m
         return None
@@ -96,23 +91,19 @@ class Harness:
         return "".join(parts)
 
     def drain(self) -> None:
-        while self.client.recv_msg() is not None:
-            pass
+        self.gcs.drain()
 
     def command(self, cmd: int, *params, target=(1, 1), timeout=1.0):
-        """COMMAND_LONG with params p1..p7 (missing → NaN); returns (ACK or None, wall seconds to the ACK)."""
-        p = list(params) + [math.nan] * (7 - len(params))
-        self.drain()
+        """COMMAND_LONG with params p1..p7 (missing → NaN); returns (final ACK or None, wall seconds to it)."""
         t0 = time.monotonic()
-        self.mav.command_long_send(target[0], target[1], cmd, 0, *p)
-        ack = self.wait("COMMAND_ACK", lambda m: m.command == cmd and m.result != 5, timeout)
+        ack = self.gcs.command_ack(cmd, *params, target=target, timeout_s=timeout)
         return ack, time.monotonic() - t0
 
     def close(self) -> None:
         self._stop.set()
         self.thread.join(timeout=5)
         self.server.close()
-        self.client.close()
+        self.gcs.close()
 
 
 @pytest.fixture
