@@ -1,7 +1,7 @@
 """Benchmark (not a test): GcsServer.step cost and COMMAND_LONG → COMMAND_ACK latency over loopback.
 
-Run from a checkout: `python -m avvms.bench.gcs`. The vehicle behind the server is the tests' kinematic
-vehicle and loopback harness (`tests/autopilot/gcs/`), so the figures match what the GCS tests exercise.
+`python -m avvms.bench.gcs`. The vehicle behind the server is the kinematic stand-in and loopback harness the GCS
+tests use (`avvms/bench/kinematic_vehicle.py`, `gcs_harness.py`), so the figures match what those tests exercise.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from autopilot.gcs.dispatcher import LinkSpec
 from autopilot.gcs.server import GcsServer
 from autopilot.mission.store import MissionStore
 from autopilot.params.store import ParamStore, default_specs
+from avvms.bench.gcs_harness import Harness
+from avvms.bench.kinematic_vehicle import KinematicVehicle
 from avvms.ports import free_udp_port
-from tests.autopilot.gcs.conftest import Harness
-from tests.autopilot.gcs.kinematic_vehicle import KinematicVehicle
 
 
 def step_cost_us(n: int = 5000, dt: float = 0.004) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The package layers of DESIGN.md §2 hold: `lint-imports` (the venv's import-linter, contracts in pyproject.toml)
+"""The package layers of docs/interfaces.md §2 hold: `lint-imports` (the venv's import-linter, contracts in pyproject.toml)
 keeps every contract; and the contracts are not vacuous: a tree with a forbidden import fails them."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 
 from tests.support.processes import REPO_ROOT
 
-PACKAGES = ("avvms", "sitl", "autopilot", "mav_bridge")
+PACKAGES = ("avvms", "sitl", "autopilot", "mav_bridge", "tests")  # the root packages of the contracts
 
 
 def lint_imports(root: Path) -> subprocess.CompletedProcess:
@@ -37,6 +37,7 @@ def test_every_import_contract_is_kept():
     ("sitl/world.py", "import autopilot.control.base", "sitl takes of the autopilot only autopilot.vehicle"),
     ("autopilot/vehicle/geometry.py", "import autopilot.modes.navigation", "autopilot.vehicle imports no other"),
     ("mav_bridge/links.py", "import autopilot.vehicle", "mav_bridge imports none of our packages"),
+    ("avvms/bench/gcs.py", "import tests.support.processes", "The product never imports the tests"),
 ])
 def test_a_forbidden_import_breaks_its_contract(tmp_path, module, line, contract):
     for name in PACKAGES:

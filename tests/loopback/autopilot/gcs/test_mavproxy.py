@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from autopilot.modes import navigation as nav
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 STEP_TIMEOUT_S = 60.0  # wall-clock safety net of one step (MAVProxy's start and parameter download included)

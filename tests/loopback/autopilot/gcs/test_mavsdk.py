@@ -11,8 +11,8 @@ import pytest
 from autopilot.mission.plan_files import MissionPlan, save_plan
 from autopilot.mission.store import MissionItem
 from autopilot.modes.navigation import Domain
+from avvms.bench.gcs_harness import Harness
 from mav_bridge import dialect
-from tests.loopback.autopilot.gcs.conftest import Harness
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe  # noqa: E402

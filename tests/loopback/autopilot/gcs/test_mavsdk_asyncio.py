@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 pytest.importorskip("mavsdk")
 from mavsdk import log_subscribe  # noqa: E402

@@ -7,7 +7,7 @@ import math
 import time
 
 from autopilot.mission.store import MissionStore
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 NAN = math.nan
 HOME_LAT, HOME_LON = 473977420, 85455940

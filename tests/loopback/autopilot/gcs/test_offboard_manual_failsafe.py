@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.modes import navigation as nav
 from autopilot.vehicle_api import AttitudeSetpoint, Setpoint
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 NAN = math.nan
 

@@ -6,7 +6,7 @@ import json
 import time
 
 from autopilot.params.store import ParamStore, decode_wire, default_specs, encode_wire
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 
 def _name(m) -> str:

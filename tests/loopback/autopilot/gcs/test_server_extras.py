@@ -11,7 +11,7 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.modes import navigation as nav
-from tests.loopback.autopilot.gcs.conftest import Harness
+from avvms.bench.gcs_harness import Harness
 
 
 def _count(conn, kind: str, window: float) -> int:
@@ -115,8 +115,8 @@ def test_non_finite_snapshot_does_not_crash_step(caplog):
     from autopilot.gcs.server import GcsServer
     from autopilot.mission.store import MissionStore
     from autopilot.params.store import ParamStore, default_specs
+    from avvms.bench.kinematic_vehicle import KinematicVehicle
     from avvms.ports import free_udp_port
-    from tests.support.kinematic_vehicle import KinematicVehicle
 
     params, missions = ParamStore(default_specs()), MissionStore()
     vehicle = KinematicVehicle(params, missions)

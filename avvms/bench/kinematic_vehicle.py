@@ -1,4 +1,4 @@
-"""TEST SCAFFOLDING ONLY: a kinematic vehicle implementing `VehicleCommander` for the GCS protocol tests.
+"""A kinematic stand-in vehicle implementing `VehicleCommander`, for the GCS benchmark and protocol tests.
 
 It moves a point toward its target at a fixed speed, runs missions item by item and takes 1 s of
 vehicle time per domain transition. The real autopilot loop (`autopilot/loop.py`) replaces it; it
