@@ -1,5 +1,5 @@
-"""The package layers of docs/interfaces.md §2 hold: `lint-imports` (the venv's import-linter, contracts in pyproject.toml)
-keeps every contract; and the contracts are not vacuous: a tree with a forbidden import fails them."""
+"""The package layers of docs/interfaces.md §2 hold: `lint-imports` (the venv's import-linter, contracts in
+pyproject.toml) keeps every contract; and the contracts are not vacuous: a tree with a forbidden import fails them."""
 
 from __future__ import annotations
 
