@@ -1,6 +1,6 @@
 """Autopilot end of the lockstep HIL link: TCP client to the plant, reconnecting, answering each step.
 
-The plant owns time (DESIGN.md §1): each `SensorFrame` it sends is answered with one
+The plant owns time (docs/interfaces.md §1): each `SensorFrame` it sends is answered with one
 AVVMS_JOINT_TORQUE_COMMAND and one HIL_ACTUATOR_CONTROLS (lockstep flag) stamped with the frame's
 `time_usec`. A frame with the same `time_usec` as the last one is a re-send (the plant has not stepped,
 e.g. after a reconnect): it is answered again with the same command, never computed twice.
@@ -52,7 +52,7 @@ class HilClient:
             self._sock = sock
             self._assembler = SensorFrameAssembler()
             mav = self.codec.mavlink
-            # PX4 sends a HEARTBEAT first to start the simulator's sensor stream (HIL_AND_BRIDGE_ANCHORS §1.1).
+            # PX4 sends a HEARTBEAT first to start the simulator's sensor stream (docs/hil.md §1).
             sock.sendall(self.codec.pack(mav.MAVLink_heartbeat_message(
                 mav.MAV_TYPE_GENERIC, mav.MAV_AUTOPILOT_PX4, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, 0, 3)))
             log.info("HIL link connected to %s", self.url)

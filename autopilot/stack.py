@@ -1,6 +1,6 @@
 """The control stack of one step: reference + estimate -> controller -> allocation -> actuator channels.
 
-Per domain (DESIGN.md §3): DRIVE runs the planar land law (x, y, psi; MATH.md §4.3; skid-steer wheel speeds);
+Per domain (docs/interfaces.md §3): DRIVE runs the land law (x, y, psi; docs/control.md §5; skid-steer wheel speeds);
 FLY runs the vehicle controller with the arm locked (air nominal model, rotors, unidirectional);
 SWIM runs the full vehicle + arm controller (water nominal model, bidirectional thrusters).
 The effectiveness is always computed from the *measured* bevel angles (PX4 split: effectiveness ->

@@ -1,1 +1,1 @@
-"""The composition root: every command line, the launcher, scenarios and benchmarks (DESIGN.md §2)."""
+"""The composition root: every command line, the launcher, scenarios and benchmarks (docs/interfaces.md §2)."""

@@ -130,7 +130,7 @@ class ProcessGroup:
 class VehicleLaunch:
     """One vehicle's processes. `hil` is the HIL URL before the instance offset (None: a free loopback port,
     retried if another process takes it first; instance 0 only); `gcs`/`api`/`bridge_out` the autopilot's
-    MAVLink endpoints (None: its defaults, DESIGN.md §1); `*_args` go after the launcher's flags; the bridge
+    MAVLink endpoints (None: its defaults, docs/interfaces.md §1); `*_args` go after the launcher's flags; the bridge
     starts only with `bridge_args` not None. Children are named sitl<suffix>, autopilot<suffix>, bridge<suffix>;
     every child gets `--log-dir log_dir` and `--instance instance`."""
 

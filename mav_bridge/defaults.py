@@ -1,4 +1,4 @@
-"""Defaults shared by every process (DESIGN.md §2): home and control rate.
+"""Defaults shared by every process (docs/interfaces.md §2): home and control rate.
 
 `mav_bridge` imports none of our packages, so the autopilot, the plant and the composition root all take
 these from here. The default link endpoints live beside their URL parser in `mav_bridge.links`.

@@ -1,4 +1,4 @@
-"""The Zenoh key space of DESIGN.md §5: `[<namespace>/]avvms/<sysid>/<stream>`."""
+"""The Zenoh key space of docs/interfaces.md §5: `[<namespace>/]avvms/<sysid>/<stream>`."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Optional ROS 2 egress: standard messages as CDR (rosbags) on the keys ROS 2 reads over Zenoh (ZENOH.md §4).
+"""Optional ROS 2 egress: standard messages as CDR (rosbags) on the keys ROS 2 reads over Zenoh (docs/zenoh.md §3).
 
 Styles: "ros2dds" puts raw CDR on `[<ns>/]avvms_<sysid>/<topic>` (zenoh-bridge-ros2dds maps that to the ROS topic
 `/[<ns>/]avvms_<sysid>/<topic>`); "rmw_zenoh" puts CDR with the 33-byte attachment on

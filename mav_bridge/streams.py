@@ -1,4 +1,4 @@
-"""Named streams of one vehicle (DESIGN.md §5) derived from its MAVLink messages; no Zenoh here.
+"""Named streams of one vehicle (docs/interfaces.md §5) derived from its MAVLink messages; no Zenoh here.
 
 Frames as MAVLink: world NED, body FRD, quaternions w, x, y, z (body -> NED), SI units.
 """
@@ -11,7 +11,7 @@ from typing import Any
 
 from mav_bridge.codec import sanitize, vehicle_time_s
 
-# PX4 custom_mode layout (DESIGN.md §3): sub << 24 | main << 16 | domain << 8.
+# PX4 custom_mode layout (docs/interfaces.md §3): sub << 24 | main << 16 | domain << 8.
 PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED",
                   8: "RATTITUDE"}
 PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND", 8: "FOLLOW_TARGET",

@@ -1,4 +1,4 @@
-"""The MAVLink -> Zenoh bridge process (DESIGN.md §5): one session, a publisher per stream, latched status,
+"""The MAVLink -> Zenoh bridge process (docs/interfaces.md §5): one session, a publisher per stream, latched status,
 a liveliness token per vehicle while its heartbeat is fresh, a queryable answering the latest value of every key.
 
 Works for any MAVLink 2 vehicle: every message goes to `mavlink/<MSGNAME>`; the named streams appear when the

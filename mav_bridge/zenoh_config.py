@@ -1,4 +1,4 @@
-"""Zenoh session configuration for the bridge and the telemetry tools (ZENOH.md §1.1, §5, §6).
+"""Zenoh session configuration for the bridge and the telemetry tools (docs/zenoh.md §1, §2, §4).
 
 Precedence: a JSON5 file (`--zenoh-config`) or else `$ZENOH_CONFIG` (router, client, TLS, user/password and ACL
 set-ups live there), else a loopback default; `--zenoh-listen` / `--zenoh-connect` then replace the endpoint lists.

@@ -2,7 +2,7 @@
 
 Contact point of unit i: its centre plus one wheel radius straight down (world +z). On ground penetration
 δ > 0 (along the ground normal n, upward) the normal force is N = max(0, k δ + c δ̇). Tangential forces
-(MATH.md §4.3, §11.4):
+(docs/drives.md §4, docs/parameters.md §4):
 - wheel role: longitudinal F_x = −min(μ_x N, τ_max / r) tanh(s / v_s) with the slip velocity
   s = v_hub·e_roll − ω r (speed-controlled wheel, torque-limited), rolling resistance −f_r N tanh(v_roll / ε),
   lateral −μ_l N tanh(v_lat / ε); longitudinal forces act at the hub (the wheel's reaction torque on the

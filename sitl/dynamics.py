@@ -1,4 +1,4 @@
-"""Floating base + 6R arm dynamics on pinocchio with added mass (MATH.md §3 D3); knows no medium.
+"""Floating base + 6R arm dynamics on pinocchio with added mass (docs/models.md (3.2)); knows no medium.
 
     M_tot = crba(q) + Σ_j J_jᵀ M_A,j J_j          (crba includes the armature)
     ζ̇     = M_tot⁻¹ (τ + Σ_j J_jᵀ w_j − rnea(q, ζ, 0))

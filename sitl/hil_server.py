@@ -1,4 +1,4 @@
-"""HIL lockstep TCP server: PX4's simulator-MAVLink protocol (HIL_AND_BRIDGE_ANCHORS.md §1.3); no physics.
+"""HIL lockstep TCP server: PX4's simulator-MAVLink protocol (docs/hil.md §3); no physics.
 
 One step: the current step's sensor messages (`mav_bridge.hil`, stamped with sim time) go to the client;
 the server waits for a lockstep HIL_ACTUATOR_CONTROLS answering that `time_usec` (and, once the client has

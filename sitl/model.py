@@ -1,6 +1,6 @@
 """The plant's constants (`PlantModel`: true, seeded-perturbed parameters) and per-step state (`PlantData`).
 
-The true parameters differ from the description the autopilot uses (MATH.md §10): rigid masses and
+The true parameters differ from the description the autopilot uses (docs/parameters.md §5): rigid masses and
 inertias by a factor 1 + δ, δ ~ U[-0.2, 0.2] (one δ per body mass, one per body inertia), added mass and
 damping by δ ~ U[-0.3, 0.3] (one per hull coefficient, one per link for its added mass and one for its
 drag), centre of buoyancy of the hull shifted by U[-5, 5] mm per axis. The volumes stay nominal, so the
@@ -38,12 +38,12 @@ class PhysicsSwitches:
 
 @dataclass(frozen=True)
 class ContactParameters:
-    """Ground contact at each unit's contact point (MATH.md §4.3, §11.4); [assume] values."""
+    """Ground contact at each unit's contact point (docs/drives.md §4, docs/parameters.md §4); [assume] values."""
 
     stiffness_n_m: float = 2000.0  # normal spring per contact (static deflection ~4 mm at m g / 6)
     damping_n_s_m: float = 60.0  # normal damper per contact (~0.7 of critical per unit share)
     slip_velocity_m_s: float = 0.05  # longitudinal tanh slip scale of a wheel
-    lateral_velocity_m_s: float = 0.03  # lateral tanh scale (MATH.md's 0.01 is too stiff at 500 Hz)
+    lateral_velocity_m_s: float = 0.03  # lateral tanh scale (0.01 is too stiff at 500 Hz: docs/drives.md (4.2))
     foot_velocity_m_s: float = 0.03  # isotropic smooth Coulomb scale of a non-wheel contact
     limit_stiffness_n_m_rad: float = 20.0  # joint end stop
     limit_damping_n_m_s_rad: float = 0.5
@@ -65,7 +65,7 @@ class PlantModel:
     def from_description(cls, desc: VehicleDescription, rng: np.random.Generator | None = None, perturb: bool = True,
                          switches: PhysicsSwitches | None = None,
                          contact: ContactParameters | None = None) -> PlantModel:
-        """Draw the true parameters from `rng` (MATH.md §10) unless `perturb` is False."""
+        """Draw the true parameters from `rng` (docs/parameters.md §5) unless `perturb` is False."""
         switches = switches or PhysicsSwitches()
         if perturb:
             if rng is None:

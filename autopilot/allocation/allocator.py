@@ -1,10 +1,10 @@
 """Allocator interface: effectiveness matrix + thrust limits + wrench -> thrusts and unallocated wrench.
 
-The allocator never sees geometry (STYLE.md §1 trait 2): it takes B (6 x n), bounds and tau = [F; M]
+The allocator never sees geometry (docs/allocation.md): it takes B (6 x n), bounds and tau = [F; M]
 (body FRD, about the CG) and returns an `AllocationResult`. Implementations: `QpAllocator` (qp.py,
 OSQP, the production method) and `PseudoInverseAllocator` (pinv.py, pseudo-inverse + clip baseline).
 
-Saturation design (where MATH.md §4 leaves it open).
+Saturation design (docs/allocation.md §3).
 - Fast path: if the minimum-norm exact solution B^+ tau respects the bounds it is the answer (the QP's
   optimum for a feasible wrench, to machine precision).
 - Otherwise a QP. A weighted slack ||B f - tau||_S alone lets the largest residual (usually thrust)

@@ -1,6 +1,7 @@
-"""Drive-unit effectiveness: bevel angles + drive geometry -> 6x6 wrench matrix and thrust limits (MATH.md §4).
+"""Drive-unit effectiveness: bevel angles + drive geometry -> 6x6 wrench matrix and thrust limits
+(docs/allocation.md §1).
 
-Pure functions, never inverts anything (the allocator does, STYLE.md §1 trait 3). Wrench convention:
+Pure functions, never inverts anything (the allocator does: docs/allocation.md). Wrench convention:
 tau = [F; M] in body FRD, moment about the CG; column i is the wrench of 1 N of thrust of unit i.
 Roles (`DriveRole`, or its name): ROTOR (air, unidirectional, T = k_f w^2) and THRUSTER (water, bidirectional,
 T = k_w w|w|).
@@ -36,7 +37,7 @@ class ThrustLimits:
 
 
 def compute_effectiveness(drives: DrivesDescription, beta_rad: np.ndarray, medium_moment_constant: float) -> np.ndarray:
-    """(6, 6) effectiveness B: column i = [a_i ; r_i x a_i + s_i kappa a_i] (MATH.md §4, Allocation).
+    """(6, 6) effectiveness B: column i = [a_i ; r_i x a_i + s_i kappa a_i] (docs/allocation.md (1.1)).
 
     `beta_rad` (6,) are the (measured) bevel angles, `medium_moment_constant` is kappa = Q/T (m) of the
     role in use (rotor_moment_constant_m in air, water_moment_constant_m in water).

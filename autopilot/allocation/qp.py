@@ -1,4 +1,4 @@
-"""Bounded QP allocation on OSQP 1.x, warm-started with a fixed sparsity pattern (MATH.md §4, §12.4).
+"""Bounded QP allocation on OSQP 1.x, warm-started with a fixed sparsity pattern (docs/allocation.md §3, §5).
 
     min  1/2 effort |f|^2 + 1/2 sigma' S sigma + sum_k 1/2 p_k (alpha_k - 2)^2
     s.t. B f - sigma - alpha_0 tau_0 - alpha_1 tau_1 = 0,   f_min <= f <= f_max,   0 <= alpha_k <= 1

@@ -1,1 +1,1 @@
-"""Dynamic control: reference + estimate -> body wrench and joint torques (MATH.md §6, §8; land §4.3)."""
+"""Dynamic control: reference + estimate -> body wrench and joint torques (docs/control.md §2, §4; land §5)."""

@@ -1,6 +1,6 @@
-"""Controller inputs and outputs, the `Controller` protocol and the shared error terms (MATH.md §6 C1, §8).
+"""Controller inputs and outputs, the `Controller` protocol and the shared error terms (docs/control.md (2.1), §4).
 
-Conventions (as pinocchio, MATH.md §1): q (13) = [p_ned, quat x,y,z,w, q_arm (6)], v (12) =
+Conventions (as pinocchio, docs/models.md §1): q (13) = [p_ned, quat x,y,z,w, q_arm (6)], v (12) =
 [v_body, w_body, qdot] in the body (LOCAL) frame. A reference's v_d and a_d are in the *desired* body
 frame, a_d = d/dt v_d (the LOCAL derivative, what `pin.integrate` along v_d produces).
 """
@@ -36,7 +36,7 @@ def quat_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
 
 
 def quat_error(quat_xyzw: np.ndarray, quat_d_xyzw: np.ndarray) -> tuple[float, np.ndarray]:
-    """(η̃, ε̃) of Q̃ = Q⁻¹ ⊗ Q_d, i.e. R̃ = Rᵀ R_d, with the sign chosen so that η̃ ≥ 0 (MATH.md §6 C1)."""
+    """(η̃, ε̃) of Q̃ = Q⁻¹ ⊗ Q_d, i.e. R̃ = Rᵀ R_d, with the sign chosen so that η̃ ≥ 0 (docs/control.md (2.1))."""
     x1, y1, z1, w1 = -quat_xyzw[0], -quat_xyzw[1], -quat_xyzw[2], quat_xyzw[3]
     x2, y2, z2, w2 = quat_d_xyzw
     eta = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2

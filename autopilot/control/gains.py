@@ -1,11 +1,11 @@
 """Controller gains as parameters: the SMC_* / PID_* parameters ↔ `SmcParams` (per medium) and `PidParams`.
 
-One definition: the controllers' own defaults (`smc_params_for("air"|"water")`, `PidParams()`; MATH.md §6 C8,
-§8) give the parameter defaults (`GAIN_PARAMETER_DEFAULTS`, read by `autopilot.params.store`), and
-`gains_from_params` maps the parameters back, so a store at its defaults builds exactly the default controllers.
-The SMC switching gain K_s differs per medium (air: the weight-mismatch bound; water: the current drag),
-hence SMC_AIR_KS_* / SMC_WAT_KS_*; the joint rows of K_s scale by SMC_KS_JSCALE. The boundary layer Φ is
-derived from the sample rate (`smc.boundary_layer`); its parameter is the loop ratio SMC_LAYER_RAT.
+One definition: the controllers' own defaults (`smc_params_for("air"|"water")`, `PidParams()`; docs/control.md §3, §4)
+give the parameter defaults (`GAIN_PARAMETER_DEFAULTS`, read by `autopilot.params.store`), and `gains_from_params` maps
+the parameters back, so a store at its defaults builds exactly the default controllers. The SMC switching gain K_s
+differs per medium (air: the weight-mismatch bound; water: the current drag), hence SMC_AIR_KS_* / SMC_WAT_KS_*; the
+joint rows of K_s scale by SMC_KS_JSCALE. The boundary layer Φ is derived from the sample rate (`smc.boundary_layer`);
+its parameter is the loop ratio SMC_LAYER_RAT.
 """
 
 from __future__ import annotations

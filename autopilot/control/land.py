@@ -1,4 +1,5 @@
-"""Drive (land) mode: planar (x, y, ψ) errors, the skid-steer wheel realisation and the kinematic law (MATH.md §4.3).
+"""Drive (land) mode: planar (x, y, ψ) errors, the skid-steer wheel realisation and the kinematic law
+(docs/control.md §5).
 
 Shared by the land SMC (`land_smc`) and the land PID (`land_pid`):
 - `planar_errors`: the Kanayama errors (e_x, e_y, e_ψ) in the current body frame (Kanayama et al. 1990) plus the
@@ -76,7 +77,8 @@ def kanayama_velocity(e: PlanarErrors, k_x: float, k_y: float, k_psi: float) -> 
 
 @dataclass(frozen=True)
 class TyreParams:
-    """Nominal tyre model of the realisation (MATH.md §4.3, §11.4; the slip scales are [assume] values)."""
+    """Nominal tyre model of the realisation (docs/drives.md §4, docs/parameters.md §4; the slip scales are [assume]
+    values)."""
 
     slip_velocity_m_s: float = 0.05  # longitudinal: F = μ_x N tanh(slip / v_sl)
     lateral_velocity_m_s: float = 0.03  # lateral: F = −μ_l N tanh(v_lat / ε_l)

@@ -1,6 +1,6 @@
-"""Drive (land) mode sliding-mode controller on the planar skid-steer dynamics (MATH.md §4.3, §6).
+"""Drive (land) mode sliding-mode controller on the planar skid-steer dynamics (docs/control.md §5, §2).
 
-Planar model (§4.3): M_p = diag(m, m, I_z) from the nominal inertia diagonal, m(v̇ − r v_y) = Σ F_xi,
+Planar model (docs/drives.md (4.4)): M_p = diag(m, m, I_z) from the nominal inertia diagonal, m(v̇ − r v_y) = Σ F_xi,
 I_z ṙ = Σ (x_i F_yi − y_i F_xi). The vehicle is nonholonomic (no lateral actuation), so the sliding surface lives
 on the two actuated channels, forward speed and yaw rate, with the *Kanayama tracking law as the virtual reference
 velocity* ζ_s = [v_s, r_s] (`land.kanayama_velocity`, Kanayama et al. 1990): the kinematic-to-dynamic backstepping
@@ -12,11 +12,11 @@ Yang & Kim (IEEE T-RA 15(3), 1999):
     M_z = Î_z ṙ_s + M̂_scrub(r_s) + k_D Î_z s_r + k_s,r sat(s_r / Φ_r)
 
 M̂_scrub is the nominal lateral tyre friction's resistance to a turn at the reference rate (the D̂ ζ_s term of
-§6 C5). With V = ½ sᵀ M_p s the reaching argument of §6 C6 holds channel-wise for |Δ_i| < k_s,i; on s = 0 the
-errors follow the Kanayama closed loop, which is asymptotically stable for v_ref > 0 with Lyapunov function
-½(e_x² + e_y²) + (1 − cos e_ψ)/k_y (Kanayama et al. 1990). Φ from a fixed layer rate: k_s/(G Φ) = `layer_rate`
-(tuning lesson 1, scaled with the inertia). The wheels are speed-controlled: `land.WheelRealisation` turns the
-desired acceleration M̂_p⁻¹ [F_x, M_z − M̂_scrub] and the wrench into wheel speed set-points.
+docs/control.md (2.5)). With V = ½ sᵀ M_p s the reaching argument of docs/control.md (2.6) holds channel-wise for |Δ_i|
+< k_s,i; on s = 0 the errors follow the Kanayama closed loop, which is asymptotically stable for v_ref > 0 with Lyapunov
+function ½(e_x² + e_y²) + (1 − cos e_ψ)/k_y (Kanayama et al. 1990). Φ from a fixed layer rate: k_s/(G Φ) = `layer_rate`
+(docs/control.md §3 tuning lesson 1, scaled with the inertia). The wheels are speed-controlled: `land.WheelRealisation`
+turns the desired acceleration M̂_p⁻¹ [F_x, M_z − M̂_scrub] and the wrench into wheel speed set-points.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""PID baseline (MATH.md §8, the paper's eq. 21) with anti-windup.
+"""PID baseline (docs/control.md §4, the paper's eq. 21) with anti-windup.
 
 τ = K_p e + K_I ∫e + K_d ė, e = [Rᵀ η̃₁ ; 2 ε̃ ; q̃] (body and joint coordinates, so τ is directly a body
 wrench + joint torques), ė = [Rᵀ η̇₁d − ν₁ ; R̃ ω_d − ν₂ ; q̇_d − q̇]. Gains scale with the inertia as the
@@ -51,7 +51,7 @@ class PidData:
 
 
 def pid_error(reference: Reference, estimate: StateEstimate) -> tuple[np.ndarray, np.ndarray]:
-    """(e, ė) in body and joint coordinates (MATH.md §8)."""
+    """(e, ė) in body and joint coordinates (docs/control.md §4)."""
     q, v = estimate.q, estimate.v
     rot = quat_to_matrix(q[3:7])
     rot_d, pd_dot, _ = reference.world_translation()

@@ -1,4 +1,4 @@
-"""Sliding-mode dynamic controller over the vehicle + arm (MATH.md §6 C1-C5; the paper's eqs. 10-12).
+"""Sliding-mode dynamic controller over the vehicle + arm (docs/control.md (2.1)-(2.5); the paper's eqs. 10-12).
 
 τ_c = M̂ ζ̇_s + Ĉ ζ_s + D̂ ζ_s + ĝ + K_D s + K_s sat(s/Φ), s = ζ_s − ζ, with the nominal model of
 `autopilot.dynamics.nominal` for the medium. Gains scale with the inertia: K_D = k_d G, G = diag(M̂(q0))
@@ -34,8 +34,8 @@ def _vec(value, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SmcParams:
-    """SMC parameters. K_s and K_D as in MATH.md §6 C8 (joint K_s raised to the measured |Δ| bounds); Λ and Φ
-    differ from C8: Λ = (4, 8, 8) 1/s and Φ derived from the sample rate (`boundary_layer`). Rows: 3 force,
+    """SMC parameters. K_s and K_D as in docs/control.md §3 (joint K_s raised to the measured |Δ| bounds); Λ and Φ
+    differ from that set-up: Λ = (4, 8, 8) 1/s and Φ derived from the sample rate (`boundary_layer`). Rows: 3 force,
     3 moment, 6 joints. `dt_s` (the control period, s) has no default: the boundary layer Φ is derived from it, so
     a wrong period would silently mis-tune the controller."""
 
@@ -43,7 +43,8 @@ class SmcParams:
     lambda_o: float | tuple[float, ...] = 8.0  # Λ_o (1/s), attitude ε̃ -> reference angular rate
     lambda_q: float | tuple[float, ...] = 8.0  # Λ_q (1/s), joint error -> reference joint rate
     k_d: float = 5.0  # K_D = k_d G (1/s)
-    # switching gain K_s (N, N m) >= the disturbance bound |Δ_i| (§6 C6); water: current drag ~22 N (lesson 3)
+    # switching gain K_s (N, N m) >= the disturbance bound |Δ_i| (docs/control.md (2.6)); water: current drag ~22 N (§3
+    # lesson 3)
     k_s: tuple[float, ...] = WATER_K_S
     phi: tuple[float, ...] | None = None  # boundary layer Φ (m/s, rad/s); None: derived, see `boundary_layer`
     # discrete loop gain of the boundary layer's fastest mode, dt·λ_max(M̂⁻¹(K_s/Φ + K_D)) (< 2 stable, ≤ 1 no
@@ -55,7 +56,7 @@ class SmcParams:
 
 
 def smc_params_for(medium: str, *, dt_s: float, **overrides) -> SmcParams:
-    """Default parameters for a medium at control period `dt_s` (s): water as §6 C8; air with K_s from the
+    """Default parameters for a medium at control period `dt_s` (s): water as docs/control.md §3; air with K_s from the
     weight-mismatch bound."""
     base = {"air": {"k_s": AIR_K_S}, "water": {}}[medium]
     return SmcParams(**{**base, **overrides}, dt_s=dt_s)
@@ -73,7 +74,7 @@ class SmcTerms:
 
 def reference_velocity(reference: Reference, estimate: StateEstimate, lambda_p: np.ndarray, lambda_o: np.ndarray,
                        lambda_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ζ_s, ζ̇_s) of MATH.md §6 C1, C2, C4 (analytic; uses the measured ζ only)."""
+    """(ζ_s, ζ̇_s) of docs/control.md (2.1), (2.2), (2.4) (analytic; uses the measured ζ only)."""
     q, v = estimate.q, estimate.v
     rot = quat_to_matrix(q[3:7])
     rot_d, pd_dot, pd_ddot = reference.world_translation()
@@ -167,7 +168,8 @@ class SmcController:
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
     def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
-        """τ_c (MATH.md §6 C5) split into the body wrench and the joint torques. `saturated` is not used (SMC)."""
+        """τ_c (docs/control.md (2.5)) split into the body wrench and the joint torques. `saturated` is not used
+        (SMC)."""
         if not finite_state(estimate, reference):
             return self._last
         v_s, a_s = reference_velocity(reference, estimate, self.lambda_p, self.lambda_o, self.lambda_q)

@@ -1,1 +1,1 @@
-"""The autopilot's nominal dynamic model (MATH.md §3, §6 C5)."""
+"""The autopilot's nominal dynamic model (docs/models.md §3, docs/control.md (2.5))."""

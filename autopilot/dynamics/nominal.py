@@ -1,10 +1,10 @@
 """The autopilot's nominal ("expected", hatted) model: pinocchio rigid body + arm plus the medium's hydrodynamics.
 
-MATH.md §3 (D2, D3) and §6 (C5). Configuration q (13) = [p_ned, quat x,y,z,w, q_arm], velocity v (12) =
-[v_body, w_body, qdot] in the LOCAL frames of pinocchio. The per-body constants and formulas (added
-mass in the LOCAL joint frame, damping diagonal in each body's hydro frame, buoyancy) are those of
-`autopilot.vehicle.hydrodynamics`; water assumes full submersion. Air: quadratic air drag of every body
-only. Land: rigid body and joint friction only (the ground is the land controller's business).
+docs/models.md (3.1), (3.2) and docs/control.md (2.5). Configuration q (13) = [p_ned, quat x,y,z,w, q_arm], velocity v
+(12) = [v_body, w_body, qdot] in the LOCAL frames of pinocchio. The per-body constants and formulas (added mass in the
+LOCAL joint frame, damping diagonal in each body's hydro frame, buoyancy) are those of
+`autopilot.vehicle.hydrodynamics`; water assumes full submersion. Air: quadratic air drag of every body only. Land:
+rigid body and joint friction only (the ground is the land controller's business).
 
 `NominalModel` holds constants only; `NominalData` is the scratch one user writes each step.
 """
@@ -133,8 +133,8 @@ def _body_kinematics(nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.nda
 def _medium_forces(nm: NominalModel, nd: NominalData, v: np.ndarray, v_s: np.ndarray, a_s: np.ndarray | None,
                    current_world: np.ndarray) -> np.ndarray:
     """Joint-space Σ J_jᵀ [M_A,j(J_j ζ̇_s + J̇_j ζ_s + [ω_j × R_jᵀv_c; 0]) + C_A,j(ν_r,j) ν_sr,j + D_j(ν_r,j) ν_sr,j
-    − f_buoy,j] (MATH.md §6 C5, §3 D3); ν_sr,j = J_j ζ_s − [R_jᵀ v_c; 0]. a_s = None leaves out M_A J_j ζ̇_s
-    (it then belongs in the mass matrix)."""
+    − f_buoy,j] (docs/control.md (2.5), docs/models.md (3.2)); ν_sr,j = J_j ζ_s − [R_jᵀ v_c; 0]. a_s = None leaves out
+    M_A J_j ζ̇_s (it then belongs in the mass matrix)."""
     b = nm.bodies
     jac, djac = nd.jacobians, nd.jacobian_rates
     twists = jac @ v
@@ -160,7 +160,7 @@ def law_terms(
     a_s: np.ndarray,
     current_world: np.ndarray,
 ) -> np.ndarray:
-    """M̂ ζ̇_s + Ĉ(q,ζ) ζ_s + D̂ ζ_s + ĝ (MATH.md §6 C5), joint space (12,), N / N m.
+    """M̂ ζ̇_s + Ĉ(q,ζ) ζ_s + D̂ ζ_s + ĝ (docs/control.md (2.5)), joint space (12,), N / N m.
 
     v = measured ζ, v_s = reference velocity ζ_s, a_s = ζ̇_s; current_world is the fluid velocity (NED, m/s)
     the model assumes (wind in air). For v_s = v, a_s = ζ̇ this equals `inverse_dynamics`.
@@ -179,7 +179,7 @@ def law_terms(
 def mass_and_bias(
     nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.ndarray, current_world: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(M_tot (12x12), h_tot (12,)) of M_tot ζ̇ + h_tot = τ (MATH.md §3 D3)."""
+    """(M_tot (12x12), h_tot (12,)) of M_tot ζ̇ + h_tot = τ (docs/models.md (3.2))."""
     model, data = nm.pin_model, nd.pin_data
     mass = _sym_mass(model, data, q)
     bias = pin.rnea(model, data, q, v, np.zeros(model.nv))
@@ -209,7 +209,7 @@ def forward_dynamics(
 
 
 def inertia_diagonal(nm: NominalModel, q: np.ndarray) -> np.ndarray:
-    """G = diag(M̂_tot(q)) (12,), the gain scale of MATH.md §6 tuning lesson 1 (kg, kg m^2)."""
+    """G = diag(M̂_tot(q)) (12,), the gain scale of docs/control.md §3 tuning lesson 1 (kg, kg m^2)."""
     nd = nm.create_data()
     mass, _ = mass_and_bias(nm, nd, q, np.zeros(nm.pin_model.nv), np.zeros(3))
     return np.diag(mass).copy()

@@ -39,7 +39,7 @@ class LinkSpec:
     stream_rates_hz: dict[str, float] | None = None
 
 
-# The bridge republishes pose, joints and the end effector on Zenoh at the control rate (DESIGN.md §5).
+# The bridge republishes pose, joints and the end effector on Zenoh at the control rate (docs/interfaces.md §5).
 BRIDGE_CONTROL_RATE_STREAMS = ("ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "AVVMS_JOINT_STATE", "AVVMS_END_EFFECTOR")
 BRIDGE_RATES_HZ = {"AVVMS_DRIVE_STATE": 20.0, "AVVMS_DOMAIN_STATUS": 5.0}
 

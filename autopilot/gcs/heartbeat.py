@@ -29,7 +29,7 @@ class HeartbeatFields:
 
 
 def heartbeat_fields(snap: VehicleSnapshot, failsafe_active: bool) -> HeartbeatFields:
-    """HEARTBEAT content for `snap` (DESIGN.md §3)."""
+    """HEARTBEAT content for `snap` (docs/interfaces.md §3)."""
     mode = snap.nav_mode
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if snap.armed else 0)
     if mode.main in (MainMode.MANUAL, MainMode.POSCTL):

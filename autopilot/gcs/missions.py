@@ -1,4 +1,4 @@
-"""Mission protocol (INT only, MAVLINK_CLIENTS.md §7): upload, download, clear, set current, progress.
+"""Mission protocol (INT only, docs/mavlink.md §3): upload, download, clear, set current, progress.
 
 Upload: MISSION_COUNT → MISSION_REQUEST_INT(i) ↔ MISSION_ITEM_INT(i) … → MISSION_ACK. An item out of
 sequence (a hole, or a duplicate) is ignored and the expected one requested again; a silent GCS gets

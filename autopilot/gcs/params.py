@@ -1,4 +1,4 @@
-"""Parameter protocol: PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET → PARAM_VALUE (MAVLINK_CLIENTS.md §9).
+"""Parameter protocol: PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET → PARAM_VALUE (docs/mavlink.md §4).
 
 Integers are encoded bytewise (PX4 claim). PARAM_SET is decoded by the *stored* type; a REAL32-typed
 set of an integer parameter (a C-cast client) is taken as the plain number. An accepted set is echoed

@@ -37,7 +37,7 @@ SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
 
 class GcsServer:
-    """The autopilot's MAVLink side for ground stations (DESIGN.md §1, §3; MAVLINK_CLIENTS.md §12)."""
+    """The autopilot's MAVLink side for ground stations (docs/interfaces.md §1, §3; docs/mavlink.md)."""
 
     def __init__(self, commander: VehicleCommander, links: list[LinkSpec], params: ParamStore | None = None,
                  missions: MissionStore | None = None, sysid: int = 1,

@@ -1,8 +1,8 @@
 """Telemetry streams: the msgid → builder table and per-link stream schedules in vehicle time.
 
-`StreamService` keeps, per link, the interval of each streamed message (defaults after MAVLINK_CLIENTS.md
-§12.5, overridable per link, changed by SET_MESSAGE_INTERVAL on that link) and answers REQUEST_MESSAGE
-for any message it can build (the builders are in `telemetry`).
+`StreamService` keeps, per link, the interval of each streamed message (defaults after docs/mavlink.md §5, overridable
+per link, changed by SET_MESSAGE_INTERVAL on that link) and answers REQUEST_MESSAGE for any message it can build (the
+builders are in `telemetry`).
 """
 
 from __future__ import annotations

@@ -102,7 +102,8 @@ class JointTrajectoryTask:
 
 
 class EndEffectorTask:
-    """Drive the end effector along a pose trajectory (world NED) through the two-stage IK (MATH.md §5, §7).
+    """Drive the end effector along a pose trajectory (world NED) through the two-stage IK (docs/control.md §1,
+    docs/ik.md).
 
     `reference(t)` advances the IK by one control period, so it must be called once per step (the
     commander does). In the `hover_windows_s` (task time) the vehicle is held and only the arm moves.

@@ -1,1 +1,1 @@
-"""Inverse kinematics of the vehicle + arm (MATH.md §7): WPI stage, exact stage, QP variant."""
+"""Inverse kinematics of the vehicle + arm (docs/ik.md): WPI stage, exact stage, QP variant."""

@@ -1,4 +1,4 @@
-"""IK stage 2: the paper's "quadratic calculation optimization" (MATH.md §7 IK3, fixed joint angle method).
+"""IK stage 2: the paper's "quadratic calculation optimization" (docs/ik.md §4, fixed joint angle method).
 
 The vehicle pose from stage 1 is frozen; the arm is then a non-redundant 6R chain for the 6-D task and
 is solved exactly by Newton's method on the SE(3) error, started from the stage-1 joints (so it lands

@@ -4,10 +4,10 @@
     s.t.      max(-qdot_max, (q_min - q)/dt) <= qdot <= min(qdot_max, (q_max - q)/dt)
               vehicle rows free (or 0..0 when the vehicle is locked)
 
-J and V as in wpi.py (LOCAL_WORLD_ALIGNED, MATH.md §2 K3); W = diag(W_v, 1) keeps the redundancy
+J and V as in wpi.py (LOCAL_WORLD_ALIGNED, docs/models.md (2.3)); W = diag(W_v, 1) keeps the redundancy
 resolution of stage 1 (heavy roll/pitch). When a limit binds the task falls behind, so V carries the
 pose feedback K e (CLIK, default 10 1/s) to catch up afterwards. P = J'J + mu W is dense: its upper
-triangle is stored with the full pattern so `update(Px=...)` works for any J (MATH.md §12.4 pitfall);
+triangle is stored with the full pattern so `update(Px=...)` works for any J (docs/allocation.md §5 pitfall);
 OSQP is warm-started.
 """
 

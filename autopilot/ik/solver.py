@@ -1,4 +1,5 @@
-"""IK pipeline (MATH.md §5, §7): stage 1 (WPI or QP) then optionally stage 2 (exact arm), per control step.
+"""IK pipeline (docs/control.md §1, docs/ik.md): stage 1 (WPI or QP) then optionally stage 2 (exact arm), per control
+step.
 
 Methods: "wpi+exact" (the paper's scheme, default), "wpi" (stage 1 alone, drifts), "qp+exact",
 "qp" (joint position and velocity limits as constraints). Each step advances xi_d from t_k to t_k+1:
@@ -30,7 +31,7 @@ METHODS: tuple[str, ...] = ("wpi+exact", "wpi", "qp+exact", "qp")
 
 @dataclass(frozen=True)
 class IkOutput:
-    """Reference for the dynamic controller at t_k (MATH.md §5 arrow IK -> SMC)."""
+    """Reference for the dynamic controller at t_k (docs/control.md §1 arrow IK -> SMC)."""
 
     xi_d: np.ndarray  # (13) pinocchio configuration [p_ned, quat xyzw, q_arm]
     zeta_d: np.ndarray  # (12) [nu_1 body, nu_2 body, qdot]
@@ -44,9 +45,9 @@ def target_se3(sample: PoseSample) -> pin.SE3:
 
 
 def vehicle_reference(model: pin.Model, sample: PoseSample, q_arm: np.ndarray) -> IkOutput:
-    """Reference for land and air (arm locked, MATH.md §5): the vehicle pose trajectory gives xi_d directly.
+    """Reference for land and air (arm locked, docs/control.md §1): the vehicle pose trajectory gives xi_d directly.
 
-    Body-frame velocities from the world-frame sample (MATH.md §2 K1): nu_1 = R' v, nu_2 = R' omega;
+    Body-frame velocities from the world-frame sample (docs/models.md (2.2)): nu_1 = R' v, nu_2 = R' omega;
     d/dt (R' v) = R' a - nu_2 x nu_1 and nu_2_dot = R' omega_dot. The joints hold q_arm at rest.
     """
     r = np.asarray(sample.rotation, dtype=float)

@@ -1,8 +1,8 @@
-"""IK stage 1: weighted pseudo-inverse over the 12-DOF vehicle + arm (MATH.md §7 IK1, IK2; §12.3).
+"""IK stage 1: weighted pseudo-inverse over the 12-DOF vehicle + arm (docs/ik.md (2.1), §3).
 
     zeta_d = W^-1 J' (J W^-1 J' + lambda I)^-1 V_ed,    xi_d(t_k+1) = xi_d(t_k) (+) zeta_d dt  (pin.integrate)
 
-J = J_eo is the end-effector frame Jacobian in LOCAL_WORLD_ALIGNED (MATH.md §2 K3), so V_ed = [v; omega]
+J = J_eo is the end-effector frame Jacobian in LOCAL_WORLD_ALIGNED (docs/models.md (2.3)), so V_ed = [v; omega]
 is the desired end-effector twist in world axes and zeta = [nu_1; nu_2; qdot] is in pinocchio's
 velocity coordinates (body-frame vehicle velocity, joint rates). W = diag(W_v, w(q)): W_v penalises
 vehicle motion (heavy roll/pitch rates keep the vehicle level), w(q) are the Chan-Dubey joint-limit
@@ -71,7 +71,7 @@ def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
 
 
 def limit_gradient(ik: IkModel, q_arm: np.ndarray) -> np.ndarray:
-    """dH/dq of the Chan-Dubey performance criterion (MATH.md §7 IK2), q clamped just inside the limits."""
+    """dH/dq of the Chan-Dubey performance criterion (docs/ik.md §3), q clamped just inside the limits."""
     span = ik.q_max - ik.q_min
     q = np.clip(q_arm, ik.q_min + 1e-6 * span, ik.q_max - 1e-6 * span)
     return span**2 * (2 * q - ik.q_max - ik.q_min) / (4 * (ik.q_max - q) ** 2 * (q - ik.q_min) ** 2)
@@ -93,7 +93,7 @@ def ee_pose_error(ik: IkModel, ikd: IkData, target: pin.SE3) -> np.ndarray:
 
 def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, vehicle_free: bool = True,
                  target: pin.SE3 | None = None) -> np.ndarray:
-    """zeta_d (12) = J_W^# V (MATH.md §12.3); vehicle_free=False locks the vehicle (only the arm moves).
+    """zeta_d (12) = J_W^# V (docs/ik.md §2); vehicle_free=False locks the vehicle (only the arm moves).
 
     With `target` and clik_gain > 0 the twist gets the closed-loop term K e_pose (CLIK). With posture_gain > 0
     and the vehicle free, the null-space term (I - J_W^# J) z, z = [0; k (q_posture - q)], keeps the arm near

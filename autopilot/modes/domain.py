@@ -1,4 +1,4 @@
-"""DRIVE / FLY / SWIM transition guards (DESIGN.md §3): pure checks on the vehicle's situation.
+"""DRIVE / FLY / SWIM transition guards (docs/interfaces.md §3): pure checks on the vehicle's situation.
 
 A domain change turns the six bevel servos and changes the motors' role, so it is refused when unsafe:
 DRIVE needs ground contact, SWIM needs the vehicle at or below the water surface (submerged at least the

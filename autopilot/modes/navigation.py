@@ -1,4 +1,4 @@
-"""Navigation modes and the PX4-layout `custom_mode` encoding (DESIGN.md §3).
+"""Navigation modes and the PX4-layout `custom_mode` encoding (docs/interfaces.md §3).
 
 `custom_mode = sub << 24 | main << 16 | domain << 8`: MAVSDK and pymavlink/MAVProxy read the main mode
 from bits 16-23 and the sub mode from bits 24-31 (PX4 layout) and ignore the low 16 bits, where the
@@ -35,7 +35,7 @@ class AutoSub(IntEnum):
 
 
 class StandardMode(IntEnum):
-    """MAV_STANDARD_MODE values we map to (HIL_AND_BRIDGE_ANCHORS.md §6)."""
+    """MAV_STANDARD_MODE values we map to (docs/mavlink.md §6)."""
 
     NON_STANDARD = 0
     POSITION_HOLD = 1

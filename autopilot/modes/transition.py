@@ -1,4 +1,4 @@
-"""The physical domain transition (DESIGN.md §3): motors off, six bevel servos turn, motors change role.
+"""The physical domain transition (docs/interfaces.md §3): motors off, six bevel servos turn, motors change role.
 
 A small state machine in vehicle time. While it runs the drive units give no thrust (the vehicle rests on
 the ground or floats) and the bevels are commanded to the target domain's angles; it completes when every

@@ -1,6 +1,6 @@
 """Navigator: the mode machine, the `VehicleCommander` the GCS services call, over the `Commander` (PX4's navigator).
 
-Each navigation mode becomes tasks for the commander, per domain (DESIGN.md §3): HOLD holds the pose,
+Each navigation mode becomes tasks for the commander, per domain (docs/interfaces.md §3): HOLD holds the pose,
 TAKEOFF/LAND (FLY only) climb to MIS_TAKEOFF_ALT / descend until contact or water, RTL climbs to
 RTL_RETURN_ALT and lands (FLY), drives home (DRIVE) or surfaces first and swims home (SWIM), MISSION runs
 the `MissionExecutor`, OFFBOARD and MANUAL/POSCTL move a set-point task (`navigation.offboard`).
@@ -75,7 +75,7 @@ class Navigator:
         return self._pending[0] if self._pending else None
 
     def ik_model(self) -> IkModel:
-        """The IK model for end-effector moves (MATH.md §5), built on first use (pinocchio model build)."""
+        """The IK model for end-effector moves (docs/control.md §1), built on first use (pinocchio model build)."""
         if self._ik is None:
             self._ik = build_ik_model(self.commander.desc, self.dt_s, posture_rad=np.array(plans.Q_WORK),
                                       posture_gain=plans.POSTURE_GAIN)

@@ -148,8 +148,8 @@ def ee_pose_legs(ctx: PlanContext, ik: IkModel, tracked_q: Callable[[float], np.
     """Legs of MAV_CMD_AVVMS_EE_POSE (SWIM): unfold the arm to Q_WORK if it is not there, then move the EE.
 
     The EE path is a straight line + SLERP from the EE pose of the configuration the commander tracks when the
-    move starts (`tracked_q(t)`, None without a task: the estimate), through the two-stage IK (MATH.md §5, §7)
-    with the vehicle free to move (so a target out of the arm's reach moves the vehicle). `duration_s` <= 0:
+    move starts (`tracked_q(t)`, None without a task: the estimate), through the two-stage IK (docs/control.md §1,
+    docs/ik.md) with the vehicle free to move (so a target out of the arm's reach moves the vehicle). `duration_s` <= 0:
     timed by EE_SPEED_M_S.
     """
     position_ned_m = np.asarray(position_ned_m, float)

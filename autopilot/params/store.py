@@ -1,7 +1,7 @@
 """Typed parameter store with bounds, MAVLink bytewise integer encoding and atomic persistence.
 
 Integers travel in PARAM_VALUE.param_value as their int32 bits reinterpreted as a float (PX4's and
-MAVSDK's "bytewise" encoding, MAVLINK_CLIENTS.md §9). A set outside the bounds, of the wrong kind or
+MAVSDK's "bytewise" encoding, docs/mavlink.md §4). A set outside the bounds, of the wrong kind or
 non-finite is refused and the stored value kept. The file is JSON {name: value}, written to a
 temporary file in the same directory and renamed over the old one.
 """
@@ -177,7 +177,8 @@ _ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
 
 
 def default_specs() -> list[ParamSpec]:
-    """The autopilot's parameters. Gains follow MATH.md §6 (SMC) and §8 (PID) as `autopilot.control.gains` maps them."""
+    """The autopilot's parameters. Gains follow docs/control.md §2, §3 (SMC) and §4 (PID) as `autopilot.control.gains`
+    maps them."""
     return [
         # take-off, return, navigation (PX4 names: MAVSDK reads MIS_TAKEOFF_ALT and RTL_RETURN_ALT)
         ParamSpec("MIS_TAKEOFF_ALT", _R, 2.5, 0.5, 100.0, "take-off altitude above home, m"),
@@ -197,7 +198,7 @@ def default_specs() -> list[ParamSpec]:
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
         ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 1, "dynamic controller: 0 SMC, 1 PID"),
         ParamSpec("SMC_LAM_P", _R, _G["SMC_LAM_P"], 0.1, 50.0,
-                  "Lambda_p, position error -> velocity, 1/s (MATH.md §6 C2)"),
+                  "Lambda_p, position error -> velocity, 1/s (docs/control.md §3)"),
         ParamSpec("SMC_LAM_O", _R, _G["SMC_LAM_O"], 0.1, 50.0, "Lambda_o, attitude error -> rate, 1/s"),
         ParamSpec("SMC_LAM_Q", _R, _G["SMC_LAM_Q"], 0.1, 50.0, "Lambda_q, joint error -> rate, 1/s"),
         ParamSpec("SMC_KD", _R, _G["SMC_KD"], 0.0, 50.0, "K_D = SMC_KD * diag(M(q0)), 1/s"),
@@ -206,11 +207,11 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("SMC_WAT_KS_F", _R, _G["SMC_WAT_KS_F"], 0.0, 500.0, "K_s vehicle force in SWIM, N"),
         ParamSpec("SMC_WAT_KS_M", _R, _G["SMC_WAT_KS_M"], 0.0, 100.0, "K_s vehicle moment in SWIM, N m"),
         ParamSpec("SMC_KS_JSCALE", _R, _G["SMC_KS_JSCALE"], 0.0, 100.0,
-                  "K_s joints, multiplier of MATH.md §6 C8 values"),
+                  "K_s joints, multiplier of docs/control.md §3 values"),
         ParamSpec("SMC_LAYER_RAT", _R, _G["SMC_LAYER_RAT"], 0.05, 1.9,
                   "boundary layer: dt * lambda_max loop gain (Phi derived)"),
         ParamSpec("SMC_JHOLD_W", _R, _G["SMC_JHOLD_W"], 1.0, 100.0, "FLY: arm hold PD bandwidth, rad/s"),
-        ParamSpec("PID_W_POS", _R, _G["PID_W_POS"], 0.1, 50.0, "PID bandwidth, position, rad/s (MATH.md §8)"),
+        ParamSpec("PID_W_POS", _R, _G["PID_W_POS"], 0.1, 50.0, "PID bandwidth, position, rad/s (docs/control.md §4)"),
         ParamSpec("PID_W_ATT", _R, _G["PID_W_ATT"], 0.1, 50.0, "PID bandwidth, attitude, rad/s"),
         ParamSpec("PID_W_JNT", _R, _G["PID_W_JNT"], 0.1, 50.0, "PID bandwidth, joints, rad/s"),
         ParamSpec("PID_DAMP", _R, _G["PID_DAMP"], 0.05, 10.0, "PID damping ratio"),

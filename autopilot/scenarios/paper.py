@@ -1,4 +1,4 @@
-"""Scenario `paper`: the three-domain mission of Yu & Chen (MATH.md §0), flown through the real processes.
+"""Scenario `paper`: the three-domain mission of Yu & Chen (docs/paper.md §2), flown through the real processes.
 
 Paper frame -> world (NED, the "amphibious" world of autopilot/vehicle/worlds.toml, which the plant builds
 too; its land start (-6, 0) is the paper's): a pure translation, so distances, durations and the current are

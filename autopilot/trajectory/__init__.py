@@ -1,1 +1,2 @@
-"""Trajectory planning: pure functions of time giving position, velocity, acceleration and attitude (MATH.md §9)."""
+"""Trajectory planning: pure functions of time giving position, velocity, acceleration and attitude
+(docs/trajectory.md)."""

@@ -1,7 +1,7 @@
-"""Attitude trajectories (MATH.md §9) and the pose trajectory that feeds the IK.
+"""Attitude trajectories (docs/trajectory.md) and the pose trajectory that feeds the IK.
 
 Rotations are R = R_B^I (body -> world); angular velocity and acceleration are given in the world frame,
-the convention of pinocchio's LOCAL_WORLD_ALIGNED twist that the IK tracks (MATH.md §2 K3).
+the convention of pinocchio's LOCAL_WORLD_ALIGNED twist that the IK tracks (docs/models.md (2.3)).
 - `YawTrajectory`: yaw psi(t) on a clamped cubic spline, roll = pitch = 0 (R = R_z(psi); NED z down).
 - `SlerpTrajectory`: piecewise SLERP between timed rotations; each segment is timed by the smooth step
   s = 3u^2 - 2u^3, so the angular velocity is zero at every waypoint and the axis is fixed per segment:

@@ -1,4 +1,4 @@
-"""Position trajectories: cubic splines through timed waypoints in R^3 (MATH.md §9, paper eq. 20).
+"""Position trajectories: cubic splines through timed waypoints in R^3 (docs/trajectory.md, paper eq. 20).
 
 `SplineTrajectory` is a pure function of time t (s) -> (p, v, a); frame-agnostic (the caller's frame,
 e.g. world NED). Before the first and after the last waypoint the end point is held (v = a = 0).

@@ -33,7 +33,7 @@ class BodyDescription:
 
 @dataclass(frozen=True)
 class DriveUnitDescription:
-    """One bevel-variant drive unit (MATH.md §4)."""
+    """One bevel-variant drive unit (docs/drives.md §1)."""
 
     azimuth_rad: float  # position azimuth about the body z axis, from +x towards +y
     bevel_azimuth_rad: float  # azimuth of the bevel face normal; +-pi/2 makes the axle lateral at beta = pi

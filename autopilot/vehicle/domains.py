@@ -1,4 +1,4 @@
-"""The vehicle's domains and its drive units' roles, as the dialect numbers them (DESIGN.md §3, §4).
+"""The vehicle's domains and its drive units' roles, as the dialect numbers them (docs/interfaces.md §3, §4).
 
 `Domain` values are the dialect's AVVMS_DOMAIN (and the domain byte of `custom_mode`); `DriveRole` values are
 AVVMS_DRIVE_ROLE. Both are a MAVLink contract: do not renumber. The lower-case names ("drive", "fly",

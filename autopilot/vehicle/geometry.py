@@ -1,4 +1,4 @@
-"""Bevel-variant drive geometry (MATH.md §4): the thrust axis of a unit as a function of its bevel angle."""
+"""Bevel-variant drive geometry (docs/drives.md §1): the thrust axis of a unit as a function of its bevel angle."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ def rot_z(angle_rad: float) -> np.ndarray:
 
 
 def bevel_axis_local(gamma_rad: float, beta_rad: float) -> np.ndarray:
-    """Unit axis a(beta) in the bevel frame with z up (MATH.md §4, Rodrigues about n_b = [sin g, 0, cos g]).
+    """Unit axis a(beta) in the bevel frame with z up (docs/drives.md §1, Rodrigues about n_b = [sin g, 0, cos g]).
 
     a(0) = e_z (rotor), the angle to the vertical grows to 2 gamma at beta = pi.
     """

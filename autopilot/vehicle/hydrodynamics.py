@@ -1,4 +1,5 @@
-"""Hydrodynamic and restoring terms of the AVVMS bodies: pure functions (MATH.md §3 D1/D3, §11.1, §11.3).
+"""Hydrodynamic and restoring terms of the AVVMS bodies: pure functions (docs/models.md (4.1), (3.2),
+docs/parameters.md §2, §3).
 
 Seven bodies: the hull (pinocchio joint 1, the free flyer) and the six arm links (joints 2..7). Every
 constant and every per-step quantity is expressed in the pinocchio joint's LOCAL frame (origin at the
@@ -16,7 +17,7 @@ z_{i-1} when that segment has zero length (a = d = 0).
 
 Sign convention: the functions named `*_wrench(es)` return the terms as they appear on the left-hand
 side of M ζ̇ + C ζ + D ζ + g = τ (resistive terms positive), except `buoyancy_wrenches`, which returns the
-applied (upward) force; MATH.md §3 (D3) subtracts it.
+applied (upward) force; docs/models.md (3.2) subtracts it.
 """
 
 from __future__ import annotations
@@ -91,12 +92,12 @@ def added_mass_coriolis(added_mass: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
 
 
 def damping(linear: np.ndarray, quadratic: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """D(ν) ν = D_L ν + diag(D_Q |ν|) ν for diagonal coefficients (MATH.md §3 D1), same frame as ν."""
+    """D(ν) ν = D_L ν + diag(D_Q |ν|) ν for diagonal coefficients (docs/models.md (4.3)), same frame as ν."""
     return (linear + quadratic * np.abs(nu)) * nu
 
 
 def relative_twists(twists: np.ndarray, rotations: np.ndarray, fluid_velocity_ned: np.ndarray) -> np.ndarray:
-    """ν_r,j = ν_j - [R_jᵀ v_c ; 0] (MATH.md §2 K4) for (n, 6) LOCAL twists and (n, 3, 3) body-to-world R."""
+    """ν_r,j = ν_j - [R_jᵀ v_c ; 0] (docs/models.md (2.4)) for (n, 6) LOCAL twists and (n, 3, 3) body-to-world R."""
     out = twists.copy()
     out[:, :3] -= fluid_velocity_ned @ rotations
     return out
@@ -104,7 +105,7 @@ def relative_twists(twists: np.ndarray, rotations: np.ndarray, fluid_velocity_ne
 
 def added_mass_wrenches(added_mass: np.ndarray, twists: np.ndarray, bias_accelerations: np.ndarray,
                         rotations: np.ndarray, fluid_velocity_ned: np.ndarray) -> np.ndarray:
-    """Velocity-dependent added-mass terms M_A (a_j + [w_j x R_jᵀ v_c ; 0]) + C_A(ν_r) ν_r (MATH.md §3 D3).
+    """Velocity-dependent added-mass terms M_A (a_j + [w_j x R_jᵀ v_c ; 0]) + C_A(ν_r) ν_r (docs/models.md (3.2)).
 
     `bias_accelerations` are a_j = J̇_j ζ (pinocchio `data.a[j]` after forwardKinematics(q, v, 0)); the
     added-mass inertia M_A J_j ζ̇ itself belongs in the mass matrix (`joint_space_mass`).
@@ -214,7 +215,8 @@ class HydroBodies:
 
 
 def build_hydro_bodies(desc: VehicleDescription) -> HydroBodies:
-    """Hull (MATH.md §11.1 scaled) and link cylinders (§11.3) constants from a description."""
+    """Hull (docs/parameters.md §2) and link cylinders (docs/models.md (4.5), docs/parameters.md §3) constants from a
+    description."""
     rho_w, rho_a = desc.environment.water_density_kg_m3, desc.environment.air_density_kg_m3
     body, arm = desc.body, desc.arm
     to_hydro = [motion_transform(np.eye(3), np.zeros(3))]
@@ -250,7 +252,7 @@ def build_hydro_bodies(desc: VehicleDescription) -> HydroBodies:
 
 
 def joint_space_mass(jacobians: np.ndarray, added_mass: np.ndarray) -> np.ndarray:
-    """Σ_j J_jᵀ M_A,j J_j for (n, 6, nv) LOCAL joint Jacobians (MATH.md §3 D3)."""
+    """Σ_j J_jᵀ M_A,j J_j for (n, 6, nv) LOCAL joint Jacobians (docs/models.md (3.2))."""
     n, _, nv = jacobians.shape
     return jacobians.reshape(n * 6, nv).T @ (added_mass @ jacobians).reshape(n * 6, nv)
 

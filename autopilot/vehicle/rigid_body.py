@@ -1,8 +1,8 @@
 """Pinocchio model of the vehicle (floating base, FRD body) plus the 6R arm, built from a description.
 
 World frame NED (gravity +z). The free-flyer velocity is [v_body, w_body] in the body (LOCAL) frame,
-as MATH.md §1 notes; configuration q = [p_ned, quat(x, y, z, w), q1..q6]. Joint i turns about z_{i-1}
-of the standard D-H convention (MATH.md §12.1, written for NED).
+as docs/models.md §1 notes; configuration q = [p_ned, quat(x, y, z, w), q1..q6]. Joint i turns about z_{i-1}
+of the standard D-H convention (docs/models.md §3, written for NED).
 """
 
 from __future__ import annotations

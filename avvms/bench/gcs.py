@@ -22,7 +22,7 @@ from avvms.ports import free_udp_port
 
 
 def step_cost_us(n: int = 5000, dt: float = 0.004) -> np.ndarray:
-    """µs per GcsServer.step with the three DESIGN.md links (nobody listening), 250 Hz vehicle steps."""
+    """µs per GcsServer.step with the three links of docs/interfaces.md §1 (nobody listening), 250 Hz vehicle steps."""
     params, missions = ParamStore(default_specs()), MissionStore()
     vehicle = KinematicVehicle(params, missions)
     links = [LinkSpec(name, f"udpout://127.0.0.1:{free_udp_port()}") for name in ("gcs", "api", "bridge")]

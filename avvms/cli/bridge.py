@@ -1,4 +1,4 @@
-"""`avvms bridge`: MAVLink (any URL) -> Zenoh key space of DESIGN.md §5, optionally mirrored to ROS 2 CDR.
+"""`avvms bridge`: MAVLink (any URL) -> Zenoh key space of docs/interfaces.md §5, optionally mirrored to ROS 2 CDR.
 
 Also the entry for a companion computer running the bridge alone. Prints `avvms bridge: MAVLink in URL; ...`
 on stdout once the Zenoh session is open and the MAVLink input bound.

@@ -1,4 +1,4 @@
-"""The shared flags of DESIGN.md §2: same names, defaults and meaning in every subcommand."""
+"""The shared flags of docs/interfaces.md §2: same names, defaults and meaning in every subcommand."""
 
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ _FLAGS: dict[str, tuple[tuple, dict]] = {
 
 
 def add_flags(parser: argparse.ArgumentParser, *names: str) -> None:
-    """Add the named shared flags (keys of DESIGN.md §2, e.g. "hil", "seed", "log-dir")."""
+    """Add the named shared flags (keys of docs/interfaces.md §2, e.g. "hil", "seed", "log-dir")."""
     for name in names:
         flag_args, kwargs = _FLAGS[name]
         parser.add_argument(*flag_args, **kwargs)

@@ -1,6 +1,6 @@
 """`avvms sim`: the whole stack — sitl, autopilot and bridge as supervised child processes.
 
-Each flag goes to the process it belongs to (DESIGN.md §2). A child that dies is named, the others are
+Each flag goes to the process it belongs to (docs/interfaces.md §2). A child that dies is named, the others are
 stopped and the exit status is non-zero; SIGINT / SIGTERM stop every child (logs flushed by the children's
 own SIGTERM handlers). `--instances N` runs a fleet: instance i offsets every port by i, its sysid is
 sysid + i (so its Zenoh keys are avvms/<sysid + i>/...), and bridge i > 0 joins bridge 0's Zenoh peer, so one

@@ -5,7 +5,7 @@
 MISSION_ITEM_REACHED / MISSION_CURRENT to the end and scores the flight: the autopilot's time series (its
 estimate is the plant's ground truth) split into phases by domain (land = DRIVE, air = FLY, water = SWIM,
 armed steps only) with the paper's errors per phase (`avvms.scenarios.report`). `<out_dir>/report.json` has
-the DESIGN.md §2 core keys plus, per controller, the items reached with their vehicle times, final position
+the docs/interfaces.md §2 core keys plus, per controller, the items reached with their vehicle times, final position
 and domain and the STATUSTEXTs; `<out_dir>/<controller>/` the logs, `.tlog`, CSV and plots.
 
 `drive_fly_swim_items()` is the shipped example (examples/drive_fly_swim.plan / .waypoints) in the
@@ -50,7 +50,8 @@ def _here(seq: int, command: int, rel_alt: float) -> MissionItem:
 
 
 def _domain(seq: int, domain: int) -> MissionItem:
-    """DO_SET_MODE keeping the navigation mode (custom, AUTO.MISSION) with the domain in param4 (DESIGN.md §3)."""
+    """DO_SET_MODE keeping the navigation mode (custom, AUTO.MISSION) with the domain in param4
+    (docs/interfaces.md §3)."""
     return MissionItem(seq, Frame.MISSION, Cmd.DO_SET_MODE, param1=1, param2=4, param3=4, param4=domain)
 
 
@@ -77,7 +78,7 @@ def drive_fly_swim_items(origin: GeoPoint = WORLD_ORIGIN, water_north_m: float =
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_MISSION_START = 300
 MISSION_STATE_COMPLETE = 5
-DOMAIN_PHASES = {1: "land", 2: "air", 3: "water"}  # DRIVE, FLY, SWIM (DESIGN.md §3) -> scored phase
+DOMAIN_PHASES = {1: "land", 2: "air", 3: "water"}  # DRIVE, FLY, SWIM (docs/interfaces.md §3) -> scored phase
 DEFAULT_SITL_ARGS = ("--world", "amphibious", "--domain", "drive")
 
 

@@ -1,6 +1,6 @@
 """Scenario metrics from a recorded time series (autopilot/recorder.py columns), per phase.
 
-Errors per phase (DESIGN.md §2 report keys): land — planar vehicle position (x, y) and heading error (the
+Errors per phase (docs/interfaces.md §2 report keys): land — planar vehicle position (x, y) and heading error (the
 ground holds z, roll and pitch); air — 3-D vehicle position and the rotation angle of R^T R_d; water —
 end-effector position and rotation angle, the largest joint error and the vehicle position error.
 Max and RMS of each, plus control effort (RMS of the commanded force, moment and joint torques).

@@ -17,7 +17,7 @@ has no time field and belongs to the next HIL_SENSOR.
 A frame whose `time_usec` equals the previous one is a re-send (the plant has not stepped): answer it
 again with the same command. Replies must carry the `time_usec` of the step they answer.
 
-Units on the wire follow PX4 (HIL_AND_BRIDGE_ANCHORS.md §1.2): pressure hPa, mag gauss, lat/lon degE7,
+Units on the wire follow PX4 (docs/hil.md §2): pressure hPa, mag gauss, lat/lon degE7,
 alt mm AMSL, eph/epv cm, velocities cm/s, ground-truth acceleration mG, quaternion w, x, y, z.
 The dataclasses here use SI units (Pa, m, m/s, rad) and frames NED (world) / FRD (body).
 """

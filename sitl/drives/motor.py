@@ -1,4 +1,4 @@
-"""Motor speed: first-order lag towards the speed setpoint (MATH.md §4.1), within a speed limit."""
+"""Motor speed: first-order lag towards the speed setpoint (docs/drives.md §3), within a speed limit."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ class JointMotors:
         return np.clip(torque_cmd_n_m, -self.torque_limit_n_m, self.torque_limit_n_m)
 
     def joint_torques(self, q: np.ndarray, qdot: np.ndarray, applied_n_m: np.ndarray) -> np.ndarray:
-        """Net joint torques (N m): applied − F_v q̇ (MATH.md §3 D2) − end-stop spring–damper beyond a limit."""
+        """Net joint torques (N m): applied − F_v q̇ (docs/models.md (3.1)) − end-stop spring–damper beyond a limit."""
         tau = applied_n_m.copy()
         if self.friction_on:
             tau -= self.viscous_friction_n_m_s * qdot

@@ -4,9 +4,9 @@ Role of a unit (`DriveRole`, the dialect's AVVMS_DRIVE_ROLE): TRANSITION while i
 towards the command (motor stopped), THRUSTER when more than half submerged, WHEEL when its axle is
 lateral (β within WHEEL_TOLERANCE_RAD of π), ROTOR otherwise. Thrust and drag torque blend the air
 rotor (T = k_f ω|ω|, Q = κ T) and the water propeller (T = k_w ω|ω|) by the unit's submerged fraction
-(MATH.md §4.1-4.2), and the attainable speed blends between the two maxima (the load of the water
+(docs/drives.md §3), and the attainable speed blends between the two maxima (the load of the water
 limits the motor). The wrench of unit i on the body is [a_i T_i ; r_i x a_i T_i + s_i Q_i a_i]
-(MATH.md §4) plus the RotorS rotor drag -|ω| k_rd v_⊥ in air.
+(docs/drives.md §1) plus the RotorS rotor drag -|ω| k_rd v_⊥ in air.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ class DriveUnits:
                    MotorLag(drives.motor_time_constant_s))
 
     def axes_frd(self, beta_rad: np.ndarray) -> np.ndarray:
-        """(6, 3) unit thrust axes (FRD): geometry.bevel_axis_frd vectorised (MATH.md §4)."""
+        """(6, 3) unit thrust axes (FRD): geometry.bevel_axis_frd vectorised (docs/drives.md §1)."""
         g = self.drives.bevel_inclination_rad
         cg, sg = np.cos(g), np.sin(g)
         cb, sb = np.cos(beta_rad), np.sin(beta_rad)
@@ -101,7 +101,7 @@ class DriveUnits:
         torque = (dry * d.rotor_thrust_coefficient * d.rotor_moment_constant_m
                   + submerged * d.water_thrust_coefficient * d.water_moment_constant_m) * w2
         force = axes * thrust[:, None]
-        # RotorS rotor drag on the airspeed perpendicular to the axis (MATH.md §4.1)
+        # RotorS rotor drag on the airspeed perpendicular to the axis (docs/drives.md §3)
         drag = np.where(roles == DriveRole.WHEEL, 0.0, d.rotor_drag_coefficient * dry * np.abs(speed))
         if np.count_nonzero(drag):
             v_hub = twist_body[:3] + cross(twist_body[3:], self.positions_m) - air_velocity_body

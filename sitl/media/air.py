@@ -1,6 +1,6 @@
 """Air: quadratic drag of the hull and the link cylinders on the velocity relative to the wind.
 
-Air buoyancy (ρ_air ∇ ≈ 4 g) and air added mass are neglected (MATH.md §3: "M_A ≈ 0, no buoyancy").
+Air buoyancy (ρ_air ∇ ≈ 4 g) and air added mass are neglected (docs/models.md §4).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Water: buoyancy with partial submersion, added mass (+ its Coriolis and J̇ζ terms) and damping on the
-velocity relative to the current (MATH.md §3 D3, §11.1, §11.3).
+velocity relative to the current (docs/models.md §4, (3.2); docs/parameters.md §2, §3).
 
 Partial submersion: the submerged fraction f of a body follows the depth of its centre of buoyancy over
 its vertical extent (hull: a box of height body.height_m; links: cylinders, smoothstep). The buoyancy

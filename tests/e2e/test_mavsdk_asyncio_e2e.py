@@ -59,7 +59,7 @@ def test_asyncio_telemetry_params_arm_then_domain_change(drive_stack):
     assert math.isnan(got["battery"].remaining_percent) or 0.0 <= got["battery"].remaining_percent <= 100.0
     assert got["landed"].name == "ON_GROUND"
     assert got["takeoff_alt"] == pytest.approx(1.5)
-    gcs = GcsClient(drive_stack.gcs_port)  # MAVSDK has no domain API: the dialect's DO_SET_MODE param4 (DESIGN.md §3)
+    gcs = GcsClient(drive_stack.gcs_port)  # MAVSDK has no domain API: DO_SET_MODE's param4 (docs/interfaces.md §3)
     clock = VehicleClock(gcs.conn)
     try:
         assert gcs.wait("HEARTBEAT", timeout_s=5.0) is not None  # udpin: learn the autopilot's address first

@@ -25,7 +25,7 @@ def test_scenario_run_mission_to_the_end(tmp_path):
     times = [r["t_s"] for r in smc["reached"]]
     assert times == sorted(times)
     assert (out / "smc" / "autopilot.tlog").stat().st_size > 0
-    # DESIGN.md §2 core keys, scored per domain against the plant's truth (the autopilot's truth estimate)
+    # docs/interfaces.md §2 core keys, scored per domain against the plant's truth (the autopilot's truth estimate)
     assert smc["sim_s"] > times[-1] - times[0] > 0 and smc["wall_s"] > 0 and smc["real_time_factor"] > 0
     phases = smc["phases"]
     assert set(phases) == {"land", "air", "water"}

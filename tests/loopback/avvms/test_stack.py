@@ -1,5 +1,5 @@
 """One REAL `avvms sim` at 250 Hz control rate (speed 1) seen from Zenoh in the test process: every stream of
-DESIGN.md §5 at its rate, no loss on pose, the latched status for a late joiner, liveliness with the vehicle's
+docs/interfaces.md §5 at its rate, no loss on pose, the latched status for a late joiner, liveliness with the vehicle's
 heartbeat, `avvms telemetry --json`, and a clean stop (exit 0, no process left, liveliness withdrawn).
 
 Rates are checked in vehicle time (the `t` of each sample), which the autopilot's stream schedule runs on.
@@ -161,7 +161,7 @@ def test_no_loss_on_pose_at_250_hz_control_rate(stack):
 
 
 def test_pose_joints_ee_at_control_rate(stack):
-    """DESIGN.md §5: pose, joints and ee on Zenoh at the control rate."""
+    """docs/interfaces.md §5: pose, joints and ee on Zenoh at the control rate."""
     c, since = stack.collector, time.monotonic()
     for key in HIGH_RATE:
         got = _window(c, f"avvms/1/{key}", since, 1.0, 30.0)

@@ -36,7 +36,7 @@ def rotation_wxyz(q: np.ndarray) -> np.ndarray:
 
 def hover_motor_command() -> np.ndarray:
     """Motor commands whose thrusts carry the weight at the stowed arm's centre of mass with zero net moment
-    and no lateral force (description values, fly bevel tilts, T = k_f (u w_max)^2, MATH.md §4.1)."""
+    and no lateral force (description values, fly bevel tilts, T = k_f (u w_max)^2, docs/drives.md §3)."""
     model = build_model(DESC)
     com = pin.centerOfMass(model, model.createData(), neutral_configuration(model, np.zeros(3), STOW))
     weight = DESC.total_mass_kg * G

@@ -66,7 +66,7 @@ def world_momentum(plant: Plant) -> np.ndarray:
 
 @pytest.mark.parametrize("integrator", ["heun", "rk4"])
 def test_kinetic_energy_is_conserved_without_gravity_buoyancy_and_damping(desc, integrator):
-    """Torque-free tumbling vehicle + arm, fully submerged (added mass on): ½ζᵀM_totζ constant (MATH.md §3 D3);
+    """Torque-free tumbling vehicle + arm, fully submerged (added mass on): ½ζᵀM_totζ constant (docs/models.md (3.3));
     the momentum of bodies + fluid is conserved too, which checks the added-mass Coriolis term C_A."""
     off = PhysicsSwitches(gravity=False, buoyancy=False, damping=False, contact=False, joint_limits=False)
     plant = Plant(PlantModel.from_description(desc, perturb=False, switches=off), make_world("pool"), domain="swim",

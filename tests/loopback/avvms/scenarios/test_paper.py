@@ -1,6 +1,6 @@
 """Issue 3 item 10: the paper scenario through the real processes over the HIL link, SMC and PID.
 
-Targets are the paper's reported bounds (MATH.md §0): land and air vehicle position <= 0.05 m and
+Targets are the paper's reported bounds (docs/paper.md §2): land and air vehicle position <= 0.05 m and
 orientation <= 2 deg; in water end effector <= 0.15 m and <= 3 deg, joints <= 2 deg; SMC better than PID in
 every phase.
 """

@@ -1,10 +1,11 @@
-"""Land SMC and PID (MATH.md §4.3, §6, §8) on a planar skid-steer plant with the tyre model and speed-controlled wheels.
+"""Land SMC and PID (docs/control.md §5, §2, §4) on a planar skid-steer plant with the tyre model and speed-controlled
+wheels.
 
-The in-test plant integrates §4.3 (RK4, 2 ms): m(v̇_x − r v_y) = Σ F_xi + F_dx, m(v̇_y + r v_x) = Σ F_yi + F_dy,
-I_z ṙ = Σ (x_i F_yi − y_i F_xi); tyres as the SITL plant's (sitl/contact.py): F_xi = min(μ_x N, τ_max/r_w)
+The in-test plant integrates docs/drives.md (4.4) (RK4, 2 ms): m(v̇_x − r v_y) = Σ F_xi + F_dx, m(v̇_y + r v_x) = Σ F_yi
++ F_dy, I_z ṙ = Σ (x_i F_yi − y_i F_xi); tyres as the SITL plant's (sitl/contact.py): F_xi = min(μ_x N, τ_max/r_w)
 tanh((ω_i r_w − v_roll,i)/v_sl) − f_r,i N tanh(v_roll,i/ε), F_yi = −μ_l N tanh(v_lat,i/ε); wheel speeds follow the
-set-points through the first-order motor lag. Optional disturbances: mass/inertia factors, lateral friction
-factor, a world side force, per-wheel rolling resistance, and position quantisation like the HIL link (degE7).
+set-points through the first-order motor lag. Optional disturbances: mass/inertia factors, lateral friction factor, a
+world side force, per-wheel rolling resistance, and position quantisation like the HIL link (degE7).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""PID baseline (MATH.md §8): the closed loop on the exact model over 25 s of vehicle time."""
+"""PID baseline (docs/control.md §4): the closed loop on the exact model over 25 s of vehicle time."""
 
 from __future__ import annotations
 

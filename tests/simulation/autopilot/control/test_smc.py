@@ -1,4 +1,4 @@
-"""SMC (MATH.md §6) closed-loop tracking on the exact and a wrong model, over seconds of vehicle time."""
+"""SMC (docs/control.md §2) closed-loop tracking on the exact and a wrong model, over seconds of vehicle time."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def test_exact_air_model_with_locked_arm_tracks_to_near_zero(desc):
 
 
 def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
-    """MATH.md §6 C8 set-up: masses and added masses x0.8, damping x0.7, current [0.35, 0.1, 0] unknown to
+    """docs/control.md §3 set-up: masses and added masses x0.8, damping x0.7, current [0.35, 0.1, 0] unknown to
     the controllers; equal bandwidth (Λ = ω = 4 1/s); max errors over t in [10, 20] s."""
     wrong = build_nominal_model(desc, "water", mass_scale=0.8, added_mass_scale=0.8, damping_scale=0.7)
     q0 = neutral_configuration(wrong.pin_model, P0, ARM_WORK)
@@ -65,5 +65,6 @@ def test_smc_beats_pid_with_a_wrong_model_and_unknown_current(desc, water):
           f" PID pos {pid[0]:.4f} m att {pid[1]:.3f} deg joints {pid[2]:.3f} deg")
     assert all(s < p for s, p in zip(smc, pid)), (smc, pid)
     assert smc[0] < 0.05 and smc[1] < 2.0 and smc[2] < 2.0  # the paper's land/air and joint bounds
-    # C8: 0.029 N with sat(); a per-row layer dt·K_s/(Φ M_ii) = 0.8 on this coupled arm gave 1.2 N
+    # reference set-up (docs/control.md §3): 0.029 N with sat(); a per-row layer dt·K_s/(Φ M_ii) = 0.8 on this coupled
+    # arm gave 1.2 N
     assert chatter < 0.1, chatter

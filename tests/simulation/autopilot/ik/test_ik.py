@@ -1,4 +1,4 @@
-"""IK (MATH.md §7) over seconds of the water trajectory: two-stage precision, WPI drift, limits, posture term."""
+"""IK (docs/ik.md) over seconds of the water trajectory: two-stage precision, WPI drift, limits, posture term."""
 
 import dataclasses
 

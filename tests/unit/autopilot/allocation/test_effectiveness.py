@@ -1,4 +1,5 @@
-"""Effectiveness matrix of the bevel-variant drive units (MATH.md §4) and the thrust curves."""
+"""Effectiveness matrix of the bevel-variant drive units (docs/allocation.md §1) and the thrust curves
+(docs/drives.md §3)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""PID baseline (MATH.md §8): error terms, anti-windup, feed-forward, closed loop on the exact model."""
+"""PID baseline (docs/control.md §4): error terms, anti-windup, feed-forward, closed loop on the exact model."""
 
 from __future__ import annotations
 

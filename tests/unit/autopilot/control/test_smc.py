@@ -1,4 +1,5 @@
-"""SMC (MATH.md §6): the analytic ζ̇_s, the C5 identity and closed-loop tracking on the exact and a wrong model."""
+"""SMC (docs/control.md §2): the analytic ζ̇_s, the (2.5) identity of docs/control.md and closed-loop tracking on the
+exact and a wrong model."""
 
 from __future__ import annotations
 
@@ -57,7 +58,7 @@ def test_quat_error_is_the_relative_rotation():
 
 
 def test_reference_acceleration_matches_finite_difference():
-    """MATH.md §6 C4: the analytic ζ̇_s is the time derivative of ζ_s along any state and reference motion."""
+    """docs/control.md (2.4): the analytic ζ̇_s is the time derivative of ζ_s along any state and reference motion."""
     lam_p, lam_o, lam_q = np.array([1.0, 2.0, 3.0]), np.array([2.0, 1.5, 1.0]), np.linspace(1.0, 3.0, 6)
 
     def state(t):
@@ -75,7 +76,7 @@ def test_reference_acceleration_matches_finite_difference():
 
 
 def test_law_on_the_reference_is_inverse_dynamics(desc, water):
-    """On the reference (s = 0, ζ_s = ζ) τ_c equals the nominal inverse dynamics M̂ζ̇_d + h (MATH.md §6 C5)."""
+    """On the reference (s = 0, ζ_s = ζ) τ_c equals the nominal inverse dynamics M̂ζ̇_d + h (docs/control.md (2.5))."""
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
     smc = SmcController(water, q0, smc_params_for("water", dt_s=DT))
     ref = smooth_reference(2.1, P0, ARM_WORK, tilt_amp=0.2)

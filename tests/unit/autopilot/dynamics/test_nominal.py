@@ -1,4 +1,5 @@
-"""Nominal model: inverse/forward dynamics consistency, the C5 identity, energy conservation, hydrostatics."""
+"""Nominal model: inverse/forward dynamics consistency, the (2.5) identity of docs/control.md, energy conservation,
+hydrostatics."""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def _random_state(model, rng):
 
 @pytest.mark.parametrize("medium", MEDIA)
 def test_law_terms_with_reference_equal_to_state_is_inverse_dynamics(desc, medium):
-    """MATH.md §6 C5: for ζ_s = ζ, ζ̇_s = ζ̇ the law's model part is the inverse dynamics."""
+    """docs/control.md (2.5): for ζ_s = ζ, ζ̇_s = ζ̇ the law's model part is the inverse dynamics."""
     nm = build_nominal_model(desc, medium)
     nd = nm.create_data()
     rng = np.random.default_rng(1)
@@ -68,7 +69,7 @@ def test_water_mass_matrix_symmetric_positive_and_heavier_than_rigid(desc):
 
 
 def test_water_kinetic_energy_is_conserved_without_dissipation(desc):
-    """MATH.md §3 D3 check: gravity, buoyancy, damping, current off, τ = 0 -> ½ ζᵀ M_tot ζ constant."""
+    """docs/models.md (3.3) check: gravity, buoyancy, damping, current off, τ = 0 -> ½ ζᵀ M_tot ζ constant."""
     nm = build_nominal_model(desc, "water", damping_scale=0.0)
     nm.pin_model.gravity = pin.Motion.Zero()
     nm = dataclasses.replace(nm, buoyancy_n=np.zeros_like(nm.buoyancy_n))
@@ -83,7 +84,7 @@ def test_water_kinetic_energy_is_conserved_without_dissipation(desc):
     e0 = energy(q, v)
     for _ in range(250):  # 2 s
         q, v = rk4_step(nm, nm.create_data(), q, v, np.zeros(12), np.zeros(3), DEFAULT_CONTROL_PERIOD_S)
-    assert abs(energy(q, v) - e0) / e0 < 1e-8  # measured 5e-11 (MATH.md: 4.4e-9)
+    assert abs(energy(q, v) - e0) / e0 < 1e-8  # measured 5e-11 (docs/models.md (3.3): 4.4e-9)
 
 
 def test_hydrostatic_wrench_at_rest(desc):

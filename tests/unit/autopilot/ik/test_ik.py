@@ -1,4 +1,4 @@
-"""IK stages (MATH.md §7): WPI with Chan-Dubey weights, exact stage 2, QP variant with limits."""
+"""IK stages (docs/ik.md): WPI with Chan-Dubey weights, exact stage 2, QP variant with limits."""
 
 import dataclasses
 
@@ -48,7 +48,7 @@ def ee_position_errors(outs, traj):
 
 
 def test_chan_dubey_criterion_matches_reference():
-    """H(q_mid) = 6 and the analytic gradient equals finite differences (MATH.md §7 IK2)."""
+    """H(q_mid) = 6 and the analytic gradient equals finite differences (docs/ik.md §3)."""
     span = IK.q_max - IK.q_min
 
     def h(q):

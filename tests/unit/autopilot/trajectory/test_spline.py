@@ -1,4 +1,4 @@
-"""Cubic-spline position trajectories (MATH.md §9)."""
+"""Cubic-spline position trajectories (docs/trajectory.md)."""
 
 import numpy as np
 import pytest

@@ -17,7 +17,7 @@ def test_enums_carry_the_dialect_values():
         assert d == getattr(m, f"AVVMS_DOMAIN_{d.name}")
     for r in DriveRole:
         assert r == getattr(m, f"AVVMS_DRIVE_ROLE_{r.name}")
-    assert (Domain.DRIVE, Domain.FLY, Domain.SWIM) == (1, 2, 3)  # DESIGN.md §3
+    assert (Domain.DRIVE, Domain.FLY, Domain.SWIM) == (1, 2, 3)  # docs/interfaces.md §3
     assert ROLE_OF_DOMAIN[Domain.FLY] == DriveRole.ROTOR
 
 

@@ -1,4 +1,4 @@
-"""Bevel-variant drive geometry (MATH.md §4): axis values at β = 0, π/2, π and unit norm."""
+"""Bevel-variant drive geometry (docs/drives.md §1): axis values at β = 0, π/2, π and unit norm."""
 
 import numpy as np
 import pytest
