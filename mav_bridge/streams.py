@@ -26,7 +26,10 @@ UINT16_UNUSED = 65535
 
 
 def euler_from_quaternion(q: list[float | None]) -> list[float | None]:
-    """Roll, pitch, yaw (rad, ZYX) of a unit quaternion w, x, y, z; Nones if any component is missing."""
+    """Roll, pitch, yaw (rad, ZYX) of a unit quaternion w, x, y, z; Nones if any component is missing.
+
+    Its own copy of `autopilot.vehicle.angles.euler_of`: mav_bridge imports none of our packages (any vehicle).
+    """
     if any(c is None for c in q):
         return [None, None, None]
     w, x, y, z = q

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.modes import navigation as nav
+from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle_api import VehicleSnapshot
 from mav_bridge import dialect
 from mav_bridge.hil import INT16_UNKNOWN, UINT16_UNKNOWN
@@ -44,10 +45,8 @@ class StreamContext:
 def euler_from_q(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
     """Roll, pitch, yaw (rad, ZYX) of the body FRD → NED quaternion w, x, y, z."""
     w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
+    roll, pitch, yaw = euler_of((x, y, z, w))
+    return float(roll), float(pitch), float(yaw)
 
 
 def _ms(s: VehicleSnapshot) -> int:

@@ -6,14 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.vehicle.angles import euler_of
+
 
 def _euler_deg(quat_xyzw: np.ndarray) -> np.ndarray:
     """(n, 3) roll, pitch, yaw (deg, ZYX) of body->NED quaternions."""
-    x, y, z, w = quat_xyzw.T
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.degrees(np.column_stack([roll, pitch, yaw]))
+    return np.degrees(euler_of(quat_xyzw))
 
 
 def _cols(series: dict[str, np.ndarray], prefix: str, n: int, mask=slice(None)) -> np.ndarray:

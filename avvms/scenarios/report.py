@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.recorder import COLUMNS
+from autopilot.vehicle.angles import euler_of
 
 SCORED_PHASES = ("land", "air", "water")
 
@@ -44,8 +45,8 @@ def rotation_angle_deg(quat_xyzw: np.ndarray, quat_d_xyzw: np.ndarray) -> np.nda
 
 
 def yaw_deg(quat_xyzw: np.ndarray) -> np.ndarray:
-    x, y, z, w = quat_xyzw.T
-    return np.degrees(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    """Heading (deg) of body->NED quaternions (n, 4) x, y, z, w."""
+    return np.degrees(euler_of(quat_xyzw)[:, 2])
 
 
 def _stats(name: str, err: np.ndarray) -> dict[str, float]:
