@@ -11,7 +11,7 @@ from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.control.closed_loop import run
+from tests.support.closed_loop import run
 
 DT = DEFAULT_CONTROL_PERIOD_S
 

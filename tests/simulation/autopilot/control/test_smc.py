@@ -11,11 +11,8 @@ from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.control.closed_loop import run, smooth_reference
-from tests.unit.autopilot.control.test_smc import _offset
+from tests.support.closed_loop import ARM_WORK, P0, offset_state, run, smooth_reference
 
-ARM_WORK = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])  # a working pose clear of the joint limits
-P0 = np.array([0.0, 0.0, 2.0])
 DT = DEFAULT_CONTROL_PERIOD_S
 
 
@@ -33,7 +30,7 @@ def test_exact_water_model_tracks_to_near_zero(water):
     """Full 12-DOF SMC on the same model (RK4, dt 8 ms ZOH), smooth vehicle + arm reference."""
     q0 = neutral_configuration(water.pin_model, P0, ARM_WORK)
     smc = SmcController(water, q0, smc_params_for("water", dt_s=DT), mode="full")
-    pos, att, joint = run(smc, water, lambda t: smooth_reference(t, P0, ARM_WORK), _offset(q0), np.zeros(12),
+    pos, att, joint = run(smc, water, lambda t: smooth_reference(t, P0, ARM_WORK), offset_state(q0), np.zeros(12),
                           t_end=10.0, t_settle=6.0)
     # m, deg, deg; measured 7e-6 m, 0.0012 deg, 0.0016 deg: the ZOH residual, vanishing with dt
     assert pos < 1e-4 and att < 0.01 and joint < 0.01, (pos, att, joint)
@@ -45,7 +42,7 @@ def test_exact_air_model_with_locked_arm_tracks_to_near_zero(desc):
     q0 = neutral_configuration(air.pin_model, np.array([0.0, 0.0, -5.0]), stow)
     smc = SmcController(air, q0, smc_params_for("air", dt_s=DT), mode="vehicle")
     reference = lambda t: smooth_reference(t, q0[:3], stow, joint_amp=0.0)  # noqa: E731
-    pos, att, joint = run(smc, air, reference, _offset(q0), np.zeros(12), t_end=10.0, t_settle=6.0)
+    pos, att, joint = run(smc, air, reference, offset_state(q0), np.zeros(12), t_end=10.0, t_settle=6.0)
     assert pos < 1e-4 and att < 0.01 and joint < 0.01, (pos, att, joint)  # measured 4e-6 m, 3e-4 deg, 5e-4 deg
 
 

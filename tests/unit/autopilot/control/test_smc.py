@@ -13,10 +13,8 @@ from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.control.closed_loop import smooth_reference
+from tests.support.closed_loop import ARM_WORK, P0, smooth_reference
 
-ARM_WORK = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])  # a working pose clear of the joint limits
-P0 = np.array([0.0, 0.0, 2.0])
 DT = DEFAULT_CONTROL_PERIOD_S
 
 
@@ -28,16 +26,6 @@ def desc():
 @pytest.fixture(scope="module")
 def water(desc):
     return build_nominal_model(desc, "water")
-
-
-def _offset(q0: np.ndarray) -> np.ndarray:
-    """Initial state away from the reference: 0.12 m, about 6 deg, 0.05 rad per joint."""
-    q = q0.copy()
-    q[:3] += [0.1, -0.05, 0.05]
-    q[3:7] = [0.03, -0.04, 0.02, 1.0]
-    q[3:7] /= np.linalg.norm(q[3:7])
-    q[7:] += 0.05
-    return q
 
 
 def test_quat_error_is_the_relative_rotation():

@@ -21,7 +21,7 @@ from autopilot.dynamics.nominal import (
 from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.control.closed_loop import rk4_step
+from tests.support.closed_loop import rk4_step
 
 CURRENT = np.array([0.35, 0.1, 0.0])
 

@@ -73,3 +73,17 @@ def run(controller, plant: NominalModel, reference_at, q0, v0, *, t_end: float, 
         if not np.all(np.isfinite(v)):
             raise FloatingPointError(f"plant diverged at t = {t:.3f} s")
     return tuple(worst)
+
+
+ARM_WORK = np.array([0.0, 0.8, -1.2, 0.3, 0.6, 0.2])  # a working pose clear of the joint limits
+P0 = np.array([0.0, 0.0, 2.0])  # NED start position of the SMC tracking tests (m)
+
+
+def offset_state(q0: np.ndarray) -> np.ndarray:
+    """Initial state away from the reference: 0.12 m, about 6 deg, 0.05 rad per joint."""
+    q = q0.copy()
+    q[:3] += [0.1, -0.05, 0.05]
+    q[3:7] = [0.03, -0.04, 0.02, 1.0]
+    q[3:7] /= np.linalg.norm(q[3:7])
+    q[7:] += 0.05
+    return q
