@@ -7,16 +7,11 @@ import pinocchio as pin
 import pytest
 
 from autopilot.ik.solver import IkSolver
-from autopilot.ik.wpi import build_ik_model
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
-from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
-from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.unit.autopilot.ik.test_ik import ee_pose, ee_position_errors, run, water_trajectory
+from tests.support.ik_runs import IK, ee_pose, ee_position_errors, run, water_trajectory
 
-DESC = load_description()
-IK = build_ik_model(DESC, DEFAULT_CONTROL_PERIOD_S)
 Q_ARM0 = np.array([0.0, 0.6, -1.2, 0.0, 0.6, 0.0])
 
 

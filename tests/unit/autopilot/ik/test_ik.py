@@ -9,42 +9,13 @@ from scipy.spatial.transform import Rotation
 
 from autopilot.ik.exact import solve_arm_exact
 from autopilot.ik.solver import IkSolver, vehicle_reference
-from autopilot.ik.wpi import build_ik_model, limit_gradient, make_ik_data, wpi_velocity
+from autopilot.ik.wpi import limit_gradient, make_ik_data, wpi_velocity
 from autopilot.trajectory.orientation import PoseTrajectory, SlerpTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
-from autopilot.vehicle.loader import load_description
 from autopilot.vehicle.rigid_body import neutral_configuration
-from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
+from tests.support.ik_runs import DESC, IK, ee_pose, run, water_trajectory
 
-DESC = load_description()
-IK = build_ik_model(DESC, DEFAULT_CONTROL_PERIOD_S)
 Q_ARM0 = np.array([0.0, 0.6, -1.2, 0.0, 0.6, 0.0])
-
-
-def ee_pose(q):
-    data = IK.model.createData()
-    pin.framesForwardKinematics(IK.model, data, q)
-    return data.oMf[IK.ee_frame].copy()
-
-
-def water_trajectory(q0):
-    """The paper's water phase: end effector +[2.5, -0.5, -0.2] m in 30 s, orientation held."""
-    t0 = ee_pose(q0)
-    return PoseTrajectory(SplineTrajectory([0.0, 30.0], [t0.translation, t0.translation + [2.5, -0.5, -0.2]]),
-                          SlerpTrajectory([0.0, 30.0], [t0.rotation, t0.rotation]))
-
-
-def run(solver, traj, duration_s, vehicle_free=True):
-    dt = IK.dt_s
-    outs = []
-    for k in range(int(round(duration_s / dt))):
-        outs.append(solver.step(traj.sample(k * dt), traj.sample((k + 1) * dt), vehicle_free=vehicle_free))
-    return outs
-
-
-def ee_position_errors(outs, traj):
-    return np.array([np.linalg.norm(ee_pose(o.xi_d).translation - traj.sample(k * IK.dt_s).position)
-                     for k, o in enumerate(outs)])
 
 
 def test_chan_dubey_criterion_matches_reference():
