@@ -29,10 +29,6 @@ def dialect_xml() -> str:
     return resources.files("mav_bridge.dialects").joinpath("avvms.xml").read_text()
 
 
-def dialect_xml_path() -> Path:
-    return Path(str(resources.files("mav_bridge.dialects").joinpath("avvms.xml")))
-
-
 def _cache_dir() -> Path:
     base = os.environ.get("AVVMS_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "avvms", "dialects")
     return Path(base)

@@ -113,10 +113,3 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
         z = np.r_[np.zeros(N_VEHICLE), ik.posture_gain * (ik.posture_rad - q[7:])]
         zeta += z - jw.T @ np.linalg.solve(gram, jac @ z)
     return zeta
-
-
-def wpi_step(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, vehicle_free: bool = True,
-             target: pin.SE3 | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(zeta_d, q_next): one stage-1 step integrated on SE(3) x R^n over dt."""
-    zeta = wpi_velocity(ik, ikd, q, twist, vehicle_free=vehicle_free, target=target)
-    return zeta, pin.integrate(ik.model, q, zeta * ik.dt_s)
