@@ -6,8 +6,10 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.control.base import ControlOutput, Reference, quat_error
-from autopilot.dynamics.nominal import NominalModel, forward_dynamics
+from autopilot.dynamics.nominal import NominalModel, build_nominal_model, forward_dynamics
 from autopilot.estimation.base import StateEstimate
+from autopilot.vehicle.loader import load_description
+from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import integrator
 
@@ -87,3 +89,10 @@ def offset_state(q0: np.ndarray) -> np.ndarray:
     q[3:7] /= np.linalg.norm(q[3:7])
     q[7:] += 0.05
     return q
+
+
+def air_model_at_stow() -> tuple[NominalModel, np.ndarray]:
+    """The nominal air model of the shipped vehicle and its configuration 3 m up with the arm stowed."""
+    desc = load_description()
+    nm = build_nominal_model(desc, "air")
+    return nm, neutral_configuration(nm.pin_model, np.array([0.0, 0.0, -3.0]), np.array(desc.arm.stow_rad))

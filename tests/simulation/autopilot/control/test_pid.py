@@ -7,21 +7,15 @@ import pytest
 
 from autopilot.control.base import Reference
 from autopilot.control.pid import PidController
-from autopilot.dynamics.nominal import build_nominal_model
-from autopilot.vehicle.loader import load_description
-from autopilot.vehicle.rigid_body import neutral_configuration
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
-from tests.support.closed_loop import run
+from tests.support.closed_loop import air_model_at_stow, run
 
 DT = DEFAULT_CONTROL_PERIOD_S
 
 
 @pytest.fixture(scope="module")
 def setup():
-    desc = load_description()
-    nm = build_nominal_model(desc, "air")
-    q0 = neutral_configuration(nm.pin_model, np.array([0.0, 0.0, -3.0]), np.array(desc.arm.stow_rad))
-    return nm, q0
+    return air_model_at_stow()
 
 
 def test_pid_holds_a_set_point_on_the_exact_model(setup):
