@@ -112,6 +112,15 @@ class GroundContact:
         object.__setattr__(self, "_twist_map", twist_map)
         object.__setattr__(self, "_wrench_map", wrench_map(self.positions_m, r_w))
 
+    def kernel_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(params (11,), twist map (21, 6), wrench map (6, 21)) of `sitl._kernels.evaluate`, packed as that
+        module describes."""
+        d, k = self.drives, self.params
+        params = np.array([k.stiffness_n_m, k.damping_n_s_m, d.longitudinal_friction, d.lateral_friction,
+                           d.rolling_resistance, k.lateral_velocity_m_s, k.slip_velocity_m_s, k.foot_velocity_m_s,
+                           d.wheel_max_torque_n_m / d.wheel_radius_m, d.wheel_radius_m, CLEARANCE_M])
+        return params, self._twist_map, self._wrench_map
+
     def frames(self, rotation: np.ndarray, position_ned: np.ndarray, unit_axes_frd: np.ndarray,
                roles: np.ndarray, world: World) -> ContactFrames | None:
         """Contact frames under the units: e_roll = body x without its component along the unit axis (wheel:

@@ -111,14 +111,34 @@ class RigidBodyDynamics:
                      body_wrenches: np.ndarray, added_mass: np.ndarray | None) -> np.ndarray:
         """ζ̇ (nv,) for generalized forces `tau` (nv,), LOCAL body wrenches (7, 6) and added mass (7, 6, 6)."""
         tau_total = tau + generalized_forces(kin.jacobians, body_wrenches)
-        if added_mass is None:
+        return self.solve(q, v, tau_total, None if added_mass is None else joint_space_mass(kin.jacobians, added_mass))
+
+    def solve(self, q: np.ndarray, v: np.ndarray, tau_total: np.ndarray, added_joint_mass: np.ndarray | None
+              ) -> np.ndarray:
+        """ζ̇ (nv,) for the total generalized force τ + Σ_j J_jᵀ w_j (nv,) and the joint-space added mass
+        Σ_j J_jᵀ M_A,j J_j (nv, nv; its upper triangle is read), None without added mass."""
+        if added_joint_mass is None:
             return pin.aba(self.model, self.data, q, v, tau_total).copy()
         rhs = tau_total - pin.rnea(self.model, self.data, q, v, self._zero_v)
-        upper = pin.crba(self.model, self.data, q) + joint_space_mass(kin.jacobians, added_mass)
+        upper = pin.crba(self.model, self.data, q) + added_joint_mass
         _, accel, info = lapack.dposv(upper, rhs)
         if info != 0:  # not positive definite (a degenerate or non-finite state): the general solver decides
-            return np.linalg.solve(self.mass_matrix(q, kin, added_mass), rhs)
+            full = upper.copy()
+            full[self._lower] = full.T[self._lower]
+            return np.linalg.solve(full, rhs)
         return accel
+
+    def chain_placements(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rotations (n, 3, 3), translations (n, 3)) of the placements of joints 2.. in their parents, for the
+        compiled kinematics (`sitl._kernels`), which require the plant's structure: a free flyer (joint 1)
+        carrying a serial chain of revolute-z joints. Raises ValueError for another model."""
+        m = self.model
+        kinds = [m.joints[j].shortname() for j in self.joint_ids]
+        if kinds[:1] != ["JointModelFreeFlyer"] or any(k != "JointModelRZ" for k in kinds[1:]) \
+                or list(m.parents)[2:] != list(self.joint_ids[:-1]):
+            raise ValueError(f"the compiled kinematics need a free flyer + serial RZ chain, got {kinds}")
+        placements = [m.jointPlacements[j] for j in self.joint_ids[1:]]
+        return np.array([p.rotation for p in placements]), np.array([p.translation for p in placements])
 
     def mass_matrix(self, q: np.ndarray, kin: BodyKinematics, added_mass: np.ndarray | None) -> np.ndarray:
         """M_tot(q) (nv, nv), symmetric, including armature and added mass."""

@@ -19,11 +19,12 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.vehicle.angles import wrap_angle
-from autopilot.vehicle.domains import Domain
+from autopilot.vehicle.domains import Domain, DriveRole
 from autopilot.vehicle.hydrodynamics import cross
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
 from autopilot.vehicle.worlds import NO_GROUND_Z
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
+from sitl import _kernels
 from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
 from sitl.drives import DriveUnits, JointMotors
 from sitl.drives.unit import MOTOR_EFFICIENCY, UnitLoads
@@ -82,8 +83,31 @@ class Plant:
         self._axes_beta = np.full(6, np.nan)
         self._frames: ContactFrames | None = None
         self._targets: tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
-        self._captured: tuple[FluidLoads, ContactResult] | None = None
+        self._captured: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None = None
+        self._init_kernel()
         self.reset(domain)
+
+    def _init_kernel(self) -> None:
+        """Constants and output buffers of the compiled force evaluation (`sitl._kernels.evaluate`)."""
+        if [int(r) for r in DriveRole] != [_kernels.TRANSITION, _kernels.ROTOR, _kernels.WHEEL, _kernels.THRUSTER]:
+            raise AssertionError("sitl._kernels role values out of date with DriveRole")
+        sw, nb, nv = self.model.switches, len(self.model.hydro.volume_m3), self.model.pin_model.nv
+        joints = self.joints
+        switches = np.array([sw.buoyancy, sw.damping, sw.added_mass, sw.contact, joints.limits_on,
+                             joints.friction_on], dtype=np.int64)
+        self._kernel_constants = (*self.dynamics.chain_placements(), *self.media.water.kernel_constants(), switches)
+        params, twist_map, wrench_map = self.contact.kernel_constants()
+        self._contact_constants = (self.units.positions_m, params)
+        self._contact_maps = (twist_map, wrench_map)
+        self._joint_constants = (np.stack([joints.torque_limit_n_m, joints.viscous_friction_n_m_s, joints.q_min_rad,
+                                           joints.q_max_rad]).astype(float),
+                                 np.array([joints.limit_stiffness_n_m_rad, joints.limit_damping_n_m_s_rad]))
+        self._no_frames = (np.zeros((24, 21)), np.zeros(6), np.zeros(6, dtype=bool))
+        # rotations, positions, twists, Jacobians, bias accelerations, submerged fractions, body wrenches,
+        # contact [wrench; normal forces; wheel torques], τ_total, joint-space added mass
+        self._buffers = (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6)), np.empty((nb, 6, nv)),
+                         np.empty((nb, 6)), np.empty(nb), np.empty((nb, 6)), np.empty(18), np.empty(nv),
+                         np.empty((nv, nv)))
 
     # ----------------------------------------------------------------------------------------- lifecycle
     def reset(self, domain: Domain | str) -> None:
@@ -109,7 +133,7 @@ class Plant:
         self._joint_applied = np.zeros(6)
         self._frames = self.contact.frames(pin.Quaternion(q[3:7]).matrix(), q[:3], self._axes, d.role, self.world)
         _, fluid, contact = self._loads(q, d.v)
-        self._record(fluid, contact)
+        self._record(fluid.submerged, contact.normal_force_n, contact.wheel_torque_n_m, contact.mask)
 
     def _resting_z(self, x: float, y: float) -> float:
         """Base z with the contact points pressed in by their static share m g / (6 k)."""
@@ -261,14 +285,22 @@ class Plant:
         return d
 
     def _acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The per-stage recipe: kinematics -> media -> contact -> dynamics."""
-        kin, fluid, contact = self._loads(q, v)
+        """The per-stage recipe: kinematics -> media -> contact -> dynamics, all but the rigid-body solve in one
+        compiled call (the same loads as `_loads`, `JointMotors.joint_torques` and
+        `RigidBodyDynamics.acceleration`)."""
+        frames, world, buffers = self._frames, self.world, self._buffers
+        force_map, cos_slope, wheel = self._no_frames if frames is None else \
+            (frames.force_map, frames.cos_slope, frames.wheel)
+        xs, zs = world.ground_profile
+        flags = _kernels.evaluate(q, v, *self._kernel_constants, float(world.water_surface_z), world.current_velocity_ned,
+                                  world.wind_velocity_ned, self._unit_wrench, frames is not None,
+                                  *self._contact_constants, force_map, cos_slope, wheel, *self._contact_maps, xs, zs,
+                                  self.data.motor_speed, self._joint_applied, *self._joint_constants, *buffers)
+        contact = buffers[7]
         if self._capture:
-            self._captured, self._capture = (fluid, contact), False
-        tau = np.empty(len(v))
-        tau[:6] = self._unit_wrench if contact is NO_CONTACT else self._unit_wrench + contact.wrench_body
-        tau[6:] = self.joints.joint_torques(q[7:], v[6:], self._joint_applied)
-        return self.dynamics.acceleration(q, v, kin, tau, fluid.wrenches, fluid.added_mass)
+            self._captured = (buffers[5].copy(), contact[6:12].copy(), contact[12:].copy(), (flags >> 2) & 63)
+            self._capture = False
+        return self.dynamics.solve(q, v, buffers[8], buffers[9] if flags & 256 else None)
 
     def _loads(self, q: np.ndarray, v: np.ndarray) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
         kin = self.dynamics.kinematics(q, v)
@@ -280,19 +312,21 @@ class Plant:
             contact = NO_CONTACT
         return kin, fluid, contact
 
-    def _record(self, fluid: FluidLoads, contact: ContactResult, shaft_power_w: float = 0.0) -> None:
-        """Fill the derived outputs of PlantData. Submersion and contact come from the start of the last
-        integration step (at most one step old, no extra evaluation: a physics substep near the ground, the
-        control period clear of it); accel_body is the mean acceleration of the base origin over that step."""
+    def _record(self, submerged: np.ndarray, normal_force_n: np.ndarray, wheel_torque_n_m: np.ndarray,
+                contact_mask: int, shaft_power_w: float = 0.0) -> None:
+        """Fill the derived outputs of PlantData: body submerged fractions (7,), contact normal forces (6,) and
+        wheel torques (6,), contact bits, from the start of the last integration step (at most one step old, no
+        extra evaluation: a physics substep near the ground, the control period clear of it); accel_body is the
+        mean acceleration of the base origin over that step."""
         d = self.data
         v = d.v
-        d.body_submerged_fraction = fluid.submerged
-        d.submerged_fraction = float(fluid.submerged[0])
-        d.normal_force = contact.normal_force_n
-        d.contact_mask = contact.mask
-        d.wheel_torque = contact.wheel_torque_n_m
+        d.body_submerged_fraction = submerged
+        d.submerged_fraction = float(submerged[0])
+        d.normal_force = normal_force_n
+        d.contact_mask = int(contact_mask)
+        d.wheel_torque = wheel_torque_n_m
         d.accel_body = d.v_dot[:3] + cross(v[3:6], v[:3])
-        wheel_power = float(np.sum(np.abs(contact.wheel_torque_n_m * d.motor_speed)))
+        wheel_power = float(np.sum(np.abs(wheel_torque_n_m * d.motor_speed)))
         joint_power = float(np.sum(np.abs(d.joint_effort * v[6:])))
         d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / MOTOR_EFFICIENCY
 

@@ -59,6 +59,17 @@ class WaterMedium:
             value.flags.writeable = False
             object.__setattr__(self, name, value)
 
+    def kernel_constants(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The constants of `sitl._kernels.evaluate` for the media: (geometry (7, 12), to_hydro, added mass,
+        damping (3, 7, 6): water linear, water quadratic, air quadratic; full buoyancy map (7, 6, 3)), packed as
+        that module describes."""
+        h = self.hydro
+        geometry = np.column_stack([self._clearance_m, self._half_extent_m, h.buoyancy_centre_m, h.axis_local,
+                                    h.length_m, h.radius_m, h.fixed_extent_m, h.smooth_submersion.astype(float)])
+        damping = np.stack([h.linear_damping, h.quadratic_damping, h.air_quadratic_drag])
+        return geometry, np.ascontiguousarray(h.to_hydro), np.ascontiguousarray(h.added_mass), damping, \
+            np.ascontiguousarray(self._full_buoyancy)
+
     def submersion(self, kin: BodyKinematics, world: World) -> tuple[np.ndarray, np.ndarray]:
         """(submerged fraction (7,), vertical extent (7,) in m) of each body."""
         h = self.hydro
