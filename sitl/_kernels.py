@@ -382,3 +382,181 @@ def evaluate(q, v, placement_rot, placement_pos, geometry, to_hydro, added_mass,
             for c in range(r):
                 joint_mass[r, c] = joint_mass[c, r]
     return state | mask << 2 | int(added) << 8
+
+
+@numba.njit(cache=True)
+def _ground_gap(rot, base_pos, unit_positions, r_w, xs, zs, hubs):
+    """Hub positions (world) into `hubs` (6, 3); returns the smallest height of a contact point above the
+    ground (m)."""
+    gap = np.inf
+    for i in range(len(hubs)):
+        for m in range(3):
+            hubs[i, m] = unit_positions[i, 0] * rot[m, 0] + unit_positions[i, 1] * rot[m, 1] \
+                + unit_positions[i, 2] * rot[m, 2] + base_pos[m]
+        g = _interp(hubs[i, 0], xs, zs) - hubs[i, 2] - r_w
+        if not g >= gap:
+            gap = g
+    return gap
+
+
+@numba.njit(cache=True)
+def contact_frames(rot, base_pos, unit_axes, roles, unit_positions, contact_params, xs, zs, slopes, force_map,
+                   cos_slope, wheel):
+    """Contact frames of the units (sitl.contact.GroundContact.frames, ContactFrames.force_map) into
+    `force_map` (24, 21), `cos_slope` (6,), `wheel` (6,); returns False (buffers untouched) when every contact
+    point is more than the clearance above the ground. `unit_axes` None: only that test."""
+    hubs = np.empty((len(roles), 3))
+    if not _ground_gap(rot, base_pos, unit_positions, contact_params[9], xs, zs, hubs) <= contact_params[10]:
+        return False
+    if unit_axes is None:
+        return True
+    force_map[:] = 0.0
+    for i in range(len(roles)):
+        s = slopes[np.searchsorted(xs, hubs[i, 0], side="right")]
+        inv = 1.0 / math.sqrt(1.0 + s * s)
+        n_x, n_z = s * inv, -inv  # n = [s, 0, -1] / sqrt(1 + s²)
+        a_x, a_y, a_z = unit_axes[i, 0], unit_axes[i, 1], unit_axes[i, 2]
+        if roles[i] == WHEEL:  # body x without its component along the unit axis
+            b_x, b_y, b_z = 1.0 - a_x * a_x, -a_x * a_y, -a_x * a_z
+            f_x = rot[0, 0] * b_x + rot[0, 1] * b_y + rot[0, 2] * b_z
+            f_y = rot[1, 0] * b_x + rot[1, 1] * b_y + rot[1, 2] * b_z
+            f_z = rot[2, 0] * b_x + rot[2, 1] * b_y + rot[2, 2] * b_z
+        else:
+            f_x, f_y, f_z = rot[0, 0], rot[1, 0], rot[2, 0]
+        along = f_x * n_x + f_z * n_z
+        f_x, f_z = f_x - along * n_x, f_z - along * n_z  # onto the ground plane
+        norm = math.sqrt(f_x * f_x + f_y * f_y + f_z * f_z)
+        if norm > 1e-6:
+            f_x, f_y, f_z = f_x / norm, f_y / norm, f_z / norm
+        else:  # nose down
+            f_x, f_y, f_z = 1.0, 0.0, 0.0
+        axes = (n_x, 0.0, n_z, f_x, f_y, f_z, -n_z * f_y, n_z * f_x - n_x * f_z, n_x * f_y)
+        for k in range(3):  # [diag(axes_i), e_z x axes rows; diag(e_roll,i), 0]
+            row = 3 * i + k
+            for m in range(3):
+                force_map[row, 3 * i + m] = axes[3 * k + m]
+            force_map[row, 18] = -axes[3 * k + 1]
+            force_map[row, 19] = axes[3 * k]
+        for m in range(3):
+            force_map[18 + i, 3 * i + m] = axes[3 + m]
+        cos_slope[i] = inv
+        wheel[i] = roles[i] == WHEEL
+    return True
+
+
+@numba.njit(cache=True)
+def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, role, unit_sub, thrust, shaft, wrench,
+                  unit_axes, unit_positions, spin, azimuth_trig, drive_params, role_tolerances, unit_extent,
+                  surface_z, want_frames, contact_params, xs, zs, slopes, force_map, cos_slope, wheel):
+    """One physics step of the drives at time `t` (s) after the period start (q, v), the base twist and the hubs
+    predicted to first order with the mean acceleration `v_dot` (t = 0: the state itself; sitl.plant.Plant):
+    unit submersion, servos (sitl.drives.servo), roles, setpoints and limits (sitl.drives.unit.DriveUnits.targets),
+    motor lag (sitl.drives.motor), unit axes and loads (DriveUnits.loads), in place into the state and output
+    arrays (beta, speed, role, unit_sub, thrust, shaft, wrench (6,), unit_axes (6, 3)). `wind` is NED (m/s).
+    With `want_frames`, then the contact frames at (q, the new axes and roles) as `contact_frames`, whose
+    result it returns (False otherwise)."""
+    k_air, k_water, q_air, q_water, rotor_drag = drive_params[0], drive_params[1], drive_params[2], \
+        drive_params[3], drive_params[4]
+    rotor_max, water_max, wheel_max, servo_rate, tau_m = drive_params[5], drive_params[6], drive_params[7], \
+        drive_params[8], drive_params[9]
+    x, y, z, w = q[3], q[4], q[5], q[6]  # base rotation, as _kinematics
+    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
+    twx, twy, twz = tx * w, ty * w, tz * w
+    txx, txy, txz, tyy, tyz, tzz = tx * x, ty * x, tz * x, ty * y, tz * y, tz * z
+    rot = np.array([[1.0 - (tyy + tzz), txy - twz, txz + twy], [txy + twz, 1.0 - (txx + tzz), tyz - twx],
+                    [txz - twy, tyz + twx, 1.0 - (txx + tyy)]])
+    tw = np.empty(6)
+    for i in range(6):
+        tw[i] = v[i] + t * v_dot[i] if t != 0.0 else v[i]
+    air = np.empty(3)  # wind in the body, Rᵀ v_wind, and its rate -w x Rᵀ v_wind
+    for m in range(3):
+        air[m] = rot[0, m] * wind[0] + rot[1, m] * wind[1] + rot[2, m] * wind[2]
+    if t != 0.0:
+        ax, ay, az = air[0], air[1], air[2]
+        air[0] -= t * (v[4] * az - v[5] * ay)
+        air[1] -= t * (v[5] * ax - v[3] * az)
+        air[2] -= t * (v[3] * ay - v[4] * ax)
+    n = len(beta)
+    for i in range(n):  # submersion of the units (smoothstep over their extent; WaterMedium.point_submersion)
+        r = unit_positions[i]
+        hz = rot[2, 0] * r[0] + rot[2, 1] * r[1] + rot[2, 2] * r[2] + q[2]
+        if t != 0.0:  # + t R (v + w x r)
+            hv = v[2] + (v[3] * r[1] - v[4] * r[0])
+            hx = v[0] + (v[4] * r[2] - v[5] * r[1])
+            hy = v[1] + (v[5] * r[0] - v[3] * r[2])
+            hz += t * (rot[2, 0] * hx + rot[2, 1] * hy + rot[2, 2] * hv)
+        s = min(max(0.5 + (hz - surface_z) / unit_extent, 0.0), 1.0)
+        unit_sub[i] = s * s * (3.0 - 2.0 * s)
+    settled = True
+    for i in range(n):
+        settled = settled and beta[i] == beta_cmd[i]
+    if not settled:  # rate-limited servo, the shortest way round
+        max_step = servo_rate * dt
+        for i in range(n):
+            beta[i] = _wrap(beta[i] + min(max(_wrap(beta_cmd[i] - beta[i]), -max_step), max_step))
+    decay = math.exp(-dt / tau_m)
+    cg, sg = math.cos(drive_params[11]), math.sin(drive_params[11])
+    forces = np.zeros(21)
+    for i in range(n):
+        sub, u = unit_sub[i], motor_cmd[i]
+        if abs(_wrap(beta_cmd[i] - beta[i])) > role_tolerances[0]:
+            role[i] = TRANSITION
+        elif sub > role_tolerances[2]:
+            role[i] = THRUSTER
+        else:
+            role[i] = WHEEL if abs(_wrap(beta[i] - math.pi)) < role_tolerances[1] else ROTOR
+        if role[i] == ROTOR:
+            setpoint = min(max(u, 0.0), 1.0) * rotor_max
+        elif role[i] == THRUSTER:
+            setpoint = u * water_max
+        else:
+            setpoint = u * wheel_max if role[i] == WHEEL else 0.0
+        limit = wheel_max if role[i] == WHEEL else (1.0 - sub) * rotor_max + sub * water_max
+        low = -limit
+        target = min(max(setpoint, low), limit)
+        omega = min(max(target + (speed[i] - target) * decay, low), limit)
+        speed[i] = omega
+        cb, sb = math.cos(beta[i]), math.sin(beta[i])  # unit axis, docs/drives.md §1 (DriveUnits.axes_frd)
+        lx, ly, lz = (1.0 - cb) * cg * sg, -sb * sg, cb + (1.0 - cb) * cg * cg
+        ca, sa = azimuth_trig[0, i], azimuth_trig[1, i]
+        a_x, a_y, a_z = ca * lx - sa * ly, sa * lx + ca * ly, -lz
+        unit_axes[i, 0], unit_axes[i, 1], unit_axes[i, 2] = a_x, a_y, a_z
+        thrust[i], shaft[i] = 0.0, 0.0
+        if role[i] == WHEEL:
+            continue
+        dry = 1.0 - sub
+        w2 = omega * abs(omega)
+        th = (dry * k_air + sub * k_water) * w2  # thrust and drag torque, docs/drives.md (3.1)
+        qm = (dry * k_air * q_air + sub * k_water * q_water) * w2
+        thrust[i], shaft[i] = th, abs(qm * omega)
+        f_x, f_y, f_z = a_x * th, a_y * th, a_z * th
+        drag = rotor_drag * dry * abs(omega)
+        if drag:  # RotorS rotor drag on the airspeed perpendicular to the axis, docs/drives.md (3.3)
+            r_x, r_y, r_z = unit_positions[i, 0], unit_positions[i, 1], unit_positions[i, 2]
+            h_x = tw[0] + (tw[4] * r_z - tw[5] * r_y) - air[0]  # v + w x r - v_air
+            h_y = tw[1] + (tw[5] * r_x - tw[3] * r_z) - air[1]
+            h_z = tw[2] + (tw[3] * r_y - tw[4] * r_x) - air[2]
+            along = h_x * a_x + h_y * a_y + h_z * a_z
+            f_x -= drag * (h_x - along * a_x)
+            f_y -= drag * (h_y - along * a_y)
+            f_z -= drag * (h_z - along * a_z)
+        forces[3 * i], forces[3 * i + 1], forces[3 * i + 2] = f_x, f_y, f_z
+        sq = spin[i] * qm  # reaction torque s_i Q_i a_i, docs/drives.md (1.2)
+        forces[18] += sq * a_x
+        forces[19] += sq * a_y
+        forces[20] += sq * a_z
+    wrench[0], wrench[1], wrench[2] = 0.0, 0.0, 0.0  # [Σ f_i; Σ r_i x f_i + m] (sitl.drives.unit.wrench_map)
+    wrench[3], wrench[4], wrench[5] = forces[18], forces[19], forces[20]
+    for i in range(n):
+        f_x, f_y, f_z = forces[3 * i], forces[3 * i + 1], forces[3 * i + 2]
+        r_x, r_y, r_z = unit_positions[i, 0], unit_positions[i, 1], unit_positions[i, 2]
+        wrench[0] += f_x
+        wrench[1] += f_y
+        wrench[2] += f_z
+        wrench[3] += r_y * f_z - r_z * f_y
+        wrench[4] += r_z * f_x - r_x * f_z
+        wrench[5] += r_x * f_y - r_y * f_x
+    if not want_frames:
+        return False
+    return contact_frames(rot, q[:3], unit_axes, role, unit_positions, contact_params, xs, zs, slopes, force_map,
+                          cos_slope, wheel)

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from autopilot.vehicle.hydrodynamics import generalized_forces, joint_space_mass
+from autopilot.vehicle.hydrodynamics import joint_space_mass
 
 LOCAL = pin.ReferenceFrame.LOCAL
 _SKEW_ROWS, _SKEW_COLS = np.array([2, 0, 1]), np.array([1, 2, 0])  # p = (S[2, 1], S[0, 2], S[1, 0]) of S = S(p)
@@ -107,14 +107,8 @@ class RigidBodyDynamics:
             out[k] = pin.getJointJacobianTimeVariation(model, data, ids[k], LOCAL) @ v
         return out
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray, kin: BodyKinematics, tau: np.ndarray,
-                     body_wrenches: np.ndarray, added_mass: np.ndarray | None) -> np.ndarray:
-        """ζ̇ (nv,) for generalized forces `tau` (nv,), LOCAL body wrenches (7, 6) and added mass (7, 6, 6)."""
-        tau_total = tau + generalized_forces(kin.jacobians, body_wrenches)
-        return self.solve(q, v, tau_total, None if added_mass is None else joint_space_mass(kin.jacobians, added_mass))
-
-    def solve(self, q: np.ndarray, v: np.ndarray, tau_total: np.ndarray, added_joint_mass: np.ndarray | None
-              ) -> np.ndarray:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau_total: np.ndarray,
+                     added_joint_mass: np.ndarray | None) -> np.ndarray:
         """ζ̇ (nv,) for the total generalized force τ + Σ_j J_jᵀ w_j (nv,) and the joint-space added mass
         Σ_j J_jᵀ M_A,j J_j (nv, nv; its upper triangle is read), None without added mass."""
         if added_joint_mass is None:

@@ -27,7 +27,7 @@ from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import _kernels
 from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
 from sitl.drives import DriveUnits, JointMotors
-from sitl.drives.unit import MOTOR_EFFICIENCY, UnitLoads
+from sitl.drives.unit import MOTOR_EFFICIENCY, THRUSTER_FRACTION, TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD
 from sitl.dynamics import BodyKinematics, RigidBodyDynamics
 from sitl.integrator import METHODS
 from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
@@ -80,9 +80,7 @@ class Plant:
         self._joint_applied = np.zeros(6)
         self._capture = False
         self._axes = np.zeros((6, 3))
-        self._axes_beta = np.full(6, np.nan)
-        self._frames: ContactFrames | None = None
-        self._targets: tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+        self._near = False  # a unit within contact reach of the ground at the last substep: contact frames set
         self._captured: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None = None
         self._init_kernel()
         self.reset(domain)
@@ -102,7 +100,15 @@ class Plant:
         self._joint_constants = (np.stack([joints.torque_limit_n_m, joints.viscous_friction_n_m_s, joints.q_min_rad,
                                            joints.q_max_rad]).astype(float),
                                  np.array([joints.limit_stiffness_n_m_rad, joints.limit_damping_n_m_s_rad]))
-        self._no_frames = (np.zeros((24, 21)), np.zeros(6), np.zeros(6, dtype=bool))
+        self._frames = (np.zeros((24, 21)), np.zeros(6), np.zeros(6, dtype=bool))  # ContactFrames' arrays
+        drives = self.model.description.drives
+        units = self.units
+        azimuth = units.bevel_azimuth_rad
+        self._drive_constants = (units.positions_m, units.spin, np.stack([np.cos(azimuth), np.sin(azimuth)]),
+                                 np.array([float(getattr(drives, name)) for name in _kernels.DRIVE_PARAMS]),
+                                 np.array([TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD, THRUSTER_FRACTION]),
+                                 self._unit_extent_m)
+        self._drive_wrench, self._shaft = np.zeros(6), np.zeros(6)
         # rotations, positions, twists, Jacobians, bias accelerations, submerged fractions, body wrenches,
         # contact [wrench; normal forces; wheel torques], τ_total, joint-space added mass
         self._buffers = (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6)), np.empty((nb, 6, nv)),
@@ -125,14 +131,16 @@ class Plant:
             x, y = self.world.land_start_xy
             q = neutral_configuration(self.model.pin_model, np.array([x, y, self._resting_z(x, y)]), q_arm)
         d.q, d.v = q, np.zeros(self.model.pin_model.nv)
-        d.role = self.units.roles(beta, beta, self._unit_submersion(q, pin.Quaternion(q[3:7]).matrix()))
+        rot = pin.Quaternion(q[3:7]).matrix()
+        d.role = self.units.roles(beta, beta, self.media.water.point_submersion(
+            q[:3] + self.units.positions_m @ rot.T, self._unit_extent_m, self.world))
         self.data = d
-        self._targets = None
-        self._axes, self._axes_beta = self.units.axes_frd(beta), beta.copy()
+        self._axes = self.units.axes_frd(beta)
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
-        self._frames = self.contact.frames(pin.Quaternion(q[3:7]).matrix(), q[:3], self._axes, d.role, self.world)
-        _, fluid, contact = self._loads(q, d.v)
+        self._near = self._contact_frames(q, rot, self._axes, d.role)
+        frames = self.contact.frames(rot, q[:3], self._axes, d.role, self.world)  # the same, for `_loads`
+        _, fluid, contact = self._loads(q, d.v, frames)
         self._record(fluid.submerged, contact.normal_force_n, contact.wheel_torque_n_m, contact.mask)
 
     def _resting_z(self, x: float, y: float) -> float:
@@ -169,37 +177,37 @@ class Plant:
         """Integrate exactly one control period with `cmd` held."""
         d = self._apply_command(cmd)
         start = (d.q, d.v, d.beta, d.motor_speed, d.t_s)
-        rot = self._coarse_start(d.q) if self._coarse is not None and self._frames is None else None
+        # the drive state and outputs of this step: fresh arrays, updated in place by the drive kernel
+        d.beta, d.motor_speed = d.beta.copy(), d.motor_speed.copy()
+        d.role, d.unit_submerged_fraction, d.thrust = np.empty(6, dtype=np.int64), np.empty(6), np.empty(6)
+        rot = self._coarse_start(d.q) if self._coarse is not None and not self._near else None
         if rot is not None:
-            v_dot, loads = self._coarse_period(d, rot)
+            v_dot = self._coarse_period(d)
         else:
-            v_dot, loads = self._fine_period(d)
+            v_dot = self._fine_period(d)
         if not (np.isfinite(d.q).all() and np.isfinite(d.v).all()):
             d.q, d.v, d.beta, d.motor_speed, d.t_s = start
             log.error("physics diverged at t = %.3f s: state restored to the start of the step", d.t_s)
             raise PhysicsError(f"non-finite state after the step at t = {d.t_s:.3f} s")
         d.v_dot = v_dot
         d.step_count += 1
-        self._record(*self._captured, shaft_power_w=float(np.sum(loads.shaft_power_w)))
+        self._record(*self._captured, shaft_power_w=float(np.sum(self._shaft)))
 
-    def _fine_period(self, d: PlantData) -> tuple[np.ndarray, UnitLoads]:
-        """`substeps` steps of the fine method, drives and contact frames updated at each; returns (the mean
-        acceleration over the last physics step, the last drive loads)."""
+    def _fine_period(self, d: PlantData) -> np.ndarray:
+        """`substeps` steps of the fine method, drives and contact frames updated at each; returns the mean
+        acceleration over the last physics step."""
         v_before = d.v
+        self._unit_wrench = self._drive_wrench
         for _ in range(self.substeps):
             q, v = d.q, d.v
-            rot = pin.Quaternion(q[3:7]).matrix()
-            unit_sub = self._unit_submersion(q, rot)
-            loads = self._drive_substep(d, unit_sub, v, rot.T @ self.world.wind_ned())
-            self._unit_wrench = loads.wrench_body
-            self._frames = self.contact.frames(rot, q[:3], self._axes, d.role, self.world)
+            self._near = self._drive_substep(d, 0.0, True)
             v_before = v
             self._capture = True  # keep the loads of this substep's first stage (its start state)
             d.q, d.v, _ = self._integrate(self.model.pin_model, q, v, self.dt_s, self._acceleration)
             d.t_s += self.dt_s
-        return (d.v - v_before) / self.dt_s, loads
+        return (d.v - v_before) / self.dt_s
 
-    def _coarse_period(self, d: PlantData, rot: np.ndarray) -> tuple[np.ndarray, UnitLoads]:
+    def _coarse_period(self, d: PlantData) -> np.ndarray:
         """Clear of the ground: the drives advance through the same `substeps` steps as in `_fine_period`
         (servo, role and motor-speed sequence), their inputs (unit submersion, base twist, wind in the body)
         predicted to first order from the period start and the last mean acceleration, and the body is
@@ -208,17 +216,10 @@ class Plant:
         `_fine_period` (the mean acceleration over the last physics-step length of the period, from the
         coarse step's stages)."""
         q, v = d.q, d.v
-        positions = self.units.positions_m
-        hubs = q[:3] + positions @ rot.T
-        hub_velocity = (v[:3] + cross(v[3:6], positions)) @ rot.T  # world (m/s)
-        wind_body = rot.T @ self.world.wind_ned()
-        wind_rate = -cross(v[3:6], wind_body)  # d/dt of Rᵀ v_wind
         wrenches = np.empty((self.substeps, 6))
         for k in range(self.substeps):
-            t = k * self.dt_s
-            unit_sub = self.media.water.point_submersion(hubs + t * hub_velocity, self._unit_extent_m, self.world)
-            loads = self._drive_substep(d, unit_sub, v[:6] + t * d.v_dot[:6], wind_body + t * wind_rate)
-            wrenches[k] = loads.wrench_body
+            self._drive_substep(d, k * self.dt_s, False)
+            wrenches[k] = self._drive_wrench
             d.t_s += self.dt_s
         mean, half_rise = wrenches.sum(axis=0) / self.substeps, 0.5 * (self._slope_weights @ wrenches)
         stages = iter((mean - half_rise, mean, mean, mean + half_rise))  # the RK4 stages at 0, ½, ½, 1
@@ -230,41 +231,33 @@ class Plant:
         self._capture = True  # keep the loads of the first stage (the period start)
         d.q, d.v, v_dot = self._coarse(self.model.pin_model, q, v, self.control_period_s, acceleration,
                                        1.0 / self.substeps)
-        return v_dot, loads
+        return v_dot
 
     def _coarse_start(self, q: np.ndarray) -> np.ndarray | None:
         """The base rotation at q when the period may take the coarse step (no unit within contact reach of
-        the ground: contact frames None, or contact switched off); None otherwise."""
+        the ground, or contact switched off); None otherwise."""
         rot = pin.Quaternion(q[3:7]).matrix()
-        if self.model.switches.contact and self.contact.frames(rot, q[:3], self._axes, self.data.role,
-                                                               self.world) is not None:
+        if self.model.switches.contact and self._contact_frames(q, rot, None, self.data.role):
             return None
         return rot
 
-    def _unit_submersion(self, q: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        return self.media.water.point_submersion(q[:3] + self.units.positions_m @ rot.T, self._unit_extent_m,
-                                                 self.world)
+    def _contact_frames(self, q: np.ndarray, rot: np.ndarray, axes: np.ndarray | None, roles: np.ndarray) -> bool:
+        """Whether a unit is within contact reach of the ground at q; then the contact frames for the unit axes
+        `axes` (6, 3) and roles are in `_frames` (`sitl.contact.GroundContact.frames`; axes None: only the test)."""
+        return _kernels.contact_frames(rot, q[:3], axes, roles, self.units.positions_m, self._contact_constants[1],
+                                       *self.world.ground_profile, *self._frames)
 
-    def _drive_substep(self, d: PlantData, unit_sub: np.ndarray, v: np.ndarray, wind_body: np.ndarray) -> UnitLoads:
-        """Advance servos and motors by one physics step (dt_s) and return the units' loads on the body;
-        updates the drive fields of `d` (submersion, bevels, roles, speeds, thrust)."""
-        d.unit_submerged_fraction = unit_sub
-        d.beta = self.units.servo.step(d.beta, d.beta_cmd, self.dt_s)
-        d.role, setpoint, limit = self._drive_targets(unit_sub)
-        d.motor_speed = self.units.motor.step(d.motor_speed, setpoint, limit, self.dt_s)
-        if np.count_nonzero(d.beta != self._axes_beta):  # the servos moved
-            self._axes, self._axes_beta = self.units.axes_frd(d.beta), d.beta.copy()
-        loads = self.units.loads(self._axes, d.motor_speed, d.role, unit_sub, v[:6], wind_body)
-        d.thrust = loads.thrust_n
-        return loads
-
-    def _drive_targets(self, unit_sub: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Unit roles, speed setpoints and limits; recomputed only when bevels, command or medium changed."""
-        d = self.data
-        key = np.concatenate([d.beta, d.beta_cmd, d.motor_cmd, unit_sub])
-        if self._targets is None or np.count_nonzero(key != self._targets[0]):
-            self._targets = (key, self.units.targets(d.beta, d.beta_cmd, d.motor_cmd, unit_sub))
-        return self._targets[1]
+    def _drive_substep(self, d: PlantData, t_s: float, want_frames: bool) -> bool:
+        """Advance servos and motors by one physics step (dt_s) at t_s after the period start (inputs predicted
+        from it, `sitl._kernels.drive_substep`): the drive fields of `d` (submersion, bevels, roles, speeds,
+        thrust), the unit axes, `_drive_wrench` and `_shaft` in place; with `want_frames` also the contact
+        frames at d.q, returning whether a unit is within contact reach (False otherwise)."""
+        world = self.world
+        return _kernels.drive_substep(d.q, d.v, d.v_dot, t_s, self.dt_s, world.wind_velocity_ned, d.beta, d.beta_cmd,
+                                      d.motor_cmd, d.motor_speed, d.role, d.unit_submerged_fraction, d.thrust,
+                                      self._shaft, self._drive_wrench, self._axes, *self._drive_constants,
+                                      float(world.water_surface_z), want_frames, self._contact_constants[1],
+                                      *world.ground_profile, *self._frames)
 
     def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
         d = self.data
@@ -288,25 +281,25 @@ class Plant:
         """The per-stage recipe: kinematics -> media -> contact -> dynamics, all but the rigid-body solve in one
         compiled call (the same loads as `_loads`, `JointMotors.joint_torques` and
         `RigidBodyDynamics.acceleration`)."""
-        frames, world, buffers = self._frames, self.world, self._buffers
-        force_map, cos_slope, wheel = self._no_frames if frames is None else \
-            (frames.force_map, frames.cos_slope, frames.wheel)
-        xs, zs = world.ground_profile
-        flags = _kernels.evaluate(q, v, *self._kernel_constants, float(world.water_surface_z), world.current_velocity_ned,
-                                  world.wind_velocity_ned, self._unit_wrench, frames is not None,
-                                  *self._contact_constants, force_map, cos_slope, wheel, *self._contact_maps, xs, zs,
+        world, buffers = self.world, self._buffers
+        xs, zs, _ = world.ground_profile
+        flags = _kernels.evaluate(q, v, *self._kernel_constants, float(world.water_surface_z),
+                                  world.current_velocity_ned, world.wind_velocity_ned, self._unit_wrench, self._near,
+                                  *self._contact_constants, *self._frames, *self._contact_maps, xs, zs,
                                   self.data.motor_speed, self._joint_applied, *self._joint_constants, *buffers)
         contact = buffers[7]
         if self._capture:
             self._captured = (buffers[5].copy(), contact[6:12].copy(), contact[12:].copy(), (flags >> 2) & 63)
             self._capture = False
-        return self.dynamics.solve(q, v, buffers[8], buffers[9] if flags & 256 else None)
+        return self.dynamics.acceleration(q, v, buffers[8], buffers[9] if flags & 256 else None)
 
-    def _loads(self, q: np.ndarray, v: np.ndarray) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
+    def _loads(self, q: np.ndarray, v: np.ndarray, frames: ContactFrames | None
+               ) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
+        """The loads of one evaluation by the numpy reference implementations (the start state of `reset`)."""
         kin = self.dynamics.kinematics(q, v)
         fluid = self.media.loads(kin, self.world)
-        if self._frames is not None and self.model.switches.contact:  # broad phase: no unit near the ground
-            contact = self.contact.evaluate(self._frames, kin.base_rotation, kin.base_position_ned, v[:6],
+        if frames is not None and self.model.switches.contact:  # broad phase: no unit near the ground
+            contact = self.contact.evaluate(frames, kin.base_rotation, kin.base_position_ned, v[:6],
                                             self.data.motor_speed, self.world)
         else:
             contact = NO_CONTACT

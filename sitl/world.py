@@ -47,9 +47,10 @@ class World:
         self._slopes = np.r_[0.0, np.diff(self._zs) / np.diff(self._xs), 0.0]  # zero beyond both ends
 
     @property
-    def ground_profile(self) -> tuple[np.ndarray, np.ndarray]:
-        """The breakpoints (x (m), NED z (m)) as float arrays (not to be modified)."""
-        return self._xs, self._zs
+    def ground_profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(breakpoints x (m), their NED z (m), the slopes `ground_slope` indexes: zero beyond both ends) as float
+        arrays, not to be modified (the plant's compiled kernels read them)."""
+        return self._xs, self._zs, self._slopes
 
     def ground_height_ned(self, x: np.ndarray | float, y: np.ndarray | float = 0.0) -> np.ndarray:
         """NED z (m) of the ground surface below world (x, y)."""
