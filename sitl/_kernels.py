@@ -13,7 +13,7 @@ Packed constant arrays (built once by the plant, `sitl.plant.Plant`):
   extent, smooth (1.0 / 0.0) (`WaterMedium`, `HydroBodies`);
 - damping (3, 7, 6): water linear, water quadratic, air quadratic (hydro frames);
 - contact_params (11,): stiffness, damping, μ_x, μ_l, f_r, ε_lat, ε_slip, ε_foot, τ_max / r_w, r_w, clearance;
-- joint_params (4, 6): torque limit, viscous friction, q_min, q_max; joint_gains (2,): end-stop k, c;
+- joint_params (3, 6): viscous friction, q_min, q_max (rad); joint_gains (2,): end-stop k, c (`JointMotors`);
 - drive_params (12,): the `DrivesDescription` coefficients in the order of `DRIVE_PARAMS`;
 - switches (int64, 6): buoyancy, damping, added mass, contact, joint limits, joint friction (1 = on).
 """
@@ -340,12 +340,12 @@ def evaluate(q, v, placement_rot, placement_pos, geometry, to_hydro, added_mass,
         tau[i] = unit_wrench[i] + contact_out[i] if mask else unit_wrench[i]
     limits_on = False
     for i in range(nv - 6):
-        if not joint_params[2, i] <= q[7 + i] <= joint_params[3, i]:
+        if not joint_params[1, i] <= q[7 + i] <= joint_params[2, i]:
             limits_on = switches[4] != 0
     for i in range(nv - 6):  # joints: applied - F_v q̇ (docs/models.md (3.1)) - end stop beyond a limit
-        t = joint_applied[i] - joint_params[1, i] * v[6 + i] if switches[5] else joint_applied[i]
+        t = joint_applied[i] - joint_params[0, i] * v[6 + i] if switches[5] else joint_applied[i]
         if limits_on:
-            over = max(q[7 + i] - joint_params[3, i], 0.0) + min(q[7 + i] - joint_params[2, i], 0.0)
+            over = max(q[7 + i] - joint_params[2, i], 0.0) + min(q[7 + i] - joint_params[1, i], 0.0)
             if over != 0.0:
                 t -= joint_gains[0] * over + joint_gains[1] * v[6 + i]
         tau[6 + i] = t

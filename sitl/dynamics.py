@@ -8,10 +8,10 @@ terms of the added mass (−M_A,j a_j − C_A ν_r...), see `autopilot.vehicle.h
 mass the same equation is solved by pinocchio's ABA (faster); with it, M_tot (symmetric positive definite)
 is factorised by LAPACK's Cholesky solver (dposv, reads the upper triangle crba fills).
 
-Cost: one pinocchio pass per evaluation (computeJointJacobiansTimeVariation: placements, joint
-Jacobians and their time derivatives) and the seven LOCAL joint Jacobians; the body poses and twists
-are derived from those arrays, not read body by body from pinocchio's Data (each element read costs
-about as much as a whole pinocchio algorithm).
+`kinematics` (the reference, used out of the hot path): one pinocchio pass (computeJointJacobiansTimeVariation:
+placements, joint Jacobians and their time derivatives) and the seven LOCAL joint Jacobians; the body poses and
+twists are derived from those arrays. The plant's force evaluations compute the same quantities in compiled code
+from `chain_placements` (`sitl._kernels`) and call only `acceleration` here.
 """
 
 from __future__ import annotations

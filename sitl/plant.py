@@ -3,6 +3,12 @@
     drives (servos, motors: held over a substep) -> [per integrator stage: media -> contact -> dynamics]
     -> integrate
 
+Cost: each substep's drives (and contact frames) are one compiled call, each force evaluation one compiled call
+(kinematics, media, contact, joint torques, generalized forces: `sitl._kernels`) plus pinocchio's aba, or rnea +
+crba and a Cholesky solve with added mass; the numpy implementations in media/, drives/, contact.py and dynamics.py
+are the reference the kernels are tested against (tests/unit/sitl/test_kernels.py) and serve `reset` and
+`kinetic_energy`.
+
 Near the ground every substep is integrated (Heun at the physics rate); clear of it the drives still step
 per substep but the body takes one RK4 step over the period (the "adaptive" scheme, docs/models.md §3,
 sitl/integrator.py). No force formulas here: media/, drives/, contact.py and dynamics.py own them.
@@ -86,7 +92,7 @@ class Plant:
         self.reset(domain)
 
     def _init_kernel(self) -> None:
-        """Constants and output buffers of the compiled force evaluation (`sitl._kernels.evaluate`)."""
+        """Constants and buffers of the compiled force evaluation and drive substep (`sitl._kernels`)."""
         if [int(r) for r in DriveRole] != [_kernels.TRANSITION, _kernels.ROTOR, _kernels.WHEEL, _kernels.THRUSTER]:
             raise AssertionError("sitl._kernels role values out of date with DriveRole")
         sw, nb, nv = self.model.switches, len(self.model.hydro.volume_m3), self.model.pin_model.nv
@@ -97,8 +103,8 @@ class Plant:
         params, twist_map, wrench_map = self.contact.kernel_constants()
         self._contact_constants = (self.units.positions_m, params)
         self._contact_maps = (twist_map, wrench_map)
-        self._joint_constants = (np.stack([joints.torque_limit_n_m, joints.viscous_friction_n_m_s, joints.q_min_rad,
-                                           joints.q_max_rad]).astype(float),
+        stops = np.stack([joints.viscous_friction_n_m_s, joints.q_min_rad, joints.q_max_rad]).astype(float)
+        self._joint_constants = (stops,
                                  np.array([joints.limit_stiffness_n_m_rad, joints.limit_damping_n_m_s_rad]))
         self._frames = (np.zeros((24, 21)), np.zeros(6), np.zeros(6, dtype=bool))  # ContactFrames' arrays
         drives = self.model.description.drives
