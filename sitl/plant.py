@@ -6,8 +6,8 @@
 Cost: each substep's drives (and contact frames) are one compiled call, each force evaluation one compiled call
 (kinematics, media, contact, joint torques, generalized forces: `sitl._kernels`) plus pinocchio's aba, or rnea +
 crba and a Cholesky solve with added mass; the numpy implementations in media/, drives/, contact.py and dynamics.py
-are the reference the kernels are tested against (tests/unit/sitl/test_kernels.py) and serve `reset` and
-`kinetic_energy`.
+are the reference the kernels are tested against (tests/unit/sitl/test_kernels.py); the media's also serve the
+start pose and `kinetic_energy`.
 
 Near the ground every substep is integrated (Heun at the physics rate); clear of it the drives still step
 per substep but the body takes one RK4 step over the period (the "adaptive" scheme, docs/models.md §3,
@@ -31,12 +31,12 @@ from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
 from autopilot.vehicle.worlds import NO_GROUND_Z
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import _kernels
-from sitl.contact import NO_CONTACT, ContactFrames, ContactResult, GroundContact
+from sitl.contact import GroundContact
 from sitl.drives import DriveUnits, JointMotors
 from sitl.drives.unit import MOTOR_EFFICIENCY, THRUSTER_FRACTION, TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD
-from sitl.dynamics import BodyKinematics, RigidBodyDynamics
+from sitl.dynamics import RigidBodyDynamics
 from sitl.integrator import METHODS
-from sitl.media import AirMedium, FluidLoads, Media, WaterMedium
+from sitl.media import AirMedium, Media, WaterMedium
 from sitl.model import ActuatorCommand, PlantData, PlantModel
 from sitl.world import World
 
@@ -145,9 +145,9 @@ class Plant:
         self._unit_wrench = np.zeros(6)
         self._joint_applied = np.zeros(6)
         self._near = self._contact_frames(q, rot, self._axes, d.role)
-        frames = self.contact.frames(rot, q[:3], self._axes, d.role, self.world)  # the same, for `_loads`
-        _, fluid, contact = self._loads(q, d.v, frames)
-        self._record(fluid.submerged, contact.normal_force_n, contact.wheel_torque_n_m, contact.mask)
+        self._capture = True  # the start state's loads for the outputs (and the kernels compiled or loaded here)
+        self._acceleration(q, d.v)
+        self._record(*self._captured)
 
     def _resting_z(self, x: float, y: float) -> float:
         """Base z with the contact points pressed in by their static share m g / (6 k)."""
@@ -298,18 +298,6 @@ class Plant:
             self._captured = (buffers[5].copy(), contact[6:12].copy(), contact[12:].copy(), (flags >> 2) & 63)
             self._capture = False
         return self.dynamics.acceleration(q, v, buffers[8], buffers[9] if flags & 256 else None)
-
-    def _loads(self, q: np.ndarray, v: np.ndarray, frames: ContactFrames | None
-               ) -> tuple[BodyKinematics, FluidLoads, ContactResult]:
-        """The loads of one evaluation by the numpy reference implementations (the start state of `reset`)."""
-        kin = self.dynamics.kinematics(q, v)
-        fluid = self.media.loads(kin, self.world)
-        if frames is not None and self.model.switches.contact:  # broad phase: no unit near the ground
-            contact = self.contact.evaluate(frames, kin.base_rotation, kin.base_position_ned, v[:6],
-                                            self.data.motor_speed, self.world)
-        else:
-            contact = NO_CONTACT
-        return kin, fluid, contact
 
     def _record(self, submerged: np.ndarray, normal_force_n: np.ndarray, wheel_torque_n_m: np.ndarray,
                 contact_mask: int, shaft_power_w: float = 0.0) -> None:

@@ -9,6 +9,7 @@ import pytest
 
 from autopilot.vehicle.hydrodynamics import generalized_forces, joint_space_mass
 from autopilot.vehicle.loader import load_description
+from sitl.contact import NO_CONTACT
 from sitl.model import PlantModel
 from sitl.plant import Plant
 from sitl.world import make_world
@@ -41,7 +42,10 @@ def _state(plant: Plant, rng: np.random.Generator, p_ned, rpy) -> tuple[np.ndarr
 
 def _reference(plant: Plant, q: np.ndarray, v: np.ndarray, frames):
     """ζ̇ and the loads by the numpy implementations (the plant's recipe before the kernels)."""
-    kin, fluid, contact = plant._loads(q, v, frames)
+    kin = plant.dynamics.kinematics(q, v)
+    fluid = plant.media.loads(kin, plant.world)
+    contact = NO_CONTACT if frames is None else plant.contact.evaluate(
+        frames, kin.base_rotation, kin.base_position_ned, v[:6], plant.data.motor_speed, plant.world)
     tau = np.empty(len(v))
     tau[:6] = plant._unit_wrench + contact.wrench_body
     tau[6:] = plant.joints.joint_torques(q[7:], v[6:], plant._joint_applied)
