@@ -182,8 +182,8 @@ def _fluid(rot, twist, bias, submerged, state, to_hydro, added_mass, damping, fu
     `state` of `_submersion`."""
     nb = len(submerged)
     wrenches[:] = 0.0
-    nu = np.empty(6)
-    resist = np.empty(6)
+    nu, resist, a, p, inertial, no_linear = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6), \
+        np.zeros(6)
     moving = current[0] != 0.0 or current[1] != 0.0 or current[2] != 0.0
     windy = wind[0] != 0.0 or wind[1] != 0.0 or wind[2] != 0.0
     for k in range(nb):
@@ -204,12 +204,11 @@ def _fluid(rot, twist, bias, submerged, state, to_hydro, added_mass, damping, fu
                 _damping(to_hydro[k], damping[0, k], damping[1, k], nu, resist, 1.0)
             if switches[2]:
                 ma = added_mass[k]
-                a = bias[k].copy()
+                a[:] = bias[k]
                 if moving:  # a + [w x R_kᵀ v_c; 0]
                     a[0] += twist[k, 4] * c_z - twist[k, 5] * c_y
                     a[1] += twist[k, 5] * c_x - twist[k, 3] * c_z
                     a[2] += twist[k, 3] * c_y - twist[k, 4] * c_x
-                p, inertial = np.empty(6), np.empty(6)
                 for i in range(6):
                     acc, mom = 0.0, 0.0
                     for m in range(6):
@@ -239,7 +238,7 @@ def _fluid(rot, twist, bias, submerged, state, to_hydro, added_mass, damping, fu
                 nu[0] -= wind[0] * r[0, 0] + wind[1] * r[1, 0] + wind[2] * r[2, 0]
                 nu[1] -= wind[0] * r[0, 1] + wind[1] * r[1, 1] + wind[2] * r[2, 1]
                 nu[2] -= wind[0] * r[0, 2] + wind[1] * r[1, 2] + wind[2] * r[2, 2]
-            _damping(to_hydro[k], np.zeros(6), damping[2, k], nu, wrenches[k], f - 1.0)
+            _damping(to_hydro[k], no_linear, damping[2, k], nu, wrenches[k], f - 1.0)
 
 
 @numba.njit(cache=True)
@@ -250,10 +249,9 @@ def _contact(rot, base_pos, twist_body, wheel_speed, unit_positions, params, for
     stiffness, damping, mu_x, mu_l, f_r = params[0], params[1], params[2], params[3], params[4]
     eps_lat, eps_slip, eps_foot, traction, r_w = params[5], params[6], params[7], params[8], params[9]
     out[:] = 0.0
-    pen = np.empty(6)
+    pen, hub, body = np.empty(6), np.empty(3), np.empty(3)
     any_pen = False
     for i in range(6):
-        hub = np.empty(3)
         for m in range(3):
             hub[m] = unit_positions[i, 0] * rot[m, 0] + unit_positions[i, 1] * rot[m, 1] \
                 + unit_positions[i, 2] * rot[m, 2] + base_pos[m]
@@ -263,7 +261,6 @@ def _contact(rot, base_pos, twist_body, wheel_speed, unit_positions, params, for
         return 0
     world = np.empty(21)  # [v_hub,i; r_w w] in the world frame
     for row in range(7):
-        body = np.empty(3)
         for m in range(3):
             acc = 0.0
             for c in range(6):
@@ -297,9 +294,8 @@ def _contact(rot, base_pos, twist_body, wheel_speed, unit_positions, params, for
             speed_t = math.sqrt(v_r * v_r + v_l * v_l)
             foot = mu_x * n_force * math.tanh(speed_t / eps_foot) / max(speed_t, 1e-12)
             forces[3 * i + 1], forces[3 * i + 2] = -foot * v_r, -foot * v_l
-    frd = np.empty(21)
+    frd, wv = np.empty(21), np.empty(3)
     for row in range(7):
-        wv = np.empty(3)
         for m in range(3):
             acc = 0.0
             for i in range(24):
