@@ -312,15 +312,16 @@ def _contact(rot, base_pos, twist_body, wheel_speed, unit_positions, params, for
 
 
 @numba.njit(cache=True)
-def evaluate(q, v, placement_rot, placement_pos, geometry, to_hydro, added_mass, damping, full_buoyancy, switches,
-             surface_z, current, wind, unit_wrench, frames_on, unit_positions, contact_params, force_map, cos_slope,
-             wheel, twist_map, wrench_map, xs, zs, wheel_speed, joint_applied, joint_params, joint_gains, rot, pos,
-             twist, jac, bias, submerged, wrenches, contact_out, tau, joint_mass):
+def evaluate(q, v, unit_wrench, frames_on, wheel_speed, joint_applied, surface_z, current, wind, placement_rot,
+             placement_pos, geometry, to_hydro, added_mass, damping, full_buoyancy, switches, unit_positions,
+             contact_params, force_map, cos_slope, wheel, twist_map, wrench_map, xs, zs, joint_params, joint_gains, rot,
+             pos, twist, jac, bias, submerged, wrenches, contact_out, tau, joint_mass):
     """One force evaluation at (q, v) but the rigid-body algorithms: body kinematics, media, contact (when
-    `frames_on`), joint torques; fills `tau` = τ + Σ_j J_jᵀ w_j (nv,) and, with added mass, `joint_mass` =
-    Σ_j J_jᵀ (f_j M_A,j) J_j (nv, nv, upper triangle and below). Returns state | mask << 2 | added << 8: state the
-    submersion (0 dry, 1 partly wet, 2 fully submerged), mask the contact bits, added 1 when `joint_mass` is
-    filled."""
+    `frames_on`, with the wheel speeds), joint torques (applied N m), for the water surface z and current, wind
+    (NED); the constants and output buffers follow, as the plant keeps them. Fills `tau` = τ + Σ_j J_jᵀ w_j (nv,)
+    and, with added mass, `joint_mass` = Σ_j J_jᵀ (f_j M_A,j) J_j (nv, nv, both triangles). Returns
+    state | mask << 2 | added << 8: state the submersion (0 dry, 1 partly wet, 2 fully submerged), mask the
+    contact bits, added 1 when `joint_mass` is filled."""
     nb, nv = rot.shape[0], len(v)
     _kinematics(q, v, placement_rot, placement_pos, rot, pos, twist, jac, bias)
     state = _submersion(rot, pos, geometry, surface_z, submerged)

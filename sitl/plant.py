@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.domains import Domain, DriveRole
-from autopilot.vehicle.hydrodynamics import cross
+from autopilot.vehicle.hydrodynamics import cross3
 from autopilot.vehicle.rigid_body import EE_FRAME, neutral_configuration
 from autopilot.vehicle.worlds import NO_GROUND_Z
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
@@ -92,34 +92,34 @@ class Plant:
         self.reset(domain)
 
     def _init_kernel(self) -> None:
-        """Constants and buffers of the compiled force evaluation and drive substep (`sitl._kernels`)."""
+        """Constants and buffers of the compiled force evaluation and drive substep (`sitl._kernels`, which
+        describes their packing)."""
         if [int(r) for r in DriveRole] != [_kernels.TRANSITION, _kernels.ROTOR, _kernels.WHEEL, _kernels.THRUSTER]:
             raise AssertionError("sitl._kernels role values out of date with DriveRole")
         sw, nb, nv = self.model.switches, len(self.model.hydro.volume_m3), self.model.pin_model.nv
-        joints = self.joints
+        joints, units = self.joints, self.units
         switches = np.array([sw.buoyancy, sw.damping, sw.added_mass, sw.contact, joints.limits_on,
                              joints.friction_on], dtype=np.int64)
-        self._kernel_constants = (*self.dynamics.chain_placements(), *self.media.water.kernel_constants(), switches)
-        params, twist_map, wrench_map = self.contact.kernel_constants()
-        self._contact_constants = (self.units.positions_m, params)
-        self._contact_maps = (twist_map, wrench_map)
-        stops = np.stack([joints.viscous_friction_n_m_s, joints.q_min_rad, joints.q_max_rad]).astype(float)
-        self._joint_constants = (stops,
-                                 np.array([joints.limit_stiffness_n_m_rad, joints.limit_damping_n_m_s_rad]))
+        self._contact_params, twist_map, wrench_map = self.contact.kernel_constants()
         self._frames = (np.zeros((24, 21)), np.zeros(6), np.zeros(6, dtype=bool))  # ContactFrames' arrays
+        # rotations, positions, twists, Jacobians, bias accelerations, submerged fractions, body wrenches,
+        # contact [wrench; normal forces; wheel torques], τ_total, joint-space added mass
+        self._buffers = (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6)), np.empty((nb, 6, nv)),
+                         np.empty((nb, 6)), np.empty(nb), np.empty((nb, 6)), np.empty(18), np.empty(nv),
+                         np.empty((nv, nv)))
+        xs, zs, _ = self.world.ground_profile
+        stops = np.stack([joints.viscous_friction_n_m_s, joints.q_min_rad, joints.q_max_rad]).astype(float)
+        gains = np.array([joints.limit_stiffness_n_m_rad, joints.limit_damping_n_m_s_rad])
+        self._evaluate_tail = (*self.dynamics.chain_placements(), *self.media.water.kernel_constants(), switches,
+                               units.positions_m, self._contact_params, *self._frames, twist_map, wrench_map, xs, zs,
+                               stops, gains, *self._buffers)
         drives = self.model.description.drives
-        units = self.units
         azimuth = units.bevel_azimuth_rad
         self._drive_constants = (units.positions_m, units.spin, np.stack([np.cos(azimuth), np.sin(azimuth)]),
                                  np.array([float(getattr(drives, name)) for name in _kernels.DRIVE_PARAMS]),
                                  np.array([TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD, THRUSTER_FRACTION]),
                                  self._unit_extent_m)
         self._drive_wrench, self._shaft = np.zeros(6), np.zeros(6)
-        # rotations, positions, twists, Jacobians, bias accelerations, submerged fractions, body wrenches,
-        # contact [wrench; normal forces; wheel torques], τ_total, joint-space added mass
-        self._buffers = (np.empty((nb, 3, 3)), np.empty((nb, 3)), np.empty((nb, 6)), np.empty((nb, 6, nv)),
-                         np.empty((nb, 6)), np.empty(nb), np.empty((nb, 6)), np.empty(18), np.empty(nv),
-                         np.empty((nv, nv)))
 
     # ----------------------------------------------------------------------------------------- lifecycle
     def reset(self, domain: Domain | str) -> None:
@@ -250,7 +250,7 @@ class Plant:
     def _contact_frames(self, q: np.ndarray, rot: np.ndarray, axes: np.ndarray | None, roles: np.ndarray) -> bool:
         """Whether a unit is within contact reach of the ground at q; then the contact frames for the unit axes
         `axes` (6, 3) and roles are in `_frames` (`sitl.contact.GroundContact.frames`; axes None: only the test)."""
-        return _kernels.contact_frames(rot, q[:3], axes, roles, self.units.positions_m, self._contact_constants[1],
+        return _kernels.contact_frames(rot, q[:3], axes, roles, self.units.positions_m, self._contact_params,
                                        *self.world.ground_profile, *self._frames)
 
     def _drive_substep(self, d: PlantData, t_s: float, want_frames: bool) -> bool:
@@ -262,7 +262,7 @@ class Plant:
         return _kernels.drive_substep(d.q, d.v, d.v_dot, t_s, self.dt_s, world.wind_velocity_ned, d.beta, d.beta_cmd,
                                       d.motor_cmd, d.motor_speed, d.role, d.unit_submerged_fraction, d.thrust,
                                       self._shaft, self._drive_wrench, self._axes, *self._drive_constants,
-                                      float(world.water_surface_z), want_frames, self._contact_constants[1],
+                                      float(world.water_surface_z), want_frames, self._contact_params,
                                       *world.ground_profile, *self._frames)
 
     def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
@@ -277,7 +277,7 @@ class Plant:
                 if np.any(bad):
                     log.warning("non-finite %s command %s: keeping the previous values there", name, value)
                     value[bad] = keep[bad]
-        d.motor_cmd = np.clip(motor, -1.0, 1.0)
+        d.motor_cmd = np.minimum(np.maximum(motor, -1.0), 1.0)  # np.clip, without its call overhead
         d.beta_cmd = wrap_angle(bevel)
         self._joint_applied = self.joints.clamp(torque)
         d.joint_effort = self._joint_applied.copy()
@@ -288,11 +288,9 @@ class Plant:
         compiled call (the same loads as `_loads`, `JointMotors.joint_torques` and
         `RigidBodyDynamics.acceleration`)."""
         world, buffers = self.world, self._buffers
-        xs, zs, _ = world.ground_profile
-        flags = _kernels.evaluate(q, v, *self._kernel_constants, float(world.water_surface_z),
-                                  world.current_velocity_ned, world.wind_velocity_ned, self._unit_wrench, self._near,
-                                  *self._contact_constants, *self._frames, *self._contact_maps, xs, zs,
-                                  self.data.motor_speed, self._joint_applied, *self._joint_constants, *buffers)
+        flags = _kernels.evaluate(q, v, self._unit_wrench, self._near, self.data.motor_speed, self._joint_applied,
+                                  float(world.water_surface_z), world.current_velocity_ned, world.wind_velocity_ned,
+                                  *self._evaluate_tail)
         contact = buffers[7]
         if self._capture:
             self._captured = (buffers[5].copy(), contact[6:12].copy(), contact[12:].copy(), (flags >> 2) & 63)
@@ -312,7 +310,7 @@ class Plant:
         d.normal_force = normal_force_n
         d.contact_mask = int(contact_mask)
         d.wheel_torque = wheel_torque_n_m
-        d.accel_body = d.v_dot[:3] + cross(v[3:6], v[:3])
+        d.accel_body = d.v_dot[:3] + cross3(v[3:6], v[:3])
         wheel_power = float(np.sum(np.abs(wheel_torque_n_m * d.motor_speed)))
         joint_power = float(np.sum(np.abs(d.joint_effort * v[6:])))
         d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / MOTOR_EFFICIENCY
