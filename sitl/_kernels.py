@@ -557,3 +557,35 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
         return False
     return contact_frames(rot, q[:3], unit_axes, role, unit_positions, contact_params, xs, zs, slopes, force_map,
                           cos_slope, wheel)
+
+
+@numba.njit(cache=True)
+def solve_spd(mass, added_joint_mass, tau_total, bias_forces, out):
+    """ζ̇ = (M + M_A)⁻¹ (τ_total − bias) into `out` by Cholesky (reads the upper triangles of `mass`, crba's, and
+    of `added_joint_mass`; sitl.dynamics.RigidBodyDynamics.acceleration); returns False, `out` undefined, when
+    M + M_A is not positive definite (LAPACK dposv's info != 0)."""
+    n = len(out)
+    u = np.empty((n, n))  # M + M_A = Uᵀ U, U upper triangular
+    for j in range(n):
+        s = mass[j, j] + added_joint_mass[j, j]
+        for k in range(j):
+            s -= u[k, j] * u[k, j]
+        if not s > 0.0:
+            return False
+        u[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = mass[j, i] + added_joint_mass[j, i]
+            for k in range(j):
+                s -= u[k, j] * u[k, i]
+            u[j, i] = s / u[j, j]
+    for i in range(n):  # Uᵀ y = rhs
+        s = tau_total[i] - bias_forces[i]
+        for k in range(i):
+            s -= u[k, i] * out[k]
+        out[i] = s / u[i, i]
+    for i in range(n - 1, -1, -1):  # U x = y
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= u[i, k] * out[k]
+        out[i] = s / u[i, i]
+    return True

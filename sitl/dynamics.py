@@ -6,7 +6,7 @@
 where w_j are the applied body wrenches (LOCAL frame of joint j) that already contain the velocity
 terms of the added mass (−M_A,j a_j − C_A ν_r...), see `autopilot.vehicle.hydrodynamics`. Without added
 mass the same equation is solved by pinocchio's ABA (faster); with it, M_tot (symmetric positive definite)
-is factorised by LAPACK's Cholesky solver (dposv, reads the upper triangle crba fills).
+is factorised by Cholesky (`sitl._kernels.solve_spd`, reads the upper triangle crba fills).
 
 `kinematics` (the reference, used out of the hot path): one pinocchio pass (computeJointJacobiansTimeVariation:
 placements, joint Jacobians and their time derivatives) and the seven LOCAL joint Jacobians; the body poses and
@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
 from autopilot.vehicle.hydrodynamics import joint_space_mass
+from sitl import _kernels
 
 LOCAL = pin.ReferenceFrame.LOCAL
 _SKEW_ROWS, _SKEW_COLS = np.array([2, 0, 1]), np.array([1, 2, 0])  # p = (S[2, 1], S[0, 2], S[1, 0]) of S = S(p)
@@ -113,14 +113,14 @@ class RigidBodyDynamics:
         Σ_j J_jᵀ M_A,j J_j (nv, nv; its upper triangle is read), None without added mass."""
         if added_joint_mass is None:
             return pin.aba(self.model, self.data, q, v, tau_total).copy()
-        rhs = tau_total - pin.rnea(self.model, self.data, q, v, self._zero_v)
-        upper = pin.crba(self.model, self.data, q) + added_joint_mass
-        _, accel, info = lapack.dposv(upper, rhs)
-        if info != 0:  # not positive definite (a degenerate or non-finite state): the general solver decides
-            full = upper.copy()
-            full[self._lower] = full.T[self._lower]
-            return np.linalg.solve(full, rhs)
-        return accel
+        bias = pin.rnea(self.model, self.data, q, v, self._zero_v)
+        mass = pin.crba(self.model, self.data, q)  # upper triangle only
+        accel = np.empty(len(v))
+        if _kernels.solve_spd(mass, added_joint_mass, tau_total, bias, accel):
+            return accel
+        full = mass + added_joint_mass  # not positive definite (a degenerate or non-finite state): the general
+        full[self._lower] = full.T[self._lower]  # solver decides
+        return np.linalg.solve(full, tau_total - bias)
 
     def chain_placements(self) -> tuple[np.ndarray, np.ndarray]:
         """(rotations (n, 3, 3), translations (n, 3)) of the placements of joints 2.. in their parents, for the

@@ -138,3 +138,18 @@ def test_drive_substep_equals_the_numpy_reference(plant, t_s):
                       (plant._axes, units.axes_frd(beta)), (d.thrust, loads.thrust_n),
                       (plant._shaft, loads.shaft_power_w), (plant._drive_wrench, loads.wrench_body)):
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+
+
+def test_cholesky_solve_equals_lapack_and_refuses_an_indefinite_matrix():
+    from scipy.linalg import lapack
+
+    from sitl import _kernels
+
+    rng = np.random.default_rng(9)
+    a = rng.normal(size=(12, 12))
+    mass, added = np.triu(a @ a.T + 12.0 * np.eye(12)), np.diag(rng.uniform(0.0, 2.0, 12))  # upper triangles
+    tau, bias, out = rng.normal(size=12), rng.normal(size=12), np.empty(12)
+    assert _kernels.solve_spd(np.asfortranarray(mass), added, tau, bias, out)  # crba's Data.M is column-major
+    np.testing.assert_allclose(out, lapack.dposv(mass + added, tau - bias)[1], rtol=1e-12, atol=1e-14)
+    mass[5, 5] = -1.0
+    assert not _kernels.solve_spd(mass, added, tau, bias, out)
