@@ -6,12 +6,12 @@
 where w_j are the applied body wrenches (LOCAL frame of joint j) that already contain the velocity
 terms of the added mass (−M_A,j a_j − C_A ν_r...), see `autopilot.vehicle.hydrodynamics`. Without added
 mass the same equation is solved by pinocchio's ABA (faster); with it, M_tot (symmetric positive definite)
-is factorised by LAPACK's Cholesky solver (dposv, reads the upper triangle crba fills).
+is factorised by Cholesky (`sitl._kernels.solve_spd`, reads the upper triangle crba fills).
 
-Cost: one pinocchio pass per evaluation (computeJointJacobiansTimeVariation: placements, joint
-Jacobians and their time derivatives) and the seven LOCAL joint Jacobians; the body poses and twists
-are derived from those arrays, not read body by body from pinocchio's Data (each element read costs
-about as much as a whole pinocchio algorithm).
+`kinematics` (the reference, used out of the hot path): one pinocchio pass (computeJointJacobiansTimeVariation:
+placements, joint Jacobians and their time derivatives) and the seven LOCAL joint Jacobians; the body poses and
+twists are derived from those arrays. The plant's force evaluations compute the same quantities in compiled code
+from `chain_placements` (`sitl._kernels`) and call only `acceleration` here.
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
-from autopilot.vehicle.hydrodynamics import generalized_forces, joint_space_mass
+from autopilot.vehicle.hydrodynamics import joint_space_mass
+from sitl import _kernels
 
 LOCAL = pin.ReferenceFrame.LOCAL
 _SKEW_ROWS, _SKEW_COLS = np.array([2, 0, 1]), np.array([1, 2, 0])  # p = (S[2, 1], S[0, 2], S[1, 0]) of S = S(p)
@@ -107,18 +107,32 @@ class RigidBodyDynamics:
             out[k] = pin.getJointJacobianTimeVariation(model, data, ids[k], LOCAL) @ v
         return out
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray, kin: BodyKinematics, tau: np.ndarray,
-                     body_wrenches: np.ndarray, added_mass: np.ndarray | None) -> np.ndarray:
-        """ζ̇ (nv,) for generalized forces `tau` (nv,), LOCAL body wrenches (7, 6) and added mass (7, 6, 6)."""
-        tau_total = tau + generalized_forces(kin.jacobians, body_wrenches)
-        if added_mass is None:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau_total: np.ndarray,
+                     added_joint_mass: np.ndarray | None) -> np.ndarray:
+        """ζ̇ (nv,) for the total generalized force τ + Σ_j J_jᵀ w_j (nv,) and the joint-space added mass
+        Σ_j J_jᵀ M_A,j J_j (nv, nv; its upper triangle is read), None without added mass."""
+        if added_joint_mass is None:
             return pin.aba(self.model, self.data, q, v, tau_total).copy()
-        rhs = tau_total - pin.rnea(self.model, self.data, q, v, self._zero_v)
-        upper = pin.crba(self.model, self.data, q) + joint_space_mass(kin.jacobians, added_mass)
-        _, accel, info = lapack.dposv(upper, rhs)
-        if info != 0:  # not positive definite (a degenerate or non-finite state): the general solver decides
-            return np.linalg.solve(self.mass_matrix(q, kin, added_mass), rhs)
-        return accel
+        bias = pin.rnea(self.model, self.data, q, v, self._zero_v)
+        mass = pin.crba(self.model, self.data, q)  # upper triangle only
+        accel = np.empty(len(v))
+        if _kernels.solve_spd(mass, added_joint_mass, tau_total, bias, accel):
+            return accel
+        full = mass + added_joint_mass  # not positive definite (a degenerate or non-finite state): the general
+        full[self._lower] = full.T[self._lower]  # solver decides
+        return np.linalg.solve(full, tau_total - bias)
+
+    def chain_placements(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rotations (n, 3, 3), translations (n, 3)) of the placements of joints 2.. in their parents, for the
+        compiled kinematics (`sitl._kernels`), which require the plant's structure: a free flyer (joint 1)
+        carrying a serial chain of revolute-z joints. Raises ValueError for another model."""
+        m = self.model
+        kinds = [m.joints[j].shortname() for j in self.joint_ids]
+        if kinds[:1] != ["JointModelFreeFlyer"] or any(k != "JointModelRZ" for k in kinds[1:]) \
+                or list(m.parents)[2:] != list(self.joint_ids[:-1]):
+            raise ValueError(f"the compiled kinematics need a free flyer + serial RZ chain, got {kinds}")
+        placements = [m.jointPlacements[j] for j in self.joint_ids[1:]]
+        return np.array([p.rotation for p in placements]), np.array([p.translation for p in placements])
 
     def mass_matrix(self, q: np.ndarray, kin: BodyKinematics, added_mass: np.ndarray | None) -> np.ndarray:
         """M_tot(q) (nv, nv), symmetric, including armature and added mass."""
