@@ -28,6 +28,13 @@ log = logging.getLogger(__name__)
 
 BUSY_TEXT = "sitl: a client is already connected"
 _RECV_BYTES = 65536
+_MOTOR_LIMITS = (1.0,) * 6  # |motor command| <= 1
+_BEVEL_LIMITS_RAD = (math.pi,) * 6  # |bevel command| <= pi
+
+
+def _clamp(values: list[float], limits: Any) -> list[float]:
+    """Each finite value clipped to [-limit, limit] (np.clip's values, on Python floats)."""
+    return [min(max(x, -limit), limit) for x, limit in zip(values, limits, strict=True)]
 
 
 class Stepper(Protocol):
@@ -70,7 +77,7 @@ class HilServer:
 
     def __init__(self, stepper: Stepper, config: ServerConfig):
         self.stepper, self.config = stepper, config
-        self._limits = np.asarray(config.torque_limits_n_m, dtype=float)
+        self._limits = [float(limit) for limit in config.torque_limits_n_m]  # N m, per joint
         self._held_torque = np.zeros(len(self._limits))
         self._busy_codec = HilCodec()  # separate sequence counter: refusals do not change the step stream
         self._client: _Connection | None = None
@@ -250,15 +257,15 @@ class HilServer:
         c.torque_lockstep = c.torque_lockstep or cmd.lockstep
         if not self._answers_current_step(c, "AVVMS_JOINT_TORQUE_COMMAND", cmd.time_usec):
             return
-        torque = np.asarray(cmd.torque_n_m, dtype=float)
-        if not np.isfinite(torque).all():
+        torque = np.asarray(cmd.torque_n_m, dtype=float).tolist()  # Python floats: a 6-vector's checks, no numpy
+        if not all(map(math.isfinite, torque)):
             self._once(c, "torque:non-finite", f"rejected AVVMS_JOINT_TORQUE_COMMAND at t={cmd.time_usec} us: "
-                                               f"non-finite torque {torque.tolist()}; keeping the last torques")
+                                               f"non-finite torque {torque}; keeping the last torques")
             return
-        if (np.abs(torque) > self._limits).any():
-            self._once(c, "torque:range", f"joint torque {torque.tolist()} outside the limits "
-                                          f"{self._limits.tolist()} N m: clamped")
-        c.torque = np.minimum(np.maximum(torque, -self._limits), self._limits)  # finite: np.clip's values
+        clamped = _clamp(torque, self._limits)
+        if clamped != torque:
+            self._once(c, "torque:range", f"joint torque {torque} outside the limits {self._limits} N m: clamped")
+        c.torque = np.array(clamped)
 
     # -- stepping and sending --------------------------------------------------------------------------
     def _maybe_step(self) -> None:
@@ -269,8 +276,8 @@ class HilServer:
             return
         if c.torque is not None:
             self._held_torque = c.torque
-        motor = np.minimum(np.maximum(c.controls.motor, -1.0), 1.0)  # finite (checked): np.clip's values
-        bevel = np.minimum(np.maximum(c.controls.bevel_rad, -math.pi), math.pi)
+        motor = np.array(_clamp(c.controls.motor.tolist(), _MOTOR_LIMITS))  # finite (checked)
+        bevel = np.array(_clamp(c.controls.bevel_rad.tolist(), _BEVEL_LIMITS_RAD))
         c.controls, c.torque = None, None
         if self.stepper.advance(motor, bevel, self._held_torque):
             self._schedule_send()

@@ -7,7 +7,6 @@ the encoded sensor set of the current step in `frame_bytes`. No argparse here: `
 
 from __future__ import annotations
 
-import copy
 import logging
 from dataclasses import dataclass
 from typing import Any
@@ -51,7 +50,10 @@ class PlantStepper:
 
     def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
                  battery_start: float = 1.0, truth_log: Any = None):
+        from sitl.model import ActuatorCommand  # here, not at import: `PlantConfig` users need no plant
+
         self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
+        self._command = ActuatorCommand
         self.battery = battery  # BatteryModel | None
         self.battery_data = battery.initial(battery_start) if battery is not None else None
         self.truth_log = truth_log  # sitl.truth_log.TruthLog | None: a row per step taken and the initial state
@@ -71,14 +73,13 @@ class PlantStepper:
         `PhysicsError`. The snapshot taken here restores everything else (applied command, outputs) for any
         exception: a shallow copy of `PlantData` with its own copies of the integrated state (q, v, beta,
         motor_speed: the arrays a step may write into)."""
-        from sitl.model import ActuatorCommand
-
         data = self.plant.data
-        before = copy.copy(data)
+        before = object.__new__(type(data))  # copy.copy of the dataclass without copy's generic protocol
+        before.__dict__.update(data.__dict__)
         before.q, before.v, before.beta, before.motor_speed = (data.q.copy(), data.v.copy(), data.beta.copy(),
                                                                data.motor_speed.copy())
         try:
-            self.plant.step(ActuatorCommand(motor=motor, bevel_rad=bevel_rad, joint_torque=joint_torque))
+            self.plant.step(self._command(motor=motor, bevel_rad=bevel_rad, joint_torque=joint_torque))
         except Exception as exc:  # PhysicsError or a bug: never crash the plant, never take the step
             self._failed(f"plant step at t={self.time_usec / 1e6:.3f} s with motor {np.asarray(motor).tolist()} "
                          f"bevel {np.asarray(bevel_rad).tolist()} torque {np.asarray(joint_torque).tolist()} "
