@@ -56,7 +56,10 @@ def _int(value: float, lo: int, hi: int) -> int:
 
 
 def _floats(values: Any, n: int) -> list[float]:
-    """`n` values as Python floats (the float32 fields take them as pymavlink would)."""
+    """`n` values as Python floats (the float32 fields take them as pymavlink would); a float array of `n` values, what
+    the sensor models give, takes the short path."""
+    if type(values) is np.ndarray and values.shape == (n,) and values.dtype == np.float64:
+        return values.tolist()
     return np.asarray(values, dtype=float).reshape(n).tolist()
 
 

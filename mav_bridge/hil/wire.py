@@ -83,9 +83,8 @@ def _view_class(name: str, fields: tuple[str, ...]) -> type:
 def frame(kind: MessageType, payload: bytes, seq: int, src_system: int, src_component: int) -> bytes:
     """One unsigned MAVLink 2 frame of `payload` (the full wire-order struct), byte-identical to pymavlink's pack."""
     body = payload.rstrip(b"\x00") or payload[:1]  # MAVLink 2 payload truncation (at least one byte stays)
-    head = _HEADER.pack(STX_V2, len(body), 0, 0, seq, src_system, src_component, *kind.id_bytes)
-    data = head + body
-    return data + _CRC.pack(crc16(data[1:] + kind.crc_extra))
+    data = _HEADER.pack(STX_V2, len(body), 0, 0, seq, src_system, src_component, *kind.id_bytes) + body
+    return data + _CRC.pack(crc16(kind.crc_extra, crc16(data[1:])))
 
 
 class FastParser:

@@ -31,10 +31,18 @@ from mav_bridge.hil import (
 from sitl.sensors.acoustic import AcousticParams, read_acoustic
 from sitl.sensors.baro import BaroParams, draw_turn_on_offset_pa, read_baro
 from sitl.sensors.dvl import DvlParams, read_dvl
-from sitl.sensors.encoders import EncoderParams, read_drives, read_joints
+from sitl.sensors.encoders import DRIVE_NOISE_DRAWS, JOINT_NOISE_DRAWS, EncoderParams, read_drives, read_joints
 from sitl.sensors.esc import read_esc
 from sitl.sensors.gps import GpsParams, read_gps
-from sitl.sensors.imu import ImuParams, ImuState, read_imu, rotation_body_to_ned, specific_force_frd
+from sitl.sensors.imu import (
+    IMU_NOISE_DRAWS,
+    ImuParams,
+    ImuState,
+    read_imu,
+    rotation_body_to_ned,
+    rotation_rows,
+    specific_force_frd,
+)
 from sitl.sensors.mag import MagParams, read_mag
 
 __all__ = ["SensorParams", "SensorSuite", "ImuParams", "MagParams", "BaroParams", "GpsParams", "EncoderParams",
@@ -118,6 +126,23 @@ def contact_state(data: Any) -> ContactState:
     return ContactState(np.asarray(data.normal_force, dtype=float), int(mask), float(data.submerged_fraction))
 
 
+class NoiseBlock:
+    """The standard normals of one generator for the sensors read every step, drawn `rows` steps at a time: row k
+    is the next `width` values of the stream, the numbers `rng.standard_normal(width)` would give at step k."""
+
+    def __init__(self, rng: np.random.Generator, width: int, rows: int = 256):
+        self._rng, self._shape = rng, (rows, width)
+        self._rows: list[list[float]] = []
+        self._next = 0
+
+    def next(self) -> list[float]:
+        """The next step's `width` draws (Python floats)."""
+        if self._next == len(self._rows):
+            self._rows, self._next = self._rng.standard_normal(self._shape).tolist(), 0
+        self._next += 1
+        return self._rows[self._next - 1]
+
+
 class SensorSuite:
     """Samples every sensor of one plant; holds the sensors' state (IMU biases, the pressure offset, the acoustic
     fixes in flight) and their generators."""
@@ -130,6 +155,11 @@ class SensorSuite:
         self.imu_state = ImuState.initial(params.imu, self._imu_rng)
         self.baro_offset_pa = draw_turn_on_offset_pa(params.baro, self._baro_rng)
         self._acoustic_in_flight: deque[AcousticFix] = deque()
+        self._acoustic_latency_usec = int(round(params.acoustic.latency_s * 1e6))
+        # the sensors read every step draw ahead; the periodic ones (GPS, DVL, acoustic) draw as they read
+        self._imu_noise, self._mag_noise = NoiseBlock(self._imu_rng, IMU_NOISE_DRAWS), NoiseBlock(self._mag_rng, 3)
+        self._baro_noise = NoiseBlock(self._baro_rng, 2)
+        self._enc_noise = NoiseBlock(self._enc_rng, JOINT_NOISE_DRAWS + DRIVE_NOISE_DRAWS)  # joints, then drives
 
     def uses_battery(self, step_index: int) -> bool:
         """Whether the frame of step `step_index` carries the battery monitor's reading (BATTERY_STATUS, or the
@@ -142,20 +172,25 @@ class SensorSuite:
         """The sensor frame of step `step_index` (sim time `time_usec`, control period `dt_s`); `battery` is the
         pack monitor's reading if the plant has a battery. Call once per step taken, in order."""
         p = self.params
-        rot = rotation_body_to_ned(data.q[3:7])  # shared by every sensor of this snapshot
-        imu = read_imu(data, p.imu, self.imu_state, dt_s, self._imu_rng, rot)
-        baro = read_baro(data, p.baro, self._baro_rng, self.baro_offset_pa)
-        imu_baro = ImuBaro(imu.accel_frd, imu.gyro_frd, read_mag(data, p.mag, self._mag_rng, rot),
+        rows = rotation_rows(data.q[3:7])  # shared by every sensor of this snapshot (Python floats)
+        imu = read_imu(data, p.imu, self.imu_state, dt_s, self._imu_rng, rows, self._imu_noise.next())
+        baro = read_baro(data, p.baro, self._baro_rng, self.baro_offset_pa, self._baro_noise.next())
+        imu_baro = ImuBaro(imu.accel_frd, imu.gyro_frd, read_mag(data, p.mag, self._mag_rng, rows,
+                                                                 self._mag_noise.next()),
                            baro.abs_pressure_pa, baro.pressure_alt_m, baro.temperature_c)
-        gps = read_gps(data, p.gps, self._gps_rng, rot) if step_index % p.gps_period_steps == 0 else None
+        gps_step, dvl_step = step_index % p.gps_period_steps == 0, step_index % p.dvl_period_steps == 0
+        rot = np.array(rows) if gps_step or dvl_step or p.truth_link else None  # R for the array-based models
+        gps = read_gps(data, p.gps, self._gps_rng, rot) if gps_step else None
         dvl = None
-        if step_index % p.dvl_period_steps == 0:
+        if dvl_step:
             dvl = read_dvl(data, p.dvl, self.world, int(round(p.dvl_period_steps * dt_s * 1e6)), self._dvl_rng, rot)
         esc = None
         if step_index % p.esc_period_steps == 0:
             esc = read_esc(data, battery.voltage_v if battery is not None else math.nan)
-        joints = read_joints(data, p.encoders, self._enc_rng)
-        drives = read_drives(data, p.encoders, self._enc_rng, true_thrust=p.truth_link)  # thrust: ground truth
+        enc_noise = self._enc_noise.next()
+        joints = read_joints(data, p.encoders, self._enc_rng, enc_noise[:JOINT_NOISE_DRAWS])
+        drives = read_drives(data, p.encoders, self._enc_rng, p.truth_link,  # thrust: ground truth
+                             enc_noise[JOINT_NOISE_DRAWS:])
         truth = odom = contact = None
         if p.truth_link:
             truth = ground_truth(data, p.gps.origin, self.world.wind_ned(np.asarray(data.q[0:3])),
@@ -173,7 +208,7 @@ class SensorSuite:
             fix = read_acoustic(data, p.acoustic, time_usec, self._acoustic_rng)
             if fix is not None:
                 self._acoustic_in_flight.append(fix)
-        latency_usec = int(round(p.acoustic.latency_s * 1e6))
-        if self._acoustic_in_flight and time_usec - self._acoustic_in_flight[0].measured_usec >= latency_usec:
+        if (self._acoustic_in_flight
+                and time_usec - self._acoustic_in_flight[0].measured_usec >= self._acoustic_latency_usec):
             return self._acoustic_in_flight.popleft()
         return None

@@ -9,6 +9,7 @@ noise (docs/hil.md §4.2).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -65,11 +66,14 @@ def draw_turn_on_offset_pa(params: BaroParams, rng: np.random.Generator) -> floa
     return float(params.turn_on_offset_sigma_pa * rng.standard_normal())
 
 
-def read_baro(data: Any, params: BaroParams, rng: np.random.Generator, offset_pa: float = 0.0) -> BaroReading:
+def read_baro(data: Any, params: BaroParams, rng: np.random.Generator, offset_pa: float = 0.0,
+              noise: Sequence[float] | None = None) -> BaroReading:
     """Pressure sample at the body origin of the plant snapshot `data` (uses q[2], the NED z) with the run's
-    turn-on `offset_pa` (Pa). Draws two random numbers."""
+    turn-on `offset_pa` (Pa). Uses two standard normals, drawn from `rng` unless `noise` holds them (drawn ahead)."""
     z = float(data.q[2])
-    noise_p, noise_t = rng.standard_normal(2).tolist()  # Python floats: the same values, cheaper arithmetic
+    if noise is None:
+        noise = rng.standard_normal(2).tolist()  # Python floats: the same values, cheaper arithmetic
+    noise_p, noise_t = noise
     pressure = true_pressure_pa(z, params) + offset_pa + params.pressure_noise_sigma_pa * noise_p
     in_water = z > params.water_surface_z
     temperature = params.water_temperature_c if in_water else 15.0 - 0.0065 * (params.home_alt_m - z)

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any
 
 import numpy as np
 
 from autopilot.vehicle.angles import wrap_angle
-from mav_bridge.hil import DriveState, JointState
+from mav_bridge.hil import N_UNITS, DriveState, JointState
 
 
 @dataclass(frozen=True)
@@ -30,26 +30,44 @@ def quantise(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
     return (np.asarray(angle_rad) / resolution_rad).round() * resolution_rad
 
 
-@cache
-def _joint_sigmas(params: EncoderParams) -> np.ndarray:
-    """Noise sigmas of the joint angle, rate and effort rows (3 x 1: rad, rad/s, N m)."""
-    return np.array([[params.joint_noise_sigma_rad], [params.joint_rate_noise_sigma_rad_s],
-                     [params.effort_noise_sigma_n_m]])
+def _quantise(angles_rad: list[float], resolution_rad: float) -> list[float]:
+    """`quantise` on Python floats: the same values, zeros keeping their sign (numpy's round of -0.3 is -0.0)."""
+    try:
+        return [round(a / resolution_rad) * resolution_rad or math.copysign(0.0, a) for a in angles_rad]
+    except (ValueError, OverflowError):  # a NaN or an infinity: numpy's values
+        return quantise(np.array(angles_rad), resolution_rad).tolist()
 
 
-def read_joints(data: Any, params: EncoderParams, rng: np.random.Generator) -> JointState:
+JOINT_NOISE_DRAWS = 18  # read_joints: the 3 x 6 noise of angle, rate and effort
+DRIVE_NOISE_DRAWS = 6  # read_drives: the bevel noise
+_NO_THRUST = np.full(N_UNITS, math.nan)  # thrust not measured
+_NO_THRUST.flags.writeable = False
+
+
+def read_joints(data: Any, params: EncoderParams, rng: np.random.Generator,
+                noise: Sequence[float] | None = None) -> JointState:
     """Arm joint encoders of the plant snapshot (q[7:13], v[6:12], joint_effort): the three rows plus their noise
-    (one 3 x 6 draw), the angles quantised."""
-    noisy = np.array([data.q[7:13], data.v[6:12], data.joint_effort], dtype=float) \
-        + _joint_sigmas(params) * rng.standard_normal((3, 6))
-    return JointState(quantise(noisy[0], params.joint_resolution_rad), noisy[1], noisy[2])
+    (JOINT_NOISE_DRAWS standard normals, row by row; drawn from `rng` unless `noise` holds them), the angles
+    quantised. Per-joint arithmetic in Python floats."""
+    if noise is None:
+        noise = rng.standard_normal(JOINT_NOISE_DRAWS).tolist()
+    s_q, s_v, s_e = params.joint_noise_sigma_rad, params.joint_rate_noise_sigma_rad_s, params.effort_noise_sigma_n_m
+    angle = [x + s_q * w for x, w in zip(data.q[7:13].tolist(), noise[0:6])]
+    rate = [x + s_v * w for x, w in zip(data.v[6:12].tolist(), noise[6:12])]
+    effort = [x + s_e * w for x, w in zip(np.asarray(data.joint_effort, dtype=float).tolist(), noise[12:18])]
+    return JointState(np.array(_quantise(angle, params.joint_resolution_rad)), np.array(rate), np.array(effort))
 
 
-def read_drives(data: Any, params: EncoderParams, rng: np.random.Generator, true_thrust: bool = True) -> DriveState:
+def read_drives(data: Any, params: EncoderParams, rng: np.random.Generator, true_thrust: bool = True,
+                noise: Sequence[float] | None = None) -> DriveState:
     """Bevel encoders (wrapped to [-pi, pi)), motor speeds, thrusts and roles of the six drive units; the thrust is
-    the plant's true thrust (ground truth) or, with `true_thrust` False, NaN (not measured)."""
-    beta = quantise(np.asarray(data.beta) + params.bevel_noise_sigma_rad * rng.standard_normal(6),
-                    params.bevel_resolution_rad)
-    thrust = np.asarray(data.thrust, dtype=float) if true_thrust else np.full(len(beta), math.nan)
-    return DriveState(wrap_angle(beta), np.asarray(data.motor_speed, dtype=float), thrust,
+    the plant's true thrust (ground truth) or, with `true_thrust` False, NaN (not measured). Uses DRIVE_NOISE_DRAWS
+    standard normals, drawn from `rng` unless `noise` holds them."""
+    if noise is None:
+        noise = rng.standard_normal(DRIVE_NOISE_DRAWS).tolist()
+    sigma = params.bevel_noise_sigma_rad
+    beta = _quantise([b + sigma * w for b, w in zip(np.asarray(data.beta, dtype=float).tolist(), noise, strict=True)],
+                     params.bevel_resolution_rad)
+    thrust = np.asarray(data.thrust, dtype=float) if true_thrust else _NO_THRUST
+    return DriveState(np.array([wrap_angle(b) for b in beta]), np.asarray(data.motor_speed, dtype=float), thrust,
                       tuple(map(int, np.asarray(data.role).tolist())))

@@ -7,22 +7,30 @@ phi = exp(-dt / tau) and sigma_bd^2 = sigma_b^2 tau / 2 (1 - exp(-2 dt / tau)), 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
 import numpy as np
 
+IMU_NOISE_DRAWS = 12  # read_imu: accel bias walk, gyro bias walk, accel white, gyro white (3 each)
+Rotation = Sequence[Sequence[float]]
+"""A 3x3 rotation body FRD -> world NED: `rotation_rows`' tuples of Python floats or `rotation_body_to_ned`'s array."""
+
+
+def rotation_rows(quat_xyzw: Sequence[float]) -> tuple[tuple[float, float, float], ...]:
+    """Rows of the rotation R (body FRD -> world NED) of a unit quaternion stored x, y, z, w (pinocchio order), as
+    Python floats (for per-axis sensor arithmetic without numpy calls)."""
+    x, y, z, w = np.asarray(quat_xyzw, dtype=float).tolist()
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+            (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+            (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)))
+
 
 def rotation_body_to_ned(quat_xyzw: np.ndarray) -> np.ndarray:
     """3x3 rotation R (body FRD -> world NED) of a unit quaternion stored x, y, z, w (pinocchio order)."""
-    x, y, z, w = np.asarray(quat_xyzw, dtype=float).tolist()
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
+    return np.array(rotation_rows(quat_xyzw))
 
 
 @dataclass(frozen=True)
@@ -68,35 +76,54 @@ def _drift_factors(random_walk: float, tau_s: float, dt_s: float) -> tuple[float
     return float(phi), float(sigma_bd)
 
 
-def _drift(bias: np.ndarray, random_walk: float, tau_s: float, dt_s: float, noise: list[float]) -> list[float]:
+def _drift(bias: np.ndarray, phi: float, sigma_bd: float, w: Sequence[float]) -> list[float]:
     """b <- phi b + sigma_bd w per axis (Python floats: the values numpy's elementwise ops give)."""
-    phi, sigma_bd = _drift_factors(random_walk, tau_s, dt_s)
-    return [phi * b + sigma_bd * w for b, w in zip(np.asarray(bias, dtype=float).tolist(), noise, strict=True)]
+    b0, b1, b2 = bias.tolist()
+    return [phi * b0 + sigma_bd * w[0], phi * b1 + sigma_bd * w[1], phi * b2 + sigma_bd * w[2]]
 
 
-def specific_force_frd(data: Any, gravity_m_s2: float, rot: np.ndarray | None = None) -> np.ndarray:
+def _specific_force(accel_body: Sequence[float], gravity_m_s2: float, rot: Rotation) -> list[float]:
+    """f = a - R^T g_ned per axis (Python floats); R^T (0, 0, g) is g times R's last row."""
+    r20, r21, r22 = rot[2]
+    return [accel_body[0] - gravity_m_s2 * r20, accel_body[1] - gravity_m_s2 * r21, accel_body[2] - gravity_m_s2 * r22]
+
+
+def specific_force_frd(data: Any, gravity_m_s2: float, rot: Rotation | None = None) -> np.ndarray:
     """Ideal accelerometer reading f = a - R^T g_ned (m/s^2, FRD) from the plant's `accel_body` and attitude
-    (`rot`: R of the snapshot if the caller has it). R^T (0, 0, g) is g times R's last row."""
+    (`rot`: R of the snapshot if the caller has it)."""
     if rot is None:
-        rot = rotation_body_to_ned(data.q[3:7])
-    return np.asarray(data.accel_body, dtype=float) - gravity_m_s2 * rot[2]
+        rot = rotation_rows(data.q[3:7])
+    return np.array(_specific_force(np.asarray(data.accel_body, dtype=float).tolist(), gravity_m_s2, rot))
 
 
 def read_imu(data: Any, params: ImuParams, state: ImuState, dt_s: float, rng: np.random.Generator,
-             rot: np.ndarray | None = None) -> ImuReading:
+             rot: Rotation | None = None, noise: Sequence[float] | None = None) -> ImuReading:
     """One IMU sample of the plant snapshot `data` (PlantData: q, v, accel_body); advances the biases by dt_s.
-    `rot`: R of the snapshot if the caller has it. Draws 12 random numbers: accel bias walk, gyro bias walk,
-    accel white noise, gyro white noise (3 each, in this order). Per-axis arithmetic in Python floats."""
-    noise = rng.standard_normal(12).tolist()
-    accel_bias = _drift(state.accel_bias, params.accel_bias_random_walk, params.accel_bias_correlation_time_s, dt_s,
-                        noise[0:3])
-    gyro_bias = _drift(state.gyro_bias, params.gyro_bias_random_walk, params.gyro_bias_correlation_time_s, dt_s,
-                       noise[3:6])
+    `rot`: R of the snapshot if the caller has it. Uses 12 standard normals: accel bias walk, gyro bias walk,
+    accel white noise, gyro white noise (3 each, in this order), drawn from `rng` unless `noise` holds them (the
+    next 12 of the same stream, drawn ahead in a block). Per-axis arithmetic in Python floats."""
+    if noise is None:
+        noise = rng.standard_normal(IMU_NOISE_DRAWS).tolist()
+    if rot is None:
+        rot = rotation_rows(data.q[3:7])
+    accel_phi, accel_sigma_bd = _drift_factors(params.accel_bias_random_walk, params.accel_bias_correlation_time_s,
+                                               dt_s)
+    gyro_phi, gyro_sigma_bd = _drift_factors(params.gyro_bias_random_walk, params.gyro_bias_correlation_time_s, dt_s)
+    accel_bias = _drift(state.accel_bias, accel_phi, accel_sigma_bd, noise[0:3])
+    gyro_bias = _drift(state.gyro_bias, gyro_phi, gyro_sigma_bd, noise[3:6])
     state.accel_bias, state.gyro_bias = np.array(accel_bias), np.array(gyro_bias)
-    white = float(1.0 / np.sqrt(dt_s))
+    white = _white_factor(dt_s)
     accel_sigma, gyro_sigma = params.accel_noise_density * white, params.gyro_noise_density * white
-    force = specific_force_frd(data, params.gravity_m_s2, rot).tolist()
-    rates = np.asarray(data.v[3:6], dtype=float).tolist()
-    accel = [f + b + accel_sigma * w for f, b, w in zip(force, accel_bias, noise[6:9], strict=True)]
-    gyro = [r + b + gyro_sigma * w for r, b, w in zip(rates, gyro_bias, noise[9:12], strict=True)]
-    return ImuReading(np.array(accel), np.array(gyro))
+    f0, f1, f2 = _specific_force(data.accel_body.tolist(), params.gravity_m_s2, rot)
+    w0, w1, w2 = data.v[3:6].tolist()
+    (a0, a1, a2), (g0, g1, g2) = accel_bias, gyro_bias
+    return ImuReading(np.array([f0 + a0 + accel_sigma * noise[6], f1 + a1 + accel_sigma * noise[7],
+                                f2 + a2 + accel_sigma * noise[8]]),
+                      np.array([w0 + g0 + gyro_sigma * noise[9], w1 + g1 + gyro_sigma * noise[10],
+                                w2 + g2 + gyro_sigma * noise[11]]))
+
+
+@cache
+def _white_factor(dt_s: float) -> float:
+    """1 / sqrt(dt): white noise of density sigma per sqrt(Hz) sampled at dt has sigma / sqrt(dt)."""
+    return float(1.0 / np.sqrt(dt_s))

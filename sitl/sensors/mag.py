@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from sitl.sensors.imu import rotation_body_to_ned
+from sitl.sensors.imu import Rotation, rotation_rows
 
 
 @dataclass(frozen=True)
@@ -18,9 +19,17 @@ class MagParams:
     noise_sigma_gauss: float = 0.002
 
 
-def read_mag(data: Any, params: MagParams, rng: np.random.Generator, rot: np.ndarray | None = None) -> np.ndarray:
+def read_mag(data: Any, params: MagParams, rng: np.random.Generator, rot: Rotation | None = None,
+             noise: Sequence[float] | None = None) -> np.ndarray:
     """Field in body FRD (gauss): R^T m_ned + noise, R from the plant snapshot's quaternion (x, y, z, w) (`rot`: R if
-    the caller has it)."""
+    the caller has it). Uses 3 standard normals, drawn from `rng` unless `noise` holds them (drawn ahead)."""
     if rot is None:
-        rot = rotation_body_to_ned(data.q[3:7])
-    return rot.T @ np.asarray(params.field_ned_gauss) + params.noise_sigma_gauss * rng.standard_normal(3)
+        rot = rotation_rows(data.q[3:7])
+    if noise is None:
+        noise = rng.standard_normal(3).tolist()
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot
+    m0, m1, m2 = params.field_ned_gauss
+    sigma = params.noise_sigma_gauss
+    return np.array([r00 * m0 + r10 * m1 + r20 * m2 + sigma * noise[0],
+                     r01 * m0 + r11 * m1 + r21 * m2 + sigma * noise[1],
+                     r02 * m0 + r12 * m1 + r22 * m2 + sigma * noise[2]])
