@@ -50,9 +50,16 @@ ESC_PER_MESSAGE = 4  # ESC_STATUS carries 4 ESCs from `index`
 
 def _int(value: float, lo: int, hi: int) -> int:
     """Round to an integer field, clipped to its range; non-finite values become 0 (never raises)."""
-    if not math.isfinite(value):
+    try:
+        n = int(round(value))
+    except (ValueError, OverflowError):  # NaN, infinity
         return 0
-    return int(min(max(round(value), lo), hi))
+    return lo if n < lo else hi if n > hi else n
+
+
+def _uint8s(values: Any) -> list[int]:
+    """`_int(v, 0, 255)` of each value; Python ints already in range (the drive roles) pass as they are."""
+    return [v if type(v) is int and 0 <= v <= 255 else _int(v, 0, 255) for v in values]
 
 
 def _floats(values: Any, n: int) -> list[float]:
@@ -150,7 +157,7 @@ class HilCodec:
             d = frame.drives
             out.append(self._frame(self._drives, t, *_floats(d.bevel_rad, N_UNITS),
                                    *_floats(d.motor_speed_rad_s, N_UNITS), *_floats(d.thrust_n, N_UNITS),
-                                   *[_int(r, 0, 255) for r in d.role]))
+                                   *_uint8s(d.role)))
         if frame.contact is not None:
             c = frame.contact
             out.append(self._frame(self._contact, t, *_floats(c.normal_force_n, N_UNITS), float(c.submerged_fraction),
