@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mav_bridge import hil
+from mav_bridge.hil.encode import _int, _uint8s
 
 
 def sample_frame(t: int = 8000, gps_fix: int = 3) -> hil.SensorFrame:
@@ -189,3 +190,15 @@ def test_fast_parser_hands_bad_bytes_to_pymavlink():
         assert [(m.get_type(), fields(m)) for m in got] == [(m.get_type(), fields(m)) for m in reference]
         kinds = [m.get_type() for m in got]
         assert kinds.count("BAD_DATA") >= 3 and kinds.count("HIL_SENSOR") >= 2
+
+
+def test_integer_fields_round_clip_and_zero_non_finite_values():
+    def reference(value, lo, hi):
+        return 0 if not math.isfinite(value) else int(min(max(round(value), lo), hi))
+
+    values = np.r_[np.random.default_rng(1).normal(0.0, 300.0, 2000), [0.5, 1.5, -0.5, -2.5, 255.5, -32768.5, 1e300,
+                                                                        -1e300, math.inf, -math.inf, math.nan]]
+    for lo, hi in ((0, 255), (-32768, 32767)):
+        assert [_int(v, lo, hi) for v in values.tolist()] == [reference(v, lo, hi) for v in values.tolist()]
+        assert [_int(v, lo, hi) for v in values[-20:]] == [reference(v, lo, hi) for v in values[-20:]]  # numpy floats
+    assert _uint8s((0, 3, 255, 256, -1, 2.6)) == [0, 3, 255, 255, 0, 3]

@@ -11,9 +11,9 @@ import pytest
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin
 from sitl.model import PlantData
-from sitl.sensors import SensorParams, SensorSuite
+from sitl.sensors import NoiseBlock, SensorParams, SensorSuite
 from sitl.sensors.baro import BaroParams, isa_altitude_m, isa_pressure_pa, read_baro, true_pressure_pa
-from sitl.sensors.encoders import EncoderParams, read_drives, read_joints
+from sitl.sensors.encoders import EncoderParams, _quantise, quantise, read_drives, read_joints
 from sitl.sensors.gps import GpsParams, read_gps
 from sitl.sensors.imu import ImuParams, ImuState, read_imu, rotation_body_to_ned
 from sitl.sensors.mag import MagParams, read_mag
@@ -195,3 +195,34 @@ def test_default_suite_sends_no_ground_truth():
     with_truth = _frames(7, 1)[0]
     assert with_truth.odometry is not None and with_truth.contact is not None
     assert np.all(np.isfinite(with_truth.drives.thrust_n))
+
+
+def test_noise_block_is_the_per_step_stream():
+    """The every-step sensors' noise drawn ahead in blocks is the stream per-step draws give (across blocks)."""
+    block, plain = NoiseBlock(np.random.default_rng(9), 12, rows=5), np.random.default_rng(9)
+    for _ in range(12):
+        assert block.next() == plain.standard_normal(12).tolist()
+
+
+def test_encoder_float_quantisation_is_numpys_including_signed_zeros_and_nan():
+    res = EncoderParams().joint_resolution_rad
+    x = np.r_[np.random.default_rng(0).normal(0.0, 2e-3, 4000),
+              np.array([-0.3, 0.3, -0.5, 0.5, 1.5, -1.5, 2.5, -0.0, 0.0]) * res]
+    got, want = np.array(_quantise(x.tolist(), res)), quantise(x, res)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+    with_nan = _quantise([math.nan, 0.7 * res], res)
+    assert math.isnan(with_nan[0]) and with_nan[1] == res
+
+
+def test_readers_take_pre_drawn_noise_as_their_own_draws():
+    data = snapshot(rpy=(0.3, -0.2, 1.0), accel_body=(0.5, -0.1, 0.2), w_body=(0.1, 0.2, -0.3))
+    data.q[7:13], data.beta = [0.1, -0.2, 0.3, 1.0, -1.5, 3.0], np.linspace(-3.0, 3.0, 6)
+    params = SensorParams()
+    for read, n in ((lambda rng, noise=None: read_mag(data, params.mag, rng, noise=noise), 3),
+                    (lambda rng, noise=None: read_joints(data, params.encoders, rng, noise=noise).position_rad, 18),
+                    (lambda rng, noise=None: read_drives(data, params.encoders, rng, noise=noise).bevel_rad, 6),
+                    (lambda rng, noise=None: read_imu(data, params.imu, ImuState(np.full(3, 0.01), np.full(3, 1e-3)),
+                                                      DT, rng, noise=noise).accel_frd, 12)):
+        drawn = read(np.random.default_rng(4))
+        np.testing.assert_array_equal(read(None, np.random.default_rng(4).standard_normal(n).tolist()), drawn)
