@@ -1,8 +1,9 @@
 """Allocator interface: effectiveness matrix + thrust limits + wrench -> thrusts and unallocated wrench.
 
 The allocator never sees geometry (docs/allocation.md): it takes B (6 x n), bounds and tau = [F; M]
-(body FRD, about the CG) and returns an `AllocationResult`. Implementations: `QpAllocator` (qp.py,
-OSQP, the production method) and `PseudoInverseAllocator` (pinv.py, pseudo-inverse + clip baseline).
+(body FRD, about the CG) and returns an `AllocationResult`. Implementations: `QpAllocator` (qp.py, the
+production method: the priority-group QP, solved exactly by a compiled active-set method) and
+`PseudoInverseAllocator` (pinv.py, pseudo-inverse + clip baseline).
 
 Saturation design (docs/allocation.md §3).
 - Fast path: if the minimum-norm exact solution B^+ tau respects the bounds it is the answer (the QP's
@@ -22,17 +23,19 @@ Saturation design (docs/allocation.md §3).
 
 from __future__ import annotations
 
-import functools
 import logging
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from autopilot.allocation._kernels import finish
+
 log = logging.getLogger(__name__)
 
 # priority group per wrench axis [Fx, Fy, Fz, Mx, My, Mz]: 0 = high, 1 = low
 DEFAULT_AXIS_GROUP = (1, 1, 0, 0, 0, 1)
+N_WRENCH = 6  # [Fx, Fy, Fz, Mx, My, Mz]
 
 
 @dataclass(frozen=True)
@@ -83,29 +86,13 @@ class Allocator(Protocol):
                  wrench: np.ndarray) -> AllocationResult: ...
 
 
-# unallocated wrench below this (max over axes, relative to max(1, |tau|_inf)) counts as fully allocated
-UNALLOCATED_TOL = 1e-4
-BOUND_TOL_N = 1e-4
-
-
 def build_result(effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max_n: np.ndarray,
                  wrench: np.ndarray, thrust_n: np.ndarray, status: str, iterations: int = 0,
                  scale: tuple[float, float] = (1.0, 1.0)) -> AllocationResult:
-    """Clip to the bounds, compute the achieved/unallocated wrench and the saturation flags."""
-    f = np.minimum(np.maximum(thrust_n, thrust_min_n), thrust_max_n)  # np.clip without its wrapper
-    achieved = effectiveness @ f
-    unallocated = wrench - achieved
-    failed = (thrust_max_n - thrust_min_n) <= BOUND_TOL_N
-    at_bound = ((f <= thrust_min_n + BOUND_TOL_N) | (f >= thrust_max_n - BOUND_TOL_N)) & ~failed
-    mask = int(at_bound @ _bit_weights(f.size))
-    saturated = bool(np.abs(unallocated).max() > UNALLOCATED_TOL * max(1.0, float(np.abs(wrench).max())))
+    """Clip to the bounds, compute the achieved/unallocated wrench and the saturation flags (`_kernels.finish`)."""
+    f, achieved, unallocated = np.empty(thrust_n.size), np.empty(N_WRENCH), np.empty(N_WRENCH)
+    mask, saturated = finish(effectiveness, thrust_min_n, thrust_max_n, wrench, thrust_n, f, achieved, unallocated)
     return AllocationResult(f, unallocated, mask, saturated, status, iterations, achieved, scale)
-
-
-@functools.cache
-def _bit_weights(n: int) -> np.ndarray:
-    """(n,) 1 << i, the saturation-mask bit of each unit."""
-    return 1 << np.arange(n)
 
 
 def inputs_finite(*arrays: np.ndarray) -> bool:
