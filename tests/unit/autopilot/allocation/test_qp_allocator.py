@@ -1,4 +1,4 @@
-"""QP allocation (OSQP): feasible wrenches reproduced, infeasible ones saturate sensibly, failed units."""
+"""QP allocation (active set): feasible wrenches reproduced, infeasible ones saturate sensibly, failed units, optimality."""
 
 import logging
 
@@ -161,3 +161,69 @@ def test_pseudo_inverse_baseline_agrees_when_feasible_and_clips_otherwise():
     big = PseudoInverseAllocator().allocate(b, lim.min_n, lim.max_n, 3 * tau)
     assert_within_bounds(big, lim)
     assert big.saturated and big.saturation_mask != 0
+
+
+def saturated_cases(seed: int = 3, n: int = 40):
+    """(B, lim, tau) at noisy FLY / SWIM bevels with wrenches around and beyond the units' authority."""
+    rng = np.random.default_rng(seed)
+    drives = DESC.drives
+    cases = []
+    for k in range(n):
+        domain, role = ((Domain.FLY, DriveRole.ROTOR), (Domain.SWIM, DriveRole.THRUSTER))[k % 2]
+        beta = drives.bevel_for_domain(domain) + rng.normal(0.0, 0.05, 6)
+        b = compute_effectiveness(drives, beta, role_moment_constant(drives, role))
+        tau = np.r_[rng.normal(0.0, 20.0, 2), -WEIGHT_N * rng.uniform(0.5, 3.0), rng.normal(0.0, 3.0, 3)]
+        cases.append((b, thrust_limits(drives, role), tau))
+    return cases
+
+
+def qp_gradient(b, tau, thrust, scale, weights):
+    """Gradient of (3.1) with the slack eliminated, in z = [T; alpha] (docs/allocation.md §3, §5)."""
+    reachable = b @ np.linalg.pinv(b, rcond=weights.range_tol) @ tau
+    high, low = weights.group_masks()
+    g = np.column_stack([np.where(high, reachable, 0.0), np.where(low, reachable, 0.0)])
+    s = weights.slack_diagonal()
+    p = np.maximum(np.asarray(weights.reward) * np.einsum("ik,i,ik->k", g, s, g), 1e-9)
+    sigma = b @ thrust - g @ scale
+    return np.r_[weights.effort * thrust + b.T @ (s * sigma), -g.T @ (s * sigma) + p * (np.asarray(scale) - 2.0)]
+
+
+def test_qp_solution_satisfies_the_optimality_conditions():
+    """Saturated cases: the bound multipliers have the right sign and the free gradient vanishes (KKT)."""
+    alloc = QpAllocator()
+    n_qp = 0
+    for b, lim, tau in saturated_cases():
+        res = alloc.allocate(b, lim.min_n, lim.max_n, tau)
+        if res.status == "exact":
+            continue
+        n_qp += 1
+        assert res.status == "solved" and res.iterations >= 1
+        z = np.r_[res.thrust_n, res.scale]
+        grad = qp_gradient(b, tau, res.thrust_n, np.asarray(res.scale), alloc.weights)
+        z_lo, z_hi = np.r_[lim.min_n, 0.0, 0.0], np.r_[lim.max_n, 1.0, 1.0]
+        at_lo, at_hi = z <= z_lo + 1e-12, z >= z_hi - 1e-12
+        tol = 1e-9 * np.abs(grad).max() + 1e-9
+        assert np.all(np.abs(grad[~at_lo & ~at_hi]) < tol)
+        assert np.all(grad[at_lo] > -tol) and np.all(grad[at_hi] < tol)
+    assert n_qp >= 20
+
+
+def test_answer_independent_of_the_warm_start():
+    """The minimiser is unique: after any history, the same inputs give the same thrusts (to rounding)."""
+    cases = saturated_cases(seed=5, n=30)
+    fresh = [QpAllocator().allocate(b, lim.min_n, lim.max_n, tau) for b, lim, tau in cases]
+    warm = QpAllocator()
+    for (b, lim, tau), ref in zip(cases[::-1] + cases, fresh[::-1] + fresh, strict=True):
+        res = warm.allocate(b, lim.min_n, lim.max_n, tau)
+        np.testing.assert_allclose(res.thrust_n, ref.thrust_n, rtol=0.0, atol=1e-9)
+        np.testing.assert_allclose(res.scale, ref.scale, rtol=0.0, atol=1e-9)
+
+
+def test_iteration_limit_keeps_a_feasible_point(caplog):
+    b, lim = setup(Domain.SWIM, DriveRole.THRUSTER)
+    tau = np.array([40.0, -30.0, -3 * WEIGHT_N, 2.0, -1.5, 3.0])
+    with caplog.at_level(logging.WARNING):
+        res = QpAllocator(max_iter=1).allocate(b, lim.min_n, lim.max_n, tau)
+    assert res.status == "max_iter_reached" and "iterations reached" in caplog.text
+    assert_within_bounds(res, lim)
+    assert 0.0 <= res.scale[0] <= 1.0 and 0.0 <= res.scale[1] <= 1.0
