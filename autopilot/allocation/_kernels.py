@@ -31,6 +31,54 @@ REJECTED = -2
 
 
 @numba.njit(cache=True)
+def svd_jacobi(a: np.ndarray, u: np.ndarray, s: np.ndarray, v: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Thin SVD a = u diag(s) v' of a (m, n), m >= n, by one-sided Jacobi rotations (Hestenes; Demmel & Veselic,
+    SIAM J. Matrix Anal. Appl. 13(4), 1992) into u (m, n), s (n,), v (n, n); unsorted, u's columns of zero
+    singular values are zero. A few small loops instead of LAPACK's gesdd: the same singular values to rounding,
+    ~4 µs for 6 x 6 and little code to fetch when the caches are cold (the control loop's case)."""
+    m, n = a.shape
+    u[:, :] = a
+    v[:, :] = 0.0
+    for j in range(n):
+        v[j, j] = 1.0
+    for _sweep in range(60):
+        rotated = False
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(m):
+                    alpha += u[i, p] * u[i, p]
+                    beta += u[i, q] * u[i, q]
+                    gamma += u[i, p] * u[i, q]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                sn = c * t
+                for i in range(m):
+                    up = u[i, p]
+                    u[i, p] = c * up - sn * u[i, q]
+                    u[i, q] = sn * up + c * u[i, q]
+                for i in range(n):
+                    vp = v[i, p]
+                    v[i, p] = c * vp - sn * v[i, q]
+                    v[i, q] = sn * vp + c * v[i, q]
+        if not rotated:
+            break
+    for j in range(n):
+        norm = 0.0
+        for i in range(m):
+            norm += u[i, j] * u[i, j]
+        s[j] = np.sqrt(norm)
+        for i in range(m):
+            u[i, j] = u[i, j] / s[j] if s[j] > 0.0 else 0.0
+
+
+@numba.njit(cache=True)
 def exact_solution(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarray, rel_tol: float,
                    reachable: np.ndarray, f: np.ndarray) -> None:  # pragma: no cover - compiled
     """Reachable part of tau (6,) and the minimum-norm exact thrusts B^+ tau (n,), into `reachable` and `f`.
@@ -39,15 +87,18 @@ def exact_solution(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarra
     singular values below rel_tol * s_max count as zero (a rank-4 B gives the reachable part's solution).
     """
     n = b.shape[1]
+    u = np.empty((6, n))
+    s = np.empty(n)
+    v = np.empty((n, n))
     active = b.copy()
     for j in range(n):
         if hi[j] - lo[j] <= BOUND_TOL_N:
             active[:, j] = 0.0
-    u, s, vt = np.linalg.svd(active, full_matrices=False)
-    cutoff = rel_tol * max(s[0], 1e-300)
+    svd_jacobi(active, u, s, v)
+    cutoff = rel_tol * max(s.max(), 1e-300)
     reachable[:] = 0.0
     f[:] = 0.0
-    for k in range(s.size):
+    for k in range(n):
         if s[k] > cutoff:
             coeff = 0.0
             for i in range(6):
@@ -55,7 +106,7 @@ def exact_solution(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarra
             for i in range(6):
                 reachable[i] += u[i, k] * coeff
             for j in range(n):
-                f[j] += vt[k, j] * (coeff / s[k])
+                f[j] += v[j, k] * (coeff / s[k])
 
 
 @numba.njit(cache=True)

@@ -22,7 +22,8 @@ class PseudoInverseAllocator:
 
     def allocate(self, effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max_n: np.ndarray,
                  wrench: np.ndarray) -> AllocationResult:
-        b, lo, hi, tau = (np.asarray(x, dtype=float) for x in (effectiveness, thrust_min_n, thrust_max_n, wrench))
+        # fresh C-contiguous writable float64 copies: one compiled signature whatever the caller passes
+        b, lo, hi, tau = (np.array(x, dtype=float) for x in (effectiveness, thrust_min_n, thrust_max_n, wrench))
         valid_shapes = b.shape == (N_WRENCH, self.n_units) and lo.shape == hi.shape == (self.n_units,)
         if not valid_shapes or tau.shape != (N_WRENCH,) or not inputs_finite(b, lo, hi, tau):
             return AllocationResult(np.zeros(self.n_units), np.zeros(N_WRENCH), 0, True, "rejected_input")

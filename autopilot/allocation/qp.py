@@ -43,9 +43,10 @@ class QpAllocator:
     def allocate(self, effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max_n: np.ndarray,
                  wrench: np.ndarray) -> AllocationResult:
         """Thrusts (N) that produce `wrench` ([N; N m], FRD about the CG) as well as the bounds allow."""
-        b = np.asarray(effectiveness, dtype=float)
-        lo, hi = np.asarray(thrust_min_n, dtype=float), np.asarray(thrust_max_n, dtype=float)
-        tau = np.asarray(wrench, dtype=float)
+        # fresh C-contiguous writable float64 copies: one compiled signature whatever the caller passes
+        b = np.array(effectiveness, dtype=float)
+        lo, hi = np.array(thrust_min_n, dtype=float), np.array(thrust_max_n, dtype=float)
+        tau = np.array(wrench, dtype=float)
         n = self.n_units
         if b.shape != (N_WRENCH, n) or lo.shape != (n,) or hi.shape != (n,) or tau.shape != (N_WRENCH,):
             return self._rejected(b.shape)

@@ -1,4 +1,4 @@
-"""QP allocation (active set): feasible wrenches reproduced, infeasible ones saturate sensibly, failed units, optimality."""
+"""QP allocation (active set): feasible wrenches reproduced, infeasible ones saturate sensibly, failed units, KKT."""
 
 import logging
 
@@ -227,3 +227,17 @@ def test_iteration_limit_keeps_a_feasible_point(caplog):
     assert res.status == "max_iter_reached" and "iterations reached" in caplog.text
     assert_within_bounds(res, lim)
     assert 0.0 <= res.scale[0] <= 1.0 and 0.0 <= res.scale[1] <= 1.0
+
+
+def test_views_and_read_only_inputs_accepted():
+    """Transposed / strided / read-only arrays give the same answer as plain ones."""
+    b, lim = setup(Domain.FLY, DriveRole.ROTOR)
+    tau = np.array([0.5, 0.0, -2.0 * WEIGHT_N, 0.2, 0.0, 0.1])
+    ref = QpAllocator().allocate(b, lim.min_n, lim.max_n, tau)
+    b_view = np.asfortranarray(b)
+    tau_view = np.repeat(tau, 2)[::2]
+    lo = lim.min_n.copy()
+    lo.flags.writeable = False
+    res = QpAllocator().allocate(b_view, lo, lim.max_n, tau_view)
+    np.testing.assert_array_equal(res.thrust_n, ref.thrust_n)
+    assert res.status == ref.status == "solved"
