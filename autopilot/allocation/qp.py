@@ -12,6 +12,7 @@ call's working set. A failed unit is excluded by the caller's bounds (0..0) and 
 
 from __future__ import annotations
 
+import functools
 import logging
 
 import numpy as np
@@ -22,6 +23,16 @@ from autopilot.allocation.allocator import N_WRENCH, AllocationResult, Allocatio
 log = logging.getLogger(__name__)
 
 N_GROUPS = 2
+
+
+@functools.cache
+def _load_kernel(n_units: int) -> None:
+    """Load (or, with a cold cache, compile) the kernel now, once per process, not in the first control step: one
+    saturated call on a dummy problem (unit B, bounds 0..1, a wrench of 2 N per axis)."""
+    n = n_units
+    allocate_qp(np.eye(N_WRENCH, n), np.zeros(n), np.ones(n), np.full(N_WRENCH, 2.0), 1e-6, np.ones(N_WRENCH),
+                np.ones(N_WRENCH), np.ones(N_GROUPS), 1e-8, 100, False, np.zeros(n + N_GROUPS), np.zeros(n + N_GROUPS),
+                np.empty(n), np.empty(N_WRENCH), np.empty(N_WRENCH))
 
 
 class QpAllocator:
@@ -39,6 +50,7 @@ class QpAllocator:
         self._state = np.zeros(n_units + N_GROUPS)
         self._warm = False  # the previous call solved the QP (else start from the clipped exact solution)
         self._last: AllocationResult | None = None
+        _load_kernel(n_units)
 
     def allocate(self, effectiveness: np.ndarray, thrust_min_n: np.ndarray, thrust_max_n: np.ndarray,
                  wrench: np.ndarray) -> AllocationResult:
