@@ -159,11 +159,12 @@ def allocate_qp(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarray, 
     reachable = np.empty(6)
     f = np.empty(n)
     exact_solution(b, lo, hi, tau, rel_tol, reachable, f)
-    code = EXACT
+    within = True  # the exact solution respects the bounds: it is the answer (the fast path)
     for j in range(n):
         if f[j] < lo[j] - FAST_PATH_TOL_N or f[j] > hi[j] + FAST_PATH_TOL_N:
-            code = MAX_ITER_REACHED
-    if code != EXACT:
+            within = False
+    code = EXACT
+    if not within:
         if not warm:
             for j in range(n):
                 z[j] = f[j]

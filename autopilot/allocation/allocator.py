@@ -68,7 +68,8 @@ class AllocationResult:
 
     `saturation_mask` bit i is set when unit i sits at one of its bounds (failed units excluded);
     `saturated` is True when the unallocated wrench is non-negligible (for anti-windup upstream).
-    `status` is the solver status ("solved", ...) or "rejected_input" when the inputs were not finite.
+    `status`: "exact" (B^+ tau within the bounds), "solved" (the QP), "max_iter_reached", "pinv" (the baseline) or
+    "rejected_input" when the inputs were not finite or min > max; `iterations`: the QP's active-set steps.
     """
 
     thrust_n: np.ndarray
