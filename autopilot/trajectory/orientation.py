@@ -11,13 +11,15 @@ the convention of pinocchio's LOCAL_WORLD_ALIGNED twist that the IK tracks (docs
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from autopilot.trajectory.spline import SplineTrajectory, TrajectorySample
+from autopilot.trajectory.spline import SplineTrajectory
 
 
 @dataclass(frozen=True)
@@ -45,9 +47,12 @@ class YawTrajectory:
         self._spline = SplineTrajectory(times_s, np.unwrap(np.asarray(yaw_rad, dtype=float)))
 
     def sample(self, t_s: float) -> AttitudeSample:
-        s: TrajectorySample = self._spline.sample(t_s)
-        return AttitudeSample(yaw_matrix(float(s.position[0])), np.array([0.0, 0.0, s.velocity[0]]),
-                              np.array([0.0, 0.0, s.acceleration[0]]))
+        return AttitudeSample(*self.sample_arrays(t_s))
+
+    def sample_arrays(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`sample` as a tuple (R, omega, omega_dot), without the `AttitudeSample`."""
+        p, v, a = self._spline.sample_arrays(t_s)
+        return yaw_matrix(float(p[0])), np.array([0.0, 0.0, v[0]]), np.array([0.0, 0.0, a[0]])
 
 
 def smooth_step(u: float) -> tuple[float, float, float]:
@@ -66,24 +71,34 @@ class SlerpTrajectory:
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(rots))):
             raise ValueError("waypoint times and rotations must be finite")
         self.times_s = t
+        self._times: list[float] = t.tolist()
         self._rots = Rotation.from_matrix(rots).as_matrix()  # re-orthonormalised
-        # rotation vector theta * k of each segment, in the segment's start frame (shortest arc)
-        self._steps = np.array([Rotation.from_matrix(a.T @ b).as_rotvec() for a, b in zip(self._rots, self._rots[1:])])
+        # rotation vector theta * k of each segment, in the segment's start frame (shortest arc), and in the world
+        # frame; None for a segment without rotation (a held attitude: R = R_i, omega = omega_dot = 0)
+        steps = [Rotation.from_matrix(a.T @ b).as_rotvec() for a, b in zip(self._rots, self._rots[1:])]
+        self._steps = [(k, r @ k) if k.any() else None for r, k in zip(self._rots, steps)]
 
     def sample(self, t_s: float) -> AttitudeSample:
-        if not np.isfinite(t_s):
+        return AttitudeSample(*self.sample_arrays(t_s))
+
+    def sample_arrays(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`sample` as a tuple (R, omega, omega_dot), without the `AttitudeSample`."""
+        if not math.isfinite(t_s):
             raise ValueError(f"time must be finite, got {t_s}")
-        zero = np.zeros(3)
-        if t_s <= self.times_s[0]:
-            return AttitudeSample(self._rots[0].copy(), zero, zero.copy())
-        if t_s >= self.times_s[-1]:
-            return AttitudeSample(self._rots[-1].copy(), zero, zero.copy())
-        i = int(np.searchsorted(self.times_s, t_s, side="right") - 1)
-        duration = self.times_s[i + 1] - self.times_s[i]
-        s, ds, dds = smooth_step((t_s - self.times_s[i]) / duration)
-        step_world = self._rots[i] @ self._steps[i]  # theta k in the world frame
-        rotation = self._rots[i] @ pin.exp3(s * self._steps[i])  # Rodrigues (scipy's Rotation: ~20x the cost)
-        return AttitudeSample(rotation, step_world * ds / duration, step_world * dds / duration**2)
+        times = self._times
+        if t_s <= times[0]:
+            return self._rots[0].copy(), np.zeros(3), np.zeros(3)
+        if t_s >= times[-1]:
+            return self._rots[-1].copy(), np.zeros(3), np.zeros(3)
+        i = bisect_right(times, t_s) - 1
+        step = self._steps[i]
+        if step is None:
+            return self._rots[i].copy(), np.zeros(3), np.zeros(3)
+        step_local, step_world = step  # theta k in the segment's start frame and in the world frame
+        duration = times[i + 1] - times[i]
+        s, ds, dds = smooth_step((t_s - times[i]) / duration)
+        rotation = self._rots[i] @ pin.exp3(s * step_local)  # Rodrigues (scipy's Rotation: ~20x the cost)
+        return rotation, step_world * ds / duration, step_world * dds / duration**2
 
 
 @dataclass(frozen=True)
@@ -111,7 +126,4 @@ class PoseTrajectory:
         self.attitude = attitude
 
     def sample(self, t_s: float) -> PoseSample:
-        p = self.position.sample(t_s)
-        r = self.attitude.sample(t_s)
-        return PoseSample(p.position, p.velocity, p.acceleration, r.rotation, r.angular_velocity,
-                          r.angular_acceleration)
+        return PoseSample(*self.position.sample_arrays(t_s), *self.attitude.sample_arrays(t_s))

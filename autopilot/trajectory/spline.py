@@ -11,6 +11,8 @@ Two shapes:
 
 from __future__ import annotations
 
+import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Literal
 
@@ -44,16 +46,19 @@ class SplineTrajectory:
         if np.any(np.diff(t) <= 0.0):
             raise ValueError("waypoint times must be strictly increasing")
         if shape == "clamped":
-            self._p: PPoly = CubicSpline(t, y, bc_type="clamped", axis=0)
+            pos: PPoly = CubicSpline(t, y, bc_type="clamped", axis=0)
         elif shape == "stop":
-            self._p = CubicHermiteSpline(t, y, np.zeros_like(y), axis=0)
+            pos = CubicHermiteSpline(t, y, np.zeros_like(y), axis=0)
         else:
             raise ValueError(f"unknown spline shape {shape!r}")
-        self._v = self._p.derivative(1)
-        self._a = self._p.derivative(2)
-        # (4, pieces, 3 d) coefficients of p, v, a side by side (v, a padded with zero high orders): one evaluation
-        pad = [np.concatenate((np.zeros((k,) + poly.c.shape[1:]), poly.c)) for k, poly in ((1, self._v), (2, self._a))]
-        self._coef = np.concatenate((self._p.c, *pad), axis=-1)
+        # per piece, the coefficients of p, v, a side by side (v, a padded with zero high orders) as Python floats,
+        # highest order first: one evaluation of all 3 d values in plain floats (see `_cubic_piece`)
+        pad = [np.concatenate((np.zeros((k,) + poly.c.shape[1:]), poly.c))
+               for k, poly in ((1, pos.derivative(1)), (2, pos.derivative(2)))]
+        coef = np.concatenate((pos.c, *pad), axis=-1)  # (4, pieces, 3 d)
+        self._pieces: list[tuple[list[float], ...]] = [tuple(coef[k, i].tolist() for k in range(coef.shape[0]))
+                                                       for i in range(coef.shape[1])]
+        self._times: list[float] = t.tolist()
         self.times_s = t
         self.points = y
 
@@ -67,26 +72,27 @@ class SplineTrajectory:
 
     def sample(self, t_s: float) -> TrajectorySample:
         """(p, v, a) at time t_s; held at the end points outside [start_s, end_s]."""
-        if not np.isfinite(t_s):
+        return TrajectorySample(*self.sample_arrays(t_s))
+
+    def sample_arrays(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`sample` as a tuple (p, v, a), without the `TrajectorySample`."""
+        if not math.isfinite(t_s):
             raise ValueError(f"time must be finite, got {t_s}")
-        if t_s < self.start_s or t_s > self.end_s:
-            end = self.points[0] if t_s < self.start_s else self.points[-1]
+        times = self._times
+        if t_s < times[0] or t_s > times[-1]:
+            end = self.points[0] if t_s < times[0] else self.points[-1]
             zero = np.zeros_like(end)
-            return TrajectorySample(end.copy(), zero, zero.copy())
-        i = min(int(self.times_s.searchsorted(t_s, side="right")) - 1, self.times_s.size - 2)
-        pva = _cubic_piece(self._coef, i, t_s - self.times_s[i])
+            return end.copy(), zero, zero.copy()
+        i = min(bisect_right(times, t_s) - 1, len(times) - 2)
+        pva = np.array(_cubic_piece(self._pieces[i], t_s - times[i]))
         d = self.points.shape[1]
-        return TrajectorySample(pva[:d], pva[d:2 * d], pva[2 * d:])
+        return pva[:d], pva[d:2 * d], pva[2 * d:]
 
 
-def _cubic_piece(c: np.ndarray, i: int, u: float) -> np.ndarray:
-    """PPoly value of piece i at u = t - x_i: sum_k c[k, i] u^(K-1-k) in scipy's order (ascending powers, u^k by
-    repeated products), so it equals `PPoly.__call__` to the bit (zero-padded orders add +0) without its ~15 µs of
-    call overhead."""
-    k = c.shape[0]
-    res = c[k - 1, i] + 0.0  # a new array, as scipy: 0 + c u^0
-    z = 1.0
-    for kp in range(1, k):
-        z *= u
-        res = res + c[k - 1 - kp, i] * z
-    return res
+def _cubic_piece(c: tuple[list[float], ...], u: float) -> list[float]:
+    """PPoly value of one cubic piece at u = t - x_i from its coefficients c[k] (u^(3-k)), in scipy's order
+    (c3 + 0 + c2 u + c1 u^2 + c0 u^3 with u^k by repeated products), so it equals `PPoly.__call__` to the bit
+    (zero-padded orders add +0) without its ~15 µs of call overhead."""
+    z2 = u * u
+    z3 = z2 * u
+    return [c3 + 0.0 + c2 * u + c1 * z2 + c0 * z3 for c0, c1, c2, c3 in zip(*c)]
