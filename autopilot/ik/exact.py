@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from autopilot.ik.wpi import N_VEHICLE, IkData, IkModel, solve_small
+from autopilot.ik._kernels import newton_arm_step
+from autopilot.ik.wpi import N_ARM, N_VEHICLE, IkData, IkModel
 
 log = logging.getLogger(__name__)
 
@@ -41,21 +42,18 @@ def ee_error(ik: IkModel, ikd: IkData, q: np.ndarray, target: pin.SE3) -> tuple[
 def solve_arm_exact(ik: IkModel, ikd: IkData, q_stage1: np.ndarray, target: pin.SE3, *, tol: float = 1e-12,
                     max_iter: int = 20, max_step_rad: float = 0.5) -> ExactResult:
     """Exact arm joints for the frozen vehicle pose of `q_stage1` so that the end effector is at `target`."""
-    q = np.asarray(q_stage1, dtype=float).copy()
+    q = np.array(q_stage1, dtype=float)
+    model, data, frame = ik.model, ikd.data, ik.ee_frame
     err, e = ee_error(ik, ikd, q, target)
     norm = math.sqrt(e.dot(e))
+    dq = np.empty(N_ARM)
     it = 0
     while norm >= tol and it < max_iter:
-        jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL)
-        j_err = pin.Jlog6(err.inverse()) @ jac[:, N_VEHICLE:]
-        try:
-            dq = solve_small(j_err, e)
-        except np.linalg.LinAlgError:
-            dq = np.linalg.lstsq(j_err, e, rcond=1e-9)[0]
-        step = np.abs(dq).max()
-        if step > max_step_rad:  # keep Newton near the stage-1 branch
-            dq *= max_step_rad / step
-        q[7:] += dq
+        jac = pin.computeFrameJacobian(model, data, q, frame, pin.ReferenceFrame.LOCAL)
+        jlog = pin.Jlog6(err.inverse())
+        if not newton_arm_step(jlog, jac, e, max_step_rad, q, dq, False):
+            dq[:] = np.linalg.lstsq(jlog @ jac[:, N_VEHICLE:], e, rcond=1e-9)[0]
+            newton_arm_step(jlog, jac, e, max_step_rad, q, dq, True)
         err, e = ee_error(ik, ikd, q, target)
         norm = math.sqrt(e.dot(e))
         it += 1

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv
 
+from autopilot.ik._kernels import limit_gradient_into, wpi_zeta
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import EE_FRAME, build_model
 
@@ -48,6 +48,11 @@ class IkModel:
         span = self.q_max - self.q_min
         return self.q_min + 1e-6 * span, self.q_max - 1e-6 * span, span**2
 
+    @functools.cached_property
+    def vehicle_weights_inv(self) -> np.ndarray:
+        """W_v^-1 (6,)."""
+        return 1.0 / self.vehicle_weights
+
 
 def build_ik_model(desc: VehicleDescription, dt_s: float, *,
                    vehicle_weights: tuple[float, ...] = DEFAULT_VEHICLE_WEIGHTS, damping: float = 1e-6,
@@ -72,15 +77,6 @@ class IkData:
     zeta_prev: np.ndarray = field(default_factory=lambda: np.zeros(N_VEHICLE + N_ARM))
 
 
-def solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x of a x = b for a small square a by LAPACK dgesv, as np.linalg.solve without its ~3 µs of per-call set-up;
-    raises np.linalg.LinAlgError when a is singular."""
-    _, _, x, info = dgesv(a, b)
-    if info != 0:
-        raise np.linalg.LinAlgError("singular matrix" if info > 0 else f"dgesv argument {-info} invalid")
-    return x
-
-
 def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
     q = np.asarray(q0, dtype=float).copy()
     q[3:7] /= np.linalg.norm(q[3:7])
@@ -89,17 +85,9 @@ def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
 
 def limit_gradient(ik: IkModel, q_arm: np.ndarray) -> np.ndarray:
     """dH/dq of the Chan-Dubey performance criterion (docs/ik.md §3), q clamped just inside the limits."""
-    lower, upper, span2 = ik.limit_clamp
-    q = np.minimum(np.maximum(q_arm, lower), upper)
-    return span2 * (2 * q - ik.q_max - ik.q_min) / (4 * (ik.q_max - q) ** 2 * (q - ik.q_min) ** 2)
-
-
-def joint_limit_weights(ik: IkModel, ikd: IkData, q_arm: np.ndarray) -> np.ndarray:
-    """w_i = 1 + |dH/dq_i| while |dH/dq_i| grows (moving toward a limit), else 1; updates grad_prev."""
-    g = np.abs(limit_gradient(ik, q_arm))
-    w = np.where(g - ikd.grad_prev >= 0.0, 1.0 + g, 1.0)
-    ikd.grad_prev = g
-    return w
+    out = np.empty(N_ARM)
+    limit_gradient_into(np.asarray(q_arm, dtype=float), ik.q_min, ik.q_max, *ik.limit_clamp, out)
+    return out
 
 
 def ee_pose_error(ik: IkModel, ikd: IkData, target: pin.SE3) -> np.ndarray:
@@ -121,13 +109,13 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
     if target is not None and ik.clik_gain > 0.0:
         pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
         v = v + ik.clik_gain * ee_pose_error(ik, ikd, target)
-    w_arm = joint_limit_weights(ik, ikd, q[7:])
-    w_inv = np.concatenate((1.0 / ik.vehicle_weights if vehicle_free else np.zeros(N_VEHICLE), 1.0 / w_arm))
-    jw = jac * w_inv
-    gram = jw @ jac.T
-    gram.flat[::7] += ik.damping  # + lambda I
-    zeta = jw.T @ solve_small(gram, v)
-    if vehicle_free and ik.posture_gain > 0.0:
-        z = np.concatenate((np.zeros(N_VEHICLE), ik.posture_gain * (ik.posture_rad - q[7:])))
-        zeta += z - jw.T @ solve_small(gram, jac @ z)
+    zeta = np.empty(N_VEHICLE + N_ARM)
+    w_vehicle_inv = ik.vehicle_weights_inv if vehicle_free else _LOCKED
+    posture_gain = ik.posture_gain if vehicle_free else 0.0
+    if not wpi_zeta(jac, v, q[7:], ikd.grad_prev, w_vehicle_inv, ik.damping, posture_gain, ik.posture_rad, ik.q_min,
+                    ik.q_max, *ik.limit_clamp, zeta):
+        raise np.linalg.LinAlgError("singular matrix")
     return zeta
+
+
+_LOCKED = np.zeros(N_VEHICLE)  # W_v^-1 of a locked vehicle
