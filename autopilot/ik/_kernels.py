@@ -57,31 +57,36 @@ def _lu_solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray, x: np.ndarray) -> 
         x[i] = s / lu[i, i]
 
 
+# rows of the `limits` array (IkModel.kernel_limits): joint limits, the criterion's clamp, span^2, posture (rad)
+Q_MIN, Q_MAX, LOWER, UPPER, SPAN2, POSTURE = range(6)
+
+
 @numba.njit(cache=True)
-def limit_gradient_into(q_arm: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, lower: np.ndarray,
-                        upper: np.ndarray, span2: np.ndarray, out: np.ndarray) -> None:
-    """dH/dq of the Chan-Dubey criterion (docs/ik.md (3.2)) into out, q clamped to [lower, upper] (rad)."""
+def limit_gradient_into(q_arm: np.ndarray, limits: np.ndarray, out: np.ndarray) -> None:
+    """dH/dq of the Chan-Dubey criterion (docs/ik.md (3.2)) into out, q clamped to [LOWER, UPPER] (rad)."""
     for i in range(q_arm.size):
-        q = min(max(q_arm[i], lower[i]), upper[i])
-        out[i] = span2[i] * (2 * q - q_max[i] - q_min[i]) / (4 * (q_max[i] - q) ** 2 * (q - q_min[i]) ** 2)
+        q_min, q_max = limits[Q_MIN, i], limits[Q_MAX, i]
+        q = min(max(q_arm[i], limits[LOWER, i]), limits[UPPER, i])
+        out[i] = limits[SPAN2, i] * (2 * q - q_max - q_min) / (4 * (q_max - q) ** 2 * (q - q_min) ** 2)
 
 
 @numba.njit(cache=True)
-def wpi_zeta(jac: np.ndarray, v: np.ndarray, q_arm: np.ndarray, grad_prev: np.ndarray, w_vehicle_inv: np.ndarray,
-             damping: float, posture_gain: float, posture: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
-             lower: np.ndarray, upper: np.ndarray, span2: np.ndarray, zeta: np.ndarray) -> bool:
-    """Stage 1 (docs/ik.md (2.1), (3.3)): zeta (12) = J_W^# v with the joint-limit weights, plus the null-space
-    posture term (I - J_W^# J) z, z = [0; k (posture - q)], when posture_gain k > 0; updates grad_prev (6) to
-    |dH/dq|. `w_vehicle_inv`: W_v^-1 (6; zeros lock the vehicle). False (zeta untouched) when J W^-1 J' + lambda I
-    is singular."""
+def wpi_zeta(jac: np.ndarray, v: np.ndarray, q: np.ndarray, grad_prev: np.ndarray, w_vehicle_inv: np.ndarray,
+             limits: np.ndarray, damping: float, posture_gain: float, zeta: np.ndarray) -> bool:
+    """Stage 1 (docs/ik.md (2.1), (3.3)) at configuration q (13; the arm joints last): zeta (12) = J_W^# v with the
+    joint-limit weights, plus the null-space posture term (I - J_W^# J) z, z = [0; k (posture - q)], when
+    posture_gain k > 0; updates grad_prev (6) to |dH/dq|. `w_vehicle_inv`: W_v^-1 (6; zeros lock the vehicle);
+    `limits`: IkModel.kernel_limits. False (zeta untouched) when J W^-1 J' + lambda I is singular."""
     m, nv = jac.shape
-    n_vehicle = nv - q_arm.size
-    g = np.empty(q_arm.size)
-    limit_gradient_into(q_arm, q_min, q_max, lower, upper, span2, g)
+    n_arm = grad_prev.size
+    n_vehicle = nv - n_arm
+    q_arm = q[q.size - n_arm:]
+    g = np.empty(n_arm)
+    limit_gradient_into(q_arm, limits, g)
     w_inv = np.empty(nv)
     for j in range(n_vehicle):
         w_inv[j] = w_vehicle_inv[j]
-    for i in range(q_arm.size):
+    for i in range(n_arm):
         gi = abs(g[i])
         w_inv[n_vehicle + i] = 1.0 / (1.0 + gi if gi - grad_prev[i] >= 0.0 else 1.0)
         grad_prev[i] = gi
@@ -104,8 +109,8 @@ def wpi_zeta(jac: np.ndarray, v: np.ndarray, q_arm: np.ndarray, grad_prev: np.nd
     _lu_solve(gram, piv, v, y)
     z = np.zeros(nv)
     if posture_gain > 0.0:  # zeta += z - J_W^# (J z)
-        for i in range(q_arm.size):
-            z[n_vehicle + i] = posture_gain * (posture[i] - q_arm[i])
+        for i in range(n_arm):
+            z[n_vehicle + i] = posture_gain * (limits[POSTURE, i] - q_arm[i])
         jz = np.empty(m)
         for r in range(m):
             s = 0.0

@@ -57,7 +57,8 @@ def solve_arm_exact(ik: IkModel, ikd: IkData, q_stage1: np.ndarray, target: pin.
         err, e = ee_error(ik, ikd, q, target)
         norm = math.sqrt(e.dot(e))
         it += 1
-    within = bool((q[7:] >= ik.q_min).all() and (q[7:] <= ik.q_max).all())
+    lower, upper = ik.limit_lists
+    within = all(lo <= x <= hi for x, lo, hi in zip(q[7:].tolist(), lower, upper))
     converged = norm < tol
     if not converged:
         log.warning("exact IK stage did not converge: |log6| = %.3e after %d iterations", norm, it)

@@ -12,6 +12,7 @@ zeta_dot_d(t_k) = (zeta_d(t_k) - zeta_d(t_k-1)) / dt (zero before the first step
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -72,8 +73,13 @@ class IkSolver:
         self.method = method
         self.data: IkData = make_ik_data(ik, q0)
         self._qp = QpIk(ik) if method.startswith("qp") else None
+        self._exact = method.endswith("+exact")
+        # stage 1 reads the target pose only for its CLIK term
+        self._clik = (self._qp.clik_gain if self._qp is not None else ik.clik_gain) > 0.0
 
-    def stage1_velocity(self, q: np.ndarray, twist: np.ndarray, vehicle_free: bool, target: pin.SE3) -> np.ndarray:
+    def stage1_velocity(self, q: np.ndarray, twist: np.ndarray, vehicle_free: bool,
+                        target: pin.SE3 | None) -> np.ndarray:
+        """Stage 1's zeta (12); `target` (the pose at t_k) is needed only with a CLIK gain."""
         if self._qp is not None:
             return self._qp.velocity(self.data, q, twist, vehicle_free=vehicle_free, target=target)
         return wpi_velocity(self.ik, self.data, q, twist, vehicle_free=vehicle_free, target=target)
@@ -96,14 +102,16 @@ class IkSolver:
         ik, ikd = self.ik, self.data
         q_k = ikd.q
         twist = target_now.twist()
-        if not (np.isfinite(twist).all() and np.isfinite(target_next.position).all()
-                and np.isfinite(target_next.rotation).all()):
+        # one finiteness test of all inputs (a NaN or inf makes the sum non-finite)
+        if not math.isfinite(sum(twist.tolist()) + sum(target_next.position.tolist())
+                             + sum(target_next.rotation.ravel().tolist())):
             log.warning("IK target not finite; holding xi_d")
             return IkOutput(q_k.copy(), np.zeros(ik.model.nv), np.zeros(ik.model.nv), 0, False)
-        zeta1 = self.stage1_velocity(q_k, twist, vehicle_free, target_se3(target_now))
+        now = target_se3(target_now) if self._clik else None
+        zeta1 = self.stage1_velocity(q_k, twist, vehicle_free, now)
         q_next = pin.integrate(ik.model, q_k, zeta1 * ik.dt_s)
         iterations, exact_used = 0, False
-        if self.method.endswith("+exact"):
+        if self._exact:
             exact = solve_arm_exact(ik, ikd, q_next, target_se3(target_next))
             iterations = exact.iterations
             if exact.converged and exact.within_limits and self.rates_allowed(q_k, exact.q):
@@ -111,4 +119,4 @@ class IkSolver:
         zeta = pin.difference(ik.model, q_k, q_next) / ik.dt_s
         zeta_dot = (zeta - ikd.zeta_prev) / ik.dt_s
         ikd.q, ikd.zeta_prev = q_next, zeta
-        return IkOutput(q_k.copy(), zeta, zeta_dot, iterations, exact_used)
+        return IkOutput(q_k, zeta, zeta_dot, iterations, exact_used)

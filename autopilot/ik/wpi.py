@@ -49,6 +49,17 @@ class IkModel:
         return self.q_min + 1e-6 * span, self.q_max - 1e-6 * span, span**2
 
     @functools.cached_property
+    def limit_lists(self) -> tuple[list[float], list[float]]:
+        """(q_min, q_max) as Python floats (rad), for per-step limit checks."""
+        return self.q_min.tolist(), self.q_max.tolist()
+
+    @functools.cached_property
+    def kernel_limits(self) -> np.ndarray:
+        """(6, 6) rows q_min, q_max, the criterion's clamp (lower, upper), span^2 and the posture, as the kernels
+        read them (autopilot/ik/_kernels.py: Q_MIN ... POSTURE)."""
+        return np.vstack((self.q_min, self.q_max, *self.limit_clamp, self.posture_rad))
+
+    @functools.cached_property
     def vehicle_weights_inv(self) -> np.ndarray:
         """W_v^-1 (6,)."""
         return 1.0 / self.vehicle_weights
@@ -86,7 +97,7 @@ def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
 def limit_gradient(ik: IkModel, q_arm: np.ndarray) -> np.ndarray:
     """dH/dq of the Chan-Dubey performance criterion (docs/ik.md §3), q clamped just inside the limits."""
     out = np.empty(N_ARM)
-    limit_gradient_into(np.asarray(q_arm, dtype=float), ik.q_min, ik.q_max, *ik.limit_clamp, out)
+    limit_gradient_into(np.asarray(q_arm, dtype=float), ik.kernel_limits, out)
     return out
 
 
@@ -112,8 +123,7 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
     zeta = np.empty(N_VEHICLE + N_ARM)
     w_vehicle_inv = ik.vehicle_weights_inv if vehicle_free else _LOCKED
     posture_gain = ik.posture_gain if vehicle_free else 0.0
-    if not wpi_zeta(jac, v, q[7:], ikd.grad_prev, w_vehicle_inv, ik.damping, posture_gain, ik.posture_rad, ik.q_min,
-                    ik.q_max, *ik.limit_clamp, zeta):
+    if not wpi_zeta(jac, v, q, ikd.grad_prev, w_vehicle_inv, ik.kernel_limits, ik.damping, posture_gain, zeta):
         raise np.linalg.LinAlgError("singular matrix")
     return zeta
 
