@@ -56,6 +56,7 @@ class Commander:
         self.last_transition_state = TransitionState.IDLE
         self.transition_settings = transition_settings or TransitionSettings()
         self.q_stow = np.array(desc.arm.stow_rad)
+        self._bevel_targets: dict[Domain, np.ndarray] = {}  # bevel angles (rad, read-only) per domain, built on use
         self._estimate: VehicleEstimate | None = None
 
     # --- actions -------------------------------------------------------------------------------------
@@ -111,12 +112,21 @@ class Commander:
         log.info("domain transition %s -> %s started", self.domain.name, target.name)
         return guard
 
+    def bevel_target(self, domain: Domain) -> np.ndarray:
+        """The bevel angles (rad, read-only) of `domain` (`DrivesDescription.bevel_for_domain`), built once."""
+        bevel = self._bevel_targets.get(domain)
+        if bevel is None:
+            bevel = self.desc.drives.bevel_for_domain(domain)
+            bevel.flags.writeable = False
+            self._bevel_targets[domain] = bevel
+        return bevel
+
     # --- per step --------------------------------------------------------------------------------------
     def step(self, est: VehicleEstimate) -> tuple[StackOutput, Reference | None]:
         """Advance transitions and tasks, then run the control stack; returns the output and reference."""
         self._estimate = est
         t = est.t
-        bevel_target = self.desc.drives.bevel_for_domain(self.domain)
+        bevel_target = self.bevel_target(self.domain)
         if self.transition is not None:
             state = self.transition.update(t, est.bevel_rad)
             if state != TransitionState.IN_PROGRESS:
@@ -129,7 +139,7 @@ class Commander:
                 self.transition = None
                 self.stack.reset()
                 self.hold_here()
-                bevel_target = self.desc.drives.bevel_for_domain(self.domain)
+                bevel_target = self.bevel_target(self.domain)
         if self.task is None:
             self.hold_here()
         reference = self.task.reference(t)

@@ -10,11 +10,13 @@ allocator; the controller only asks for a wrench). During a domain transition th
 from __future__ import annotations
 
 import logging
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from autopilot.allocation.effectiveness import (
+    ThrustLimits,
     compute_effectiveness,
     motor_command_from_thrust,
     role_moment_constant,
@@ -37,6 +39,7 @@ from autopilot.vehicle.geometry import unit_axes_frd
 log = logging.getLogger(__name__)
 
 CONTROLLERS = ("smc", "pid")
+EFFECTIVENESS_CACHE_SIZE = 64  # B(beta) kept for the last measured bevel sets (the encoders are quantised)
 
 
 def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
@@ -80,6 +83,8 @@ class ControlStack:
         self._nominal = {m: build_nominal_model(desc, m) for m in ("air", "water", "land")}
         self.allocator = QpAllocator()
         self._saturated = False
+        self._effectiveness: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
+        self._limits: dict[tuple[str, bytes], ThrustLimits] = {}
         self.rebuild(gains)
 
     def rebuild(self, gains: ControllerGains) -> None:
@@ -115,13 +120,40 @@ class ControlStack:
             ctrl = ControlOutput(np.concatenate((reference.force_body_n, ctrl.wrench_body[3:])), ctrl.joint_torque)
         role = "rotor" if domain == Domain.FLY else "thruster"
         drives = self.desc.drives
-        b = compute_effectiveness(drives, estimate.bevel_rad, role_moment_constant(drives, role))
-        limits = thrust_limits(drives, role, self.failed)
+        b = self.effectiveness(role, estimate.bevel_rad)
+        limits = self.thrust_limits(role)
         result = self.allocator.allocate(b, limits.min_n, limits.max_n, ctrl.wrench_body)
         self._saturated = result.saturated
         motor = motor_command_from_thrust(drives, role, result.thrust_n)
         return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
                            result.unallocated, result.saturated)
+
+    def effectiveness(self, role: str, bevel_rad: np.ndarray) -> np.ndarray:
+        """B (6, 6, read-only) of `role` at the measured bevels (rad), as `compute_effectiveness` gives it; kept for
+        the last EFFECTIVENESS_CACHE_SIZE bevel sets (quantised encoders repeat them)."""
+        cache = self._effectiveness
+        key = (role, np.asarray(bevel_rad, dtype=float).tobytes())
+        b = cache.get(key)
+        if b is None:
+            drives = self.desc.drives
+            b = compute_effectiveness(drives, bevel_rad, role_moment_constant(drives, role))
+            b.flags.writeable = False
+            cache[key] = b
+            if len(cache) > EFFECTIVENESS_CACHE_SIZE:
+                cache.popitem(last=False)
+        else:
+            cache.move_to_end(key)
+        return b
+
+    def thrust_limits(self, role: str) -> ThrustLimits:
+        """`thrust_limits` of `role` with the failed units (read-only arrays), kept per role and failure set."""
+        key = (role, self.failed.tobytes())
+        limits = self._limits.get(key)
+        if limits is None:
+            limits = thrust_limits(self.desc.drives, role, self.failed)
+            limits.min_n.flags.writeable = limits.max_n.flags.writeable = False
+            self._limits[key] = limits
+        return limits
 
     def _wheels(self, ctrl: ControlOutput, bevel: np.ndarray) -> StackOutput:
         drives = self.desc.drives
