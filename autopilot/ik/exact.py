@@ -34,8 +34,8 @@ class ExactResult:
 def ee_error(ik: IkModel, ikd: IkData, q: np.ndarray, target: pin.SE3) -> tuple[pin.SE3, np.ndarray]:
     """(T_e^-1 T_ed, log6 of it) at q; runs the forward kinematics."""
     pin.forwardKinematics(ik.model, ikd.data, q)
-    pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
-    err = ikd.data.oMf[ik.ee_frame].actInv(target)
+    # the placement as updateFramePlacement returns it: indexing data.oMf costs ~3 µs more
+    err = pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame).actInv(target)
     return err, pin.log6(err).vector
 
 

@@ -66,7 +66,6 @@ class QpIk:
         jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         v = np.asarray(twist, dtype=float)
         if target is not None and self.clik_gain > 0.0:
-            pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
             v = v + self.clik_gain * ee_pose_error(ik, ikd, target)
         hess = jac.T @ jac + self.mu * np.diag(self._w)
         lo, hi = self.bounds(q[7:], vehicle_free)
