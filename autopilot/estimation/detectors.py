@@ -28,9 +28,10 @@ _THRUST_ROLES = (DriveRole.ROTOR, DriveRole.THRUSTER)
 _TIME_EPS_S = 1e-6  # hold times are met to 1 us (sensor stamps are whole microseconds)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class DetectorInput:
-    """What both detectors read at one estimator step (vehicle time t_s in s).
+    """What both detectors read at one estimator step (vehicle time t_s in s); built every step, so a slotted
+    plain dataclass (a frozen one costs ~3 µs more to build), treated as read-only.
 
     vel_ned_m_s: EKF velocity (NED, m/s); specific_force_frd: bias-corrected accelerometer (FRD, m/s^2);
     rates_frd: bias-corrected gyro (FRD, rad/s); pressure_pa: raw absolute pressure at the body origin;
