@@ -122,7 +122,8 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
     zeta = np.empty(N_VEHICLE + N_ARM)
     w_vehicle_inv = ik.vehicle_weights_inv if vehicle_free else _LOCKED
     posture_gain = ik.posture_gain if vehicle_free else 0.0
-    if not wpi_zeta(jac, v, q, ikd.grad_prev, w_vehicle_inv, ik.kernel_limits, ik.damping, posture_gain, zeta):
+    if not wpi_zeta(jac, v, np.asarray(q, dtype=float), ikd.grad_prev, w_vehicle_inv, ik.kernel_limits, ik.damping,
+                    posture_gain, zeta):
         raise np.linalg.LinAlgError("singular matrix")
     return zeta
 
