@@ -3,6 +3,10 @@
 pinocchio gives the Jacobians, frame placements and SE(3) logarithms; these kernels do what follows from
 them in one call each, so that a step costs a few kernel calls instead of ~40 numpy calls on 6- and 12-element
 arrays. The 6x6 systems are solved by LU with partial pivoting (as LAPACK's dgesv, rounding aside).
+
+The entry points carry explicit signatures (any array layout: pinocchio's matrices are Fortran-ordered), so they
+are compiled, or loaded from numba's cache, when this module is imported: at the autopilot's start, not at the
+first IK step in the middle of a mission.
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ def _lu_solve(lu: np.ndarray, piv: np.ndarray, b: np.ndarray, x: np.ndarray) -> 
 Q_MIN, Q_MAX, LOWER, UPPER, SPAN2, POSTURE = range(6)
 
 
-@numba.njit(cache=True)
+@numba.njit("void(float64[:], float64[:, :], float64[:])", cache=True)
 def limit_gradient_into(q_arm: np.ndarray, limits: np.ndarray, out: np.ndarray) -> None:
     """dH/dq of the Chan-Dubey criterion (docs/ik.md (3.2)) into out, q clamped to [LOWER, UPPER] (rad)."""
     for i in range(q_arm.size):
@@ -70,7 +74,8 @@ def limit_gradient_into(q_arm: np.ndarray, limits: np.ndarray, out: np.ndarray) 
         out[i] = limits[SPAN2, i] * (2 * q - q_max - q_min) / (4 * (q_max - q) ** 2 * (q - q_min) ** 2)
 
 
-@numba.njit(cache=True)
+@numba.njit("boolean(float64[:, :], float64[:], float64[:], float64[:], float64[:], float64[:, :], float64, float64,"
+            " float64[:])", cache=True)
 def wpi_zeta(jac: np.ndarray, v: np.ndarray, q: np.ndarray, grad_prev: np.ndarray, w_vehicle_inv: np.ndarray,
              limits: np.ndarray, damping: float, posture_gain: float, zeta: np.ndarray) -> bool:
     """Stage 1 (docs/ik.md (2.1), (3.3)) at configuration q (13; the arm joints last): zeta (12) = J_W^# v with the
@@ -128,7 +133,8 @@ def wpi_zeta(jac: np.ndarray, v: np.ndarray, q: np.ndarray, grad_prev: np.ndarra
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit("boolean(float64[:, :], float64[:, :], float64[:], float64, float64[:], float64[:], boolean)",
+            cache=True)
 def newton_arm_step(jlog: np.ndarray, jac: np.ndarray, e: np.ndarray, max_step_rad: float, q: np.ndarray,
                     dq: np.ndarray, solved: bool) -> bool:
     """One Newton step of stage 2 (docs/ik.md (4.1)): dq = (Jlog6 J_arm)^-1 e unless `solved` (dq given), scaled
