@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv
 
+from autopilot.ik._kernels import limit_gradient_into, wpi_zeta
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import EE_FRAME, build_model
 
@@ -48,6 +48,22 @@ class IkModel:
         span = self.q_max - self.q_min
         return self.q_min + 1e-6 * span, self.q_max - 1e-6 * span, span**2
 
+    @functools.cached_property
+    def limit_lists(self) -> tuple[list[float], list[float]]:
+        """(q_min, q_max) as Python floats (rad), for per-step limit checks."""
+        return self.q_min.tolist(), self.q_max.tolist()
+
+    @functools.cached_property
+    def kernel_limits(self) -> np.ndarray:
+        """(6, 6) rows q_min, q_max, the criterion's clamp (lower, upper), span^2 and the posture, as the kernels
+        read them (autopilot/ik/_kernels.py: Q_MIN ... POSTURE)."""
+        return np.vstack((self.q_min, self.q_max, *self.limit_clamp, self.posture_rad))
+
+    @functools.cached_property
+    def vehicle_weights_inv(self) -> np.ndarray:
+        """W_v^-1 (6,)."""
+        return 1.0 / self.vehicle_weights
+
 
 def build_ik_model(desc: VehicleDescription, dt_s: float, *,
                    vehicle_weights: tuple[float, ...] = DEFAULT_VEHICLE_WEIGHTS, damping: float = 1e-6,
@@ -72,15 +88,6 @@ class IkData:
     zeta_prev: np.ndarray = field(default_factory=lambda: np.zeros(N_VEHICLE + N_ARM))
 
 
-def solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x of a x = b for a small square a by LAPACK dgesv, as np.linalg.solve without its ~3 µs of per-call set-up;
-    raises np.linalg.LinAlgError when a is singular."""
-    _, _, x, info = dgesv(a, b)
-    if info != 0:
-        raise np.linalg.LinAlgError("singular matrix" if info > 0 else f"dgesv argument {-info} invalid")
-    return x
-
-
 def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
     q = np.asarray(q0, dtype=float).copy()
     q[3:7] /= np.linalg.norm(q[3:7])
@@ -89,22 +96,14 @@ def make_ik_data(ik: IkModel, q0: np.ndarray) -> IkData:
 
 def limit_gradient(ik: IkModel, q_arm: np.ndarray) -> np.ndarray:
     """dH/dq of the Chan-Dubey performance criterion (docs/ik.md §3), q clamped just inside the limits."""
-    lower, upper, span2 = ik.limit_clamp
-    q = np.minimum(np.maximum(q_arm, lower), upper)
-    return span2 * (2 * q - ik.q_max - ik.q_min) / (4 * (ik.q_max - q) ** 2 * (q - ik.q_min) ** 2)
-
-
-def joint_limit_weights(ik: IkModel, ikd: IkData, q_arm: np.ndarray) -> np.ndarray:
-    """w_i = 1 + |dH/dq_i| while |dH/dq_i| grows (moving toward a limit), else 1; updates grad_prev."""
-    g = np.abs(limit_gradient(ik, q_arm))
-    w = np.where(g - ikd.grad_prev >= 0.0, 1.0 + g, 1.0)
-    ikd.grad_prev = g
-    return w
+    out = np.empty(N_ARM)
+    limit_gradient_into(np.asarray(q_arm, dtype=float), ik.kernel_limits, out)
+    return out
 
 
 def ee_pose_error(ik: IkModel, ikd: IkData, target: pin.SE3) -> np.ndarray:
-    """[p_d - p; log3(R_d R')] in world axes (uses the frame placement of the last kinematics call)."""
-    current = ikd.data.oMf[ik.ee_frame]
+    """[p_d - p; log3(R_d R')] in world axes (updates the frame placement from the last kinematics call)."""
+    current = pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)  # indexing data.oMf costs ~3 µs more
     return np.concatenate((target.translation - current.translation, pin.log3(target.rotation @ current.rotation.T)))
 
 
@@ -119,15 +118,14 @@ def wpi_velocity(ik: IkModel, ikd: IkData, q: np.ndarray, twist: np.ndarray, *, 
     jac = pin.computeFrameJacobian(ik.model, ikd.data, q, ik.ee_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
     v = np.asarray(twist, dtype=float)
     if target is not None and ik.clik_gain > 0.0:
-        pin.updateFramePlacement(ik.model, ikd.data, ik.ee_frame)
         v = v + ik.clik_gain * ee_pose_error(ik, ikd, target)
-    w_arm = joint_limit_weights(ik, ikd, q[7:])
-    w_inv = np.concatenate((1.0 / ik.vehicle_weights if vehicle_free else np.zeros(N_VEHICLE), 1.0 / w_arm))
-    jw = jac * w_inv
-    gram = jw @ jac.T
-    gram.flat[::7] += ik.damping  # + lambda I
-    zeta = jw.T @ solve_small(gram, v)
-    if vehicle_free and ik.posture_gain > 0.0:
-        z = np.concatenate((np.zeros(N_VEHICLE), ik.posture_gain * (ik.posture_rad - q[7:])))
-        zeta += z - jw.T @ solve_small(gram, jac @ z)
+    zeta = np.empty(N_VEHICLE + N_ARM)
+    w_vehicle_inv = ik.vehicle_weights_inv if vehicle_free else _LOCKED
+    posture_gain = ik.posture_gain if vehicle_free else 0.0
+    if not wpi_zeta(jac, v, np.asarray(q, dtype=float), ikd.grad_prev, w_vehicle_inv, ik.kernel_limits, ik.damping,
+                    posture_gain, zeta):
+        raise np.linalg.LinAlgError("singular matrix")
     return zeta
+
+
+_LOCKED = np.zeros(N_VEHICLE)  # W_v^-1 of a locked vehicle
