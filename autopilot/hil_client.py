@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import logging
 import socket
+import struct
+import sys
 import time
 from collections.abc import Callable
 
@@ -21,6 +23,22 @@ from mav_bridge.hil import ActuatorControls, HilCodec, JointTorqueCommand, Senso
 log = logging.getLogger(__name__)
 
 _RECV_BYTES = 65536
+_IO_TIMEOUT_S = 0.5  # a blocked receive returns to check `stop()`; a send blocked this long drops the link
+
+
+def set_io_timeouts(sock: socket.socket, seconds: float) -> None:
+    """Make `sock` blocking with kernel receive and send timeouts (SO_RCVTIMEO / SO_SNDTIMEO) of `seconds`.
+
+    Python's own `settimeout` polls the socket before every recv and send (two extra system calls per lockstep
+    step); with kernel timeouts a call that times out fails with EAGAIN (`BlockingIOError`) instead of
+    `TimeoutError`."""
+    if sys.platform == "win32":  # pragma: no cover - a DWORD of milliseconds there
+        value = struct.pack("L", int(seconds * 1e3))
+    else:  # struct timeval
+        value = struct.pack("ll", int(seconds), int(seconds % 1.0 * 1e6))
+    sock.settimeout(None)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, value)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, value)
 
 StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """frame -> (motor (6) in [-1, 1], bevel command (6) rad, joint torque (6) N m)."""
@@ -52,7 +70,7 @@ class HilClient:
                 time.sleep(self.reconnect_s)
                 continue
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            sock.settimeout(0.5)
+            set_io_timeouts(sock, _IO_TIMEOUT_S)
             self._sock = sock
             self._assembler = SensorFrameAssembler()
             mav = self.codec.mavlink
@@ -77,7 +95,7 @@ class HilClient:
                 return
             try:
                 n = self._sock.recv_into(self._rx)
-            except TimeoutError:
+            except (TimeoutError, BlockingIOError):  # nothing within the timeout: check `stop()` again
                 continue
             except OSError as exc:
                 self._drop(str(exc))
