@@ -7,21 +7,28 @@ Each `Link` remembers the peers (sysid, compid) heard on it. No service logic he
 
 from __future__ import annotations
 
+import functools
 import logging
+import operator
 import select
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from pymavlink import mavutil
 
 from autopilot.gcs.tlog import TlogWriter
 from mav_bridge import dialect
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
+from mav_bridge.hil.wire import MessageType, crc16, frame
 from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse_url
 
 log = logging.getLogger(__name__)
 
 MAX_MESSAGES_PER_POLL = 200  # per link and step: bounded work even under a flood
+# A step's frames on one link leave in datagrams of at most this size (several MAVLink frames in one UDP datagram
+# are legal; under a 1500-byte Ethernet MTU and the 2048-byte receive buffers of MAVSDK and QGroundControl)
+MAX_DATAGRAM_BYTES = 1400
 mavlink = dialect.load()
 OUR_COMPONENTS = (mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_COMP_ID_ALL)  # MAVProxy addresses component 0
 
@@ -67,10 +74,54 @@ def with_sequence(frame: bytes, seq: int, crc_extra: int) -> bytes:
     after the start byte, then the message's CRC extra) recomputed."""
     buf = bytearray(frame)
     buf[4 if buf[0] == mavlink.PROTOCOL_MARKER_V2 else 2] = seq
-    crc = mavlink.x25crc(buf[1:-2])
-    crc.accumulate(bytes((crc_extra,)))
-    buf[-2:] = crc.crc.to_bytes(2, "little")
+    buf[-2:] = crc16(bytes((crc_extra,)), crc16(memoryview(buf)[1:-2])).to_bytes(2, "little")
     return bytes(buf)
+
+
+class _Packer:
+    """One message class's MAVLink 2 framing from a message object's attributes, without pymavlink's `pack`.
+
+    The payload is the class's own struct (`wire.MessageType`) over its fields in wire order, arrays expanded and
+    char arrays as their raw bytes (pymavlink's `_<name>_raw`), exactly as the generated `pack` passes them; the
+    frame is then `wire.frame`'s, byte-identical to pymavlink's unsigned MAVLink 2 `pack`."""
+
+    __slots__ = ("kind", "values", "arrays")
+
+    def __init__(self, cls: Any) -> None:
+        self.kind = MessageType(cls)
+        types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+        names, self.arrays = [], []  # arrays: (index in `names`, length) of the non-char array fields
+        for i, (name, length) in enumerate(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)):
+            char = types[name] == "char" and length > 0
+            names.append(f"_{name}_raw" if char else name)
+            if length > 0 and not char:
+                self.arrays.append((i, length))
+        self.values = operator.attrgetter(*names) if len(names) > 1 else (lambda m, g=operator.attrgetter(*names):
+                                                                            (g(m),))
+
+    def pack(self, msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
+        """The frame of `msg` with sequence number `seq` from (`src_system`, `src_component`)."""
+        values = self.values(msg)
+        if self.arrays:
+            flat, start = [], 0
+            for index, length in self.arrays:
+                flat += values[start:index]
+                flat += values[index][:length]  # pymavlink packs the first `length` elements
+                start = index + 1
+            flat += values[start:]
+            values = flat
+        kind = self.kind
+        return frame(kind, kind.struct.pack(*values), seq, src_system, src_component)
+
+
+@functools.cache
+def _packer(cls: type) -> _Packer:
+    return _Packer(cls)
+
+
+def pack_frame(msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
+    """`msg` (a message object of the dialect) as the unsigned MAVLink 2 frame pymavlink's `pack` would build."""
+    return _packer(type(msg)).pack(msg, seq, src_system, src_component)
 
 
 class Link:
@@ -87,21 +138,27 @@ class Link:
         self.peers: set[tuple[int, int]] = set()
         self.tlog = tlog
         self._reset_length = mavlink.HEADER_LEN_V1 + 2  # the parser's initial expected length
+        self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `flush`), else None
+        self._batch_bytes = 0
 
     def send(self, msg, frame: bytes | None = None) -> bytes | None:
         """Send `msg`; returns the frame sent (None if the send failed).
 
         `frame`: `msg` as already packed for another link of the same dispatcher (same system and component
         ids): then only its sequence number and checksum are redone for this link, the payload is not packed
-        again. The bytes are those `mav.send` would write."""
+        again. The bytes are those `mav.send` would write; between `hold` and `flush` they join one datagram."""
         mav = self.conn.mav
         try:
-            if frame is None or mav.signing.sign_outgoing or mav.send_callback is not None:
+            if mav.signing.sign_outgoing or mav.send_callback is not None:
+                self.flush()  # pymavlink writes at once: what is held goes first
                 mav.send(msg)
-                sent = msg.get_msgbuf()
+                sent = bytes(msg.get_msgbuf())
             else:
-                sent = with_sequence(frame, mav.seq, msg.crc_extra)
-                self.conn.write(sent)
+                if frame is None:
+                    sent = pack_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+                else:
+                    sent = with_sequence(frame, mav.seq, msg.crc_extra)
+                self._write(sent)
                 mav.seq = (mav.seq + 1) % 256  # the bookkeeping of pymavlink's MAVLink.send
                 mav.total_packets_sent += 1
                 mav.total_bytes_sent += len(sent)
@@ -111,6 +168,35 @@ class Link:
         if self.tlog is not None:
             self.tlog.write(sent)
         return sent
+
+    def _write(self, data: bytes) -> None:
+        if self._batch is None:
+            self.conn.write(data)
+            return
+        if self._batch_bytes + len(data) > MAX_DATAGRAM_BYTES:
+            self.flush()
+        self._batch.append(data)
+        self._batch_bytes += len(data)
+
+    def hold(self) -> None:
+        """From now on, collect the frames sent into datagrams of at most MAX_DATAGRAM_BYTES until `flush`."""
+        if self._batch is None:
+            self._batch, self._batch_bytes = [], 0
+
+    def flush(self) -> None:
+        """Send the frames held as one datagram (if any); sending stays held (after `hold`) or immediate."""
+        batch = self._batch
+        if batch:
+            self._batch, self._batch_bytes = [], 0
+            try:
+                self.conn.write(batch[0] if len(batch) == 1 else b"".join(batch))
+            except Exception as e:  # a failing socket must not stop the loop
+                log.warning("link %s: send of %d frames failed: %s", self.name, len(batch), e)
+
+    def release(self) -> None:
+        """`flush`, then send at once again."""
+        self.flush()
+        self._batch = None
 
     def receive(self) -> list:
         """Messages of the datagrams pending on the socket, parsed one datagram at a time.
@@ -193,6 +279,16 @@ class Dispatcher:
                         log.exception("link %s: handler for %s failed", link.name, msg.get_type())
         return count
 
+    def hold(self) -> None:
+        """Collect what every link sends into one datagram per link (`Link.hold`) until `release`."""
+        for link in self.links:
+            link.hold()
+
+    def release(self) -> None:
+        """Send what the links hold (one datagram each, `Link.flush`) and send at once again."""
+        for link in self.links:
+            link.release()
+
     def broadcast(self, msg) -> None:
         """Send `msg` on every link, packed once (`Link.send` with the first link's frame)."""
         frame = None
@@ -201,6 +297,7 @@ class Dispatcher:
 
     def close(self) -> None:
         for link in self.links:
+            link.release()
             link.close()
         if self.tlog is not None:
             self.tlog.close()

@@ -130,7 +130,15 @@ class GcsServer:
             self.dispatcher.broadcast(mavlink.MAVLink_statustext_message(severity, chunk, self._statustext_id, seq))
 
     def step(self, snap: VehicleSnapshot) -> None:
-        """One control step: receive, advance, failsafes, send."""
+        """One control step: receive, advance, failsafes, send; what a step sends leaves at its end, one datagram
+        per link (`Dispatcher.hold`)."""
+        self.dispatcher.hold()
+        try:
+            self._step(snap)
+        finally:
+            self.dispatcher.release()
+
+    def _step(self, snap: VehicleSnapshot) -> None:
         self._snap, self._wall_s = snap, self._wall()
         domain_changed = self._domain is not None and snap.domain != self._domain
         if domain_changed:

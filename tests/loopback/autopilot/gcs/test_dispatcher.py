@@ -1,7 +1,8 @@
-"""Dispatcher: udpin links (the GCS talks first) and handler routing over real UDP sockets."""
+"""Dispatcher: udpin links (the GCS talks first), handler routing and held datagrams over real UDP sockets."""
 
 from __future__ import annotations
 
+import socket
 import time
 
 from pymavlink import mavutil
@@ -52,3 +53,41 @@ def test_handler_exception_does_not_stop_dispatch():
     finally:
         disp.close()
         gcs.close()
+
+
+def test_held_frames_leave_in_datagrams_of_at_most_max_datagram_bytes():
+    """Between `hold` and `release` a link's frames join datagrams (each under MAX_DATAGRAM_BYTES, frames whole)
+    that pymavlink parses into the same messages, in order; after `release` each send is its own datagram."""
+    from autopilot.gcs.dispatcher import MAX_DATAGRAM_BYTES, mavlink
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.2)
+    dispatcher = Dispatcher([LinkSpec("gcs", f"udpout://127.0.0.1:{rx.getsockname()[1]}")])
+    try:
+        def datagrams():
+            out = []
+            try:
+                while True:
+                    out.append(rx.recv(65536))
+            except TimeoutError:
+                return out
+
+        dispatcher.hold()
+        link = dispatcher.links[0]
+        sent = [link.send(mavlink.MAVLink_statustext_message(6, f"message {k}".encode(), 0, 0)) for k in range(3)]
+        assert datagrams() == []  # held
+        sent += [link.send(mavlink.MAVLink_statustext_message(6, f"message {k}".encode(), 0, 0))
+                 for k in range(3, 100)]
+        dispatcher.release()
+        got = datagrams()
+        assert 1 < len(got) < 100 and all(len(d) <= MAX_DATAGRAM_BYTES for d in got)
+        assert b"".join(got) == b"".join(sent)
+        parser = mavlink.MAVLink(None)
+        texts = [m.text for d in got for m in parser.parse_buffer(d)]
+        assert texts == [f"message {k}" for k in range(100)]
+        link.send(mavlink.MAVLink_statustext_message(6, b"at once", 0, 0))
+        assert [m.text for m in parser.parse_buffer(datagrams()[0])] == ["at once"]
+    finally:
+        dispatcher.close()
+        rx.close()
