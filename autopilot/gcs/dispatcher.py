@@ -155,7 +155,7 @@ class Link:
                 sent = bytes(msg.get_msgbuf())
             else:
                 if frame is None:
-                    sent = pack_frame(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+                    sent = _packer(type(msg)).pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
                 else:
                     sent = with_sequence(frame, mav.seq, msg.crc_extra)
                 self._write(sent)
@@ -195,7 +195,8 @@ class Link:
 
     def release(self) -> None:
         """`flush`, then send at once again."""
-        self.flush()
+        if self._batch:
+            self.flush()
         self._batch = None
 
     def receive(self) -> list:

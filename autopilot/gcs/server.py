@@ -209,18 +209,17 @@ class GcsServer:
         self._last_home = snap.home
 
     def _send_due(self, snap: VehicleSnapshot) -> None:
+        """HEARTBEAT and the streams due on each link; a message object sent on several links is packed once (the
+        other links redo its sequence number and checksum: `Link.send` with the first link's frame)."""
         hb, broadcast, hb_links = self.heartbeat.due(snap, self._wall_s, bool(self.failsafe.active))
         cache: dict[int, list] = {}
-        frames: dict[int, bytes] = {}  # id(message) -> its frame as sent on the first link: packed once
+        frames: dict[int, bytes] = {}  # id(message) -> its frame as sent on the first link
         for link in self.dispatcher.links:
+            due = self.streams.due(link.name, snap, cache)
             if hb is not None and (broadcast or link.name in hb_links):
-                _send_shared(link, hb, frames)
-            for msg in self.streams.due(link.name, snap, cache):
-                _send_shared(link, msg, frames)
-
-
-def _send_shared(link: Link, msg, frames: dict[int, bytes]) -> None:
-    """`link.send(msg)` reusing the frame another link sent for the same message object in this step."""
-    frame = link.send(msg, frames.get(id(msg)))
-    if frame is not None:
-        frames.setdefault(id(msg), frame)
+                due.insert(0, hb)
+            for msg in due:
+                key = id(msg)
+                frame = link.send(msg, frames.get(key))
+                if frame is not None and key not in frames:
+                    frames[key] = frame

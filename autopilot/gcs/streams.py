@@ -182,11 +182,6 @@ class StreamService:
             return []
         return out if isinstance(out, list) else [out]
 
-    def _emit(self, msgid: int, snap: VehicleSnapshot, cache: dict[int, list], out: list) -> None:
-        if msgid not in cache:
-            cache[msgid] = self.build(msgid, snap) or []
-        out.extend(cache[msgid])
-
     def _health_key(self, snap: VehicleSnapshot) -> tuple:
         """`health_key(snap)`, once per snapshot; an unchanged key is the previous step's object (an identity
         test then suffices per link)."""
@@ -216,7 +211,10 @@ class StreamService:
                 t = nxt[msgid]  # due: t - period <= now (lo_max) and t - tol <= now (the heap)
                 nxt[msgid] = t = now + period if now - t > period else t + period
                 schedule.push(i, t, period)
-                self._emit(msgid, snap, cache, out)
+                built = cache.get(msgid)
+                if built is None:
+                    built = cache[msgid] = self.build(msgid, snap) or []
+                out += built
             return out
         for msgid, period in schedule.entries:
             t = nxt.get(msgid)
@@ -224,6 +222,9 @@ class StreamService:
                 continue  # not due yet (a jump back in time falls through and restarts the schedule)
             late = t is None or now - t > period or now < t - period
             nxt[msgid] = now + period if late else t + period
-            self._emit(msgid, snap, cache, out)
+            built = cache.get(msgid)
+            if built is None:
+                built = cache[msgid] = self.build(msgid, snap) or []
+            out += built
         schedule.rebuild(nxt)
         return out
