@@ -55,18 +55,9 @@ def joint_torque_from_msg(msg: Any) -> JointTorqueCommand:
 
 
 def _imu_from_msg(msg: Any) -> ImuBaro:
-    accel, gyro, mag = np.array(((msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
-                                 (msg.xmag, msg.ymag, msg.zmag)), dtype=float)  # one array, three row views
-    return ImuBaro(accel, gyro, mag, msg.abs_pressure * 100.0, msg.pressure_alt, msg.temperature)
-
-
-def _joints_from_msg(msg: Any) -> JointState:
-    return JointState(*np.array((msg.position, msg.velocity, msg.effort), dtype=float))
-
-
-def _drives_from_msg(msg: Any) -> DriveState:
-    bevel, speed, thrust = np.array((msg.bevel_angle, msg.motor_speed, msg.thrust), dtype=float)
-    return DriveState(bevel, speed, thrust, tuple(msg.role))
+    return ImuBaro(np.array([msg.xacc, msg.yacc, msg.zacc]), np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
+                   np.array([msg.xmag, msg.ymag, msg.zmag]), msg.abs_pressure * 100.0, msg.pressure_alt,
+                   msg.temperature)
 
 
 def _gps_from_msg(msg: Any) -> GpsFix:
@@ -168,8 +159,10 @@ class SensorFrameAssembler:
         "HIL_STATE_QUATERNION": ("truth", _truth_from_msg),
         "ODOMETRY": ("odometry", _odometry_from_msg),
         "BATTERY_STATUS": ("battery", _battery_from_msg),
-        "AVVMS_JOINT_STATE": ("joints", _joints_from_msg),
-        "AVVMS_DRIVE_STATE": ("drives", _drives_from_msg),
+        "AVVMS_JOINT_STATE": ("joints", lambda m: JointState(np.array(m.position), np.array(m.velocity),
+                                                             np.array(m.effort))),
+        "AVVMS_DRIVE_STATE": ("drives", lambda m: DriveState(np.array(m.bevel_angle), np.array(m.motor_speed),
+                                                             np.array(m.thrust), tuple(m.role))),
         "AVVMS_CONTACT_STATE": ("contact", lambda m: ContactState(np.array(m.normal_force), int(m.contact_mask),
                                                                   float(m.submerged_fraction))),
         "VISION_POSITION_DELTA": ("dvl_delta", _dvl_delta_from_msg),
