@@ -40,6 +40,7 @@ def set_io_timeouts(sock: socket.socket, seconds: float) -> None:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, value)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, value)
 
+
 StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """frame -> (motor (6) in [-1, 1], bevel command (6) rad, joint torque (6) N m)."""
 

@@ -204,27 +204,27 @@ class StreamService:
                 schedule.valid = False
             self._health[link] = key
         now = snap.time_s
-        out: list = []
+        due: list[int] = []
         if schedule.valid and now >= schedule.lo_max:
             for i in schedule.pop_due(now):
                 msgid, period = schedule.entries[i]
                 t = nxt[msgid]  # due: t - period <= now (lo_max) and t - tol <= now (the heap)
                 nxt[msgid] = t = now + period if now - t > period else t + period
                 schedule.push(i, t, period)
-                built = cache.get(msgid)
-                if built is None:
-                    built = cache[msgid] = self.build(msgid, snap) or []
-                out += built
-            return out
-        for msgid, period in schedule.entries:
-            t = nxt.get(msgid)
-            if t is not None and t - period <= now < t - TIME_TOLERANCE_S:
-                continue  # not due yet (a jump back in time falls through and restarts the schedule)
-            late = t is None or now - t > period or now < t - period
-            nxt[msgid] = now + period if late else t + period
+                due.append(msgid)
+        else:
+            for msgid, period in schedule.entries:
+                t = nxt.get(msgid)
+                if t is not None and t - period <= now < t - TIME_TOLERANCE_S:
+                    continue  # not due yet (a jump back in time falls through and restarts the schedule)
+                late = t is None or now - t > period or now < t - period
+                nxt[msgid] = now + period if late else t + period
+                due.append(msgid)
+            schedule.rebuild(nxt)
+        out: list = []
+        for msgid in due:
             built = cache.get(msgid)
             if built is None:
                 built = cache[msgid] = self.build(msgid, snap) or []
             out += built
-        schedule.rebuild(nxt)
         return out
