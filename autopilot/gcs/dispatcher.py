@@ -11,6 +11,7 @@ import functools
 import logging
 import operator
 import select
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -138,30 +139,42 @@ class Link:
         self.peers: set[tuple[int, int]] = set()
         self.tlog = tlog
         self._reset_length = mavlink.HEADER_LEN_V1 + 2  # the parser's initial expected length
-        self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `flush`), else None
+        self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `release`), else None
         self._batch_bytes = 0
+        # one sender at a time: sequence number, frame and datagram in the same order (a GCS counts gaps as loss),
+        # also when a thread other than the stepping one sends during a held step
+        self._lock = threading.Lock()
 
     def send(self, msg, frame: bytes | None = None) -> bytes | None:
         """Send `msg`; returns the frame sent (None if the send failed).
 
         `frame`: `msg` as already packed for another link of the same dispatcher (same system and component
         ids): then only its sequence number and checksum are redone for this link, the payload is not packed
-        again. The bytes are those `mav.send` would write; between `hold` and `flush` they join one datagram."""
+        again. The bytes are those `mav.send` would write; between `hold` and `release` they join datagrams."""
         mav = self.conn.mav
         try:
-            if mav.signing.sign_outgoing or mav.send_callback is not None:
-                self.flush()  # pymavlink writes at once: what is held goes first
-                mav.send(msg)
-                sent = bytes(msg.get_msgbuf())
-            else:
-                if frame is None:
-                    sent = _packer(type(msg)).pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+            with self._lock:
+                if mav.signing.sign_outgoing or mav.send_callback is not None:
+                    self._flush()  # pymavlink writes at once: what is held goes first
+                    mav.send(msg)
+                    sent = bytes(msg.get_msgbuf())
                 else:
-                    sent = with_sequence(frame, mav.seq, msg.crc_extra)
-                self._write(sent)
-                mav.seq = (mav.seq + 1) % 256  # the bookkeeping of pymavlink's MAVLink.send
-                mav.total_packets_sent += 1
-                mav.total_bytes_sent += len(sent)
+                    if frame is None:
+                        sent = _packer(type(msg)).pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
+                    else:
+                        sent = with_sequence(frame, mav.seq, msg.crc_extra)
+                    batch = self._batch
+                    if batch is None:
+                        self.conn.write(sent)
+                    else:
+                        if self._batch_bytes + len(sent) > MAX_DATAGRAM_BYTES:
+                            self._flush()
+                            batch = self._batch
+                        batch.append(sent)
+                        self._batch_bytes += len(sent)
+                    mav.seq = (mav.seq + 1) % 256  # the bookkeeping of pymavlink's MAVLink.send
+                    mav.total_packets_sent += 1
+                    mav.total_bytes_sent += len(sent)
         except Exception as e:  # a failing socket must not stop the loop
             log.warning("link %s: send %s failed: %s", self.name, msg.get_type(), e)
             return None
@@ -169,22 +182,21 @@ class Link:
             self.tlog.write(sent)
         return sent
 
-    def _write(self, data: bytes) -> None:
-        if self._batch is None:
-            self.conn.write(data)
-            return
-        if self._batch_bytes + len(data) > MAX_DATAGRAM_BYTES:
-            self.flush()
-        self._batch.append(data)
-        self._batch_bytes += len(data)
-
     def hold(self) -> None:
-        """From now on, collect the frames sent into datagrams of at most MAX_DATAGRAM_BYTES until `flush`."""
-        if self._batch is None:
-            self._batch, self._batch_bytes = [], 0
+        """From now on, collect the frames sent into datagrams of at most MAX_DATAGRAM_BYTES until `release`."""
+        with self._lock:
+            if self._batch is None:
+                self._batch, self._batch_bytes = [], 0
 
-    def flush(self) -> None:
-        """Send the frames held as one datagram (if any); sending stays held (after `hold`) or immediate."""
+    def release(self) -> None:
+        """Send the frames held (one datagram, or several of at most MAX_DATAGRAM_BYTES), then send at once again."""
+        with self._lock:
+            if self._batch:
+                self._flush()
+            self._batch = None
+
+    def _flush(self) -> None:
+        """Send the frames held as one datagram (the caller holds `_lock`)."""
         batch = self._batch
         if batch:
             self._batch, self._batch_bytes = [], 0
@@ -192,12 +204,6 @@ class Link:
                 self.conn.write(batch[0] if len(batch) == 1 else b"".join(batch))
             except Exception as e:  # a failing socket must not stop the loop
                 log.warning("link %s: send of %d frames failed: %s", self.name, len(batch), e)
-
-    def release(self) -> None:
-        """`flush`, then send at once again."""
-        if self._batch:
-            self.flush()
-        self._batch = None
 
     def receive(self) -> list:
         """Messages of the datagrams pending on the socket, parsed one datagram at a time.
@@ -286,7 +292,7 @@ class Dispatcher:
             link.hold()
 
     def release(self) -> None:
-        """Send what the links hold (one datagram each, `Link.flush`) and send at once again."""
+        """Send what the links hold (`Link.release`: one datagram each) and send at once again."""
         for link in self.links:
             link.release()
 
