@@ -91,3 +91,37 @@ def test_held_frames_leave_in_datagrams_of_at_most_max_datagram_bytes():
     finally:
         dispatcher.close()
         rx.close()
+
+
+def test_a_second_thread_sending_during_a_held_step_loses_nothing_and_keeps_the_sequence_order():
+    """The loop steps the server in one thread; a frame another thread sends meanwhile joins the held datagrams,
+    and the sequence numbers arrive in order (a GCS counts gaps as loss)."""
+    import threading
+
+    from autopilot.gcs.dispatcher import mavlink
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.2)
+    dispatcher = Dispatcher([LinkSpec("gcs", f"udpout://127.0.0.1:{rx.getsockname()[1]}")])
+    link = dispatcher.links[0]
+    try:
+        dispatcher.hold()
+        other = threading.Thread(target=lambda: [link.send(mavlink.MAVLink_statustext_message(6, b"other", 0, 0))
+                                                 for _ in range(200)])
+        other.start()
+        for _ in range(200):
+            link.send(mavlink.MAVLink_statustext_message(6, b"stepper", 0, 0))
+        other.join()
+        dispatcher.release()
+        parser, got = mavlink.MAVLink(None), []
+        try:
+            while True:
+                got += parser.parse_buffer(rx.recv(65536)) or []
+        except TimeoutError:
+            pass
+        assert sorted(m.text for m in got) == ["other"] * 200 + ["stepper"] * 200
+        assert [m.get_seq() for m in got] == [k % 256 for k in range(400)]
+    finally:
+        dispatcher.close()
+        rx.close()
