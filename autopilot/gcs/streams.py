@@ -182,11 +182,6 @@ class StreamService:
             return []
         return out if isinstance(out, list) else [out]
 
-    def _emit(self, msgid: int, snap: VehicleSnapshot, cache: dict[int, list], out: list) -> None:
-        if msgid not in cache:
-            cache[msgid] = self.build(msgid, snap) or []
-        out.extend(cache[msgid])
-
     def _health_key(self, snap: VehicleSnapshot) -> tuple:
         """`health_key(snap)`, once per snapshot; an unchanged key is the previous step's object (an identity
         test then suffices per link)."""
@@ -209,21 +204,27 @@ class StreamService:
                 schedule.valid = False
             self._health[link] = key
         now = snap.time_s
-        out: list = []
+        due: list[int] = []
         if schedule.valid and now >= schedule.lo_max:
             for i in schedule.pop_due(now):
                 msgid, period = schedule.entries[i]
                 t = nxt[msgid]  # due: t - period <= now (lo_max) and t - tol <= now (the heap)
                 nxt[msgid] = t = now + period if now - t > period else t + period
                 schedule.push(i, t, period)
-                self._emit(msgid, snap, cache, out)
-            return out
-        for msgid, period in schedule.entries:
-            t = nxt.get(msgid)
-            if t is not None and t - period <= now < t - TIME_TOLERANCE_S:
-                continue  # not due yet (a jump back in time falls through and restarts the schedule)
-            late = t is None or now - t > period or now < t - period
-            nxt[msgid] = now + period if late else t + period
-            self._emit(msgid, snap, cache, out)
-        schedule.rebuild(nxt)
+                due.append(msgid)
+        else:
+            for msgid, period in schedule.entries:
+                t = nxt.get(msgid)
+                if t is not None and t - period <= now < t - TIME_TOLERANCE_S:
+                    continue  # not due yet (a jump back in time falls through and restarts the schedule)
+                late = t is None or now - t > period or now < t - period
+                nxt[msgid] = now + period if late else t + period
+                due.append(msgid)
+            schedule.rebuild(nxt)
+        out: list = []
+        for msgid in due:
+            built = cache.get(msgid)
+            if built is None:
+                built = cache[msgid] = self.build(msgid, snap) or []
+            out += built
         return out
