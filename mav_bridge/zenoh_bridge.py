@@ -186,8 +186,11 @@ def run(connection: Any, bridge: ZenohBridge, stop: threading.Event) -> None:
     """Read `connection` (a pymavlink mavfile) until `stop` is set, feeding the bridge and its timers."""
     next_tick = 0.0
     while not stop.is_set():
-        ready, _, _ = select.select([connection.fd], [], [], TICK_PERIOD_S)
-        if ready:
+        # a datagram can carry several frames (the autopilot sends one per link per step): frames left in
+        # pymavlink's buffer after a timer break are read at once, not after the next datagram arrives
+        buffered = connection.mav.buf_len() > 0
+        ready, _, _ = select.select([connection.fd], [], [], 0.0 if buffered else TICK_PERIOD_S)
+        if ready or buffered:
             while True:
                 try:
                     msg = connection.recv_msg()
