@@ -6,32 +6,26 @@ LOCAL joint frame, damping diagonal in each body's hydro frame, buoyancy) are th
 `autopilot.vehicle.hydrodynamics`; water assumes full submersion. Air: quadratic air drag of every body only. Land:
 rigid body and joint friction only (the ground is the land controller's business).
 
-`NominalModel` holds constants only; `NominalData` is the scratch one user writes each step.
+`NominalModel` holds constants only; `NominalData` is the scratch one user writes each step. The per-step work after
+pinocchio's algorithms (placements, LOCAL Jacobians, the medium's forces, the rigid-body law) runs in the compiled
+kernels of `autopilot.dynamics._kernels`.
 """
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
+from autopilot.dynamics._kernels import body_kinematics, medium_forces, rigid_law
 from autopilot.vehicle.description import VehicleDescription
-from autopilot.vehicle.hydrodynamics import (
-    HydroBodies,
-    build_hydro_bodies,
-    buoyancy_wrenches,
-    generalized_forces,
-    joint_space_mass,
-    spatial_cross_dual,
-)
+from autopilot.vehicle.hydrodynamics import HydroBodies, build_hydro_bodies, joint_space_mass
 from autopilot.vehicle.rigid_body import build_model
 
 Medium = Literal["air", "water", "land"]
 MEDIA: tuple[str, ...] = ("air", "water", "land")
-_LOCAL = pin.ReferenceFrame.LOCAL
 
 
 @dataclass(frozen=True)
@@ -49,26 +43,40 @@ class NominalModel:
     buoyancy_n: np.ndarray  # (7,) ρ g V per body, fully submerged (0 outside water)
     linear_damping: np.ndarray  # (7, 6) hydro frame, for the medium
     quadratic_damping: np.ndarray  # (7, 6) hydro frame, for the medium
+    placement_rotations: np.ndarray  # (6, 3, 3) arm joint placements in their parent joint's frame (pinocchio)
+    placement_positions: np.ndarray  # (6, 3) m, the same placements' origins
 
     @property
     def has_added_mass(self) -> bool:
         return self.medium == "water"
 
     def create_data(self) -> NominalData:
-        nb = 0 if self.bodies is None else len(self.bodies.joint_ids)
+        nb = len(self.placement_rotations) + 1
         nv = self.pin_model.nv
         return NominalData(self.pin_model.createData(), np.zeros((nb, 6, nv)), np.zeros((nb, 6, nv)),
-                           np.zeros((nb, 3, 3)))
+                           np.zeros((nb, 3, 3)), np.zeros((nb, 3)))
 
 
 @dataclass
 class NominalData:
-    """Per-user scratch space: pinocchio Data and the stacked per-body Jacobians of the last evaluation."""
+    """Per-user scratch space: pinocchio Data and the stacked per-body kinematics of the last evaluation."""
 
     pin_data: pin.Data
     jacobians: np.ndarray  # (7, 6, nv) LOCAL J_j
     jacobian_rates: np.ndarray  # (7, 6, nv) LOCAL J̇_j (filled with added mass only: water)
     rotations: np.ndarray  # (7, 3, 3) body -> world
+    positions: np.ndarray  # (7, 3) joint origins, NED (m)
+
+
+def _chain_placements(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """(rotations (n, 3, 3), origins (n, 3)) of the arm joints' placements; checks the chain layout the kernels assume
+    (joint 1 a free flyer, then revolute-z joints each the child of the previous one)."""
+    shapes = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    if shapes[0] != "JointModelFreeFlyer" or any(s != "JointModelRZ" for s in shapes[1:]) or any(
+            model.parents[j] != j - 1 for j in range(2, model.njoints)):
+        raise ValueError(f"the nominal model needs a free flyer and a serial chain of revolute-z joints, got {shapes}")
+    placements = [model.jointPlacements[j] for j in range(2, model.njoints)]
+    return np.array([m.rotation for m in placements]), np.array([m.translation for m in placements])
 
 
 def build_nominal_model(
@@ -93,83 +101,49 @@ def build_nominal_model(
             model.inertias[j] = pin.Inertia(inertia.mass * mass_scale, inertia.lever, inertia.inertia * mass_scale)
         model.armature = model.armature * mass_scale
     friction = damping_scale * np.array([lk.viscous_friction_n_m_s for lk in desc.arm.links])
+    chain = _chain_placements(model)
     if medium == "land":
         empty = np.zeros((0, 6))
-        return NominalModel(model, medium, None, friction, np.zeros(0), empty, empty)
+        return NominalModel(model, medium, None, friction, np.zeros(0), empty, empty, *chain)
     bodies = build_hydro_bodies(desc)
     n = len(bodies.joint_ids)
     bodies = bodies.scaled(np.full(n, added_mass_scale), np.full(n, damping_scale), np.full(n, damping_scale))
     if medium == "air":
         return NominalModel(model, medium, bodies, friction, np.zeros(n), np.zeros((n, 6)),
-                            bodies.air_quadratic_drag)
+                            bodies.air_quadratic_drag, *chain)
     env = desc.environment
     buoyancy = env.water_density_kg_m3 * env.gravity_m_s2 * bodies.volume_m3
-    return NominalModel(model, medium, bodies, friction, buoyancy, bodies.linear_damping, bodies.quadratic_damping)
-
-
-_I, _J = [1, 2, 0], [2, 0, 1]
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b of (n, 3) arrays (np.cross costs ~15 µs per call here)."""
-    return a[:, _I] * b[:, _J] - a[:, _J] * b[:, _I]
-
-
-@functools.cache
-def _upper_mask(nv: int) -> np.ndarray:
-    """(nv, nv) True on and above the diagonal (the part of M that pinocchio's crba fills)."""
-    return np.triu(np.ones((nv, nv), dtype=bool))
+    return NominalModel(model, medium, bodies, friction, buoyancy, bodies.linear_damping, bodies.quadratic_damping,
+                        *chain)
 
 
 def _sym_mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """M(q) (nv, nv), both triangles (pinocchio's crba fills the upper one)."""
     m = pin.crba(model, data, q)
-    return np.where(_upper_mask(model.nv), m, m.T)
+    return np.triu(m) + np.triu(m, 1).T
 
 
-def _body_kinematics(nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.ndarray) -> None:
-    """Fill nd.jacobians, nd.rotations and, with added mass (water; the only user), nd.jacobian_rates (LOCAL) for
-    every hydrodynamic body."""
+def _body_kinematics(nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.ndarray, rates: bool) -> None:
+    """Fill nd.rotations, nd.positions, nd.jacobians and, with `rates` (added mass: water), nd.jacobian_rates (LOCAL)
+    of every body."""
     model, data = nm.pin_model, nd.pin_data
-    rates = nm.has_added_mass
     if rates:
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
     else:
         pin.computeJointJacobians(model, data, q)
-    jac, djac, rot, placements = nd.jacobians, nd.jacobian_rates, nd.rotations, data.oMi
-    for k, j in enumerate(nm.bodies.joint_ids.tolist()):
-        jac[k] = pin.getJointJacobian(model, data, j, _LOCAL)
-        if rates:
-            djac[k] = pin.getJointJacobianTimeVariation(model, data, j, _LOCAL)
-        rot[k] = placements[j].rotation
+    body_kinematics(q, v, nm.placement_rotations, nm.placement_positions, data.J, data.dJ if rates else data.J,
+                    rates, nd.rotations, nd.positions, nd.jacobians, nd.jacobian_rates)
 
 
-def _medium_forces(nm: NominalModel, nd: NominalData, v: np.ndarray, v_s: np.ndarray, a_s: np.ndarray | None,
-                   current_world: np.ndarray) -> np.ndarray:
-    """Joint-space Σ J_jᵀ [M_A,j(J_j ζ̇_s + J̇_j ζ_s + [ω_j × R_jᵀv_c; 0]) + C_A,j(ν_r,j) ν_sr,j + D_j(ν_r,j) ν_sr,j
-    − f_buoy,j] (docs/control.md (2.5), docs/models.md (3.2)); ν_sr,j = J_j ζ_s − [R_jᵀ v_c; 0]. a_s = None leaves out
-    M_A J_j ζ̇_s (it then belongs in the mass matrix). All bodies at once: the velocities are stacked as columns."""
+def _add_medium_forces(nm: NominalModel, nd: NominalData, v: np.ndarray, v_s: np.ndarray, a_s: np.ndarray | None,
+                       current_world: np.ndarray, tau: np.ndarray, *, added: bool) -> None:
+    """tau += the medium's joint-space forces (`_kernels.medium_forces`) on the last `_body_kinematics`; a_s = None
+    leaves out M_A J_j ζ̇_s (it then belongs in the mass matrix), `added` False every added-mass term."""
     b = nm.bodies
-    jac = nd.jacobians
-    with_accel = nm.has_added_mass and a_s is not None
-    body = jac @ (np.column_stack((v, v_s, a_s)) if with_accel else np.column_stack((v, v_s)))  # (7, 6, 2|3)
-    current_world = np.asarray(current_world, dtype=float)
-    fluid = current_world @ nd.rotations if current_world.any() else None  # (7, 3) R_jᵀ v_c; None: still fluid
-    if fluid is not None:
-        body[:, :3, :2] -= fluid[:, :, None]
-    nu_r, nu_sr = body[..., 0], body[..., 1]
-    hydro = b.to_hydro @ body[..., :2]  # hydro-frame ν_r, ν_sr
-    damped = (nm.linear_damping + nm.quadratic_damping * np.abs(hydro[..., 0])) * hydro[..., 1]
-    wrench = (damped[:, None, :] @ b.to_hydro)[:, 0, :]  # to_hydroᵀ D ν_sr
-    if nm.has_added_mass:
-        acc = nd.jacobian_rates @ v_s
-        if with_accel:
-            acc += body[..., 2]
-        if fluid is not None:
-            acc[:, :3] += _cross_rows(nu_r[:, 3:], fluid)  # ω_j × R_jᵀ v_c
-        inertial = b.added_mass @ np.stack((acc, nu_r), axis=-1)  # M_A acc, M_A ν_r
-        wrench += inertial[..., 0] + spatial_cross_dual(nu_sr, inertial[..., 1])  # ... + C_A(ν_r) ν_sr
-    wrench -= buoyancy_wrenches(nd.rotations, nm.buoyancy_n, b.buoyancy_centre_m)
-    return generalized_forces(jac, wrench)
+    current = np.asarray(current_world, dtype=float)
+    medium_forces(nd.jacobians, nd.jacobian_rates, nd.rotations, v, v_s, v_s if a_s is None else a_s,
+                  a_s is not None, added, current, b.to_hydro, b.added_mass, nm.linear_damping,
+                  nm.quadratic_damping, nm.buoyancy_n, b.buoyancy_centre_m, tau)
 
 
 def law_terms(
@@ -187,13 +161,13 @@ def law_terms(
     the model assumes (wind in air). For v_s = v, a_s = ζ̇ this equals `inverse_dynamics`.
     """
     model, data = nm.pin_model, nd.pin_data
-    tau = _sym_mass(model, data, q) @ a_s
-    tau += pin.computeCoriolisMatrix(model, data, q, v) @ v_s
-    tau += pin.computeGeneralizedGravity(model, data, q)
-    tau[6:] += nm.joint_friction * v_s[6:]
+    mass = pin.crba(model, data, q)
+    coriolis = pin.computeCoriolisMatrix(model, data, q, v)
+    tau = np.empty(model.nv)
+    rigid_law(mass, coriolis, pin.computeGeneralizedGravity(model, data, q), nm.joint_friction, v_s, a_s, tau)
     if nm.bodies is not None:
-        _body_kinematics(nm, nd, q, v)
-        tau += _medium_forces(nm, nd, v, v_s, a_s, current_world)
+        _body_kinematics(nm, nd, q, v, nm.has_added_mass)
+        _add_medium_forces(nm, nd, v, v_s, a_s, current_world, tau, added=nm.has_added_mass)
     return tau
 
 
@@ -202,9 +176,9 @@ def static_load(nm: NominalModel, nd: NominalData, q: np.ndarray) -> np.ndarray:
     model, data = nm.pin_model, nd.pin_data
     tau = pin.computeGeneralizedGravity(model, data, q).copy()
     if nm.bodies is not None and nm.buoyancy_n.any():
-        _body_kinematics(nm, nd, q, np.zeros(model.nv))
-        tau += generalized_forces(nd.jacobians, -buoyancy_wrenches(nd.rotations, nm.buoyancy_n,
-                                                                    nm.bodies.buoyancy_centre_m))
+        zero = np.zeros(model.nv)
+        _body_kinematics(nm, nd, q, zero, False)
+        _add_medium_forces(nm, nd, zero, zero, None, np.zeros(3), tau, added=False)  # at rest: buoyancy only
     return tau
 
 
@@ -217,10 +191,10 @@ def mass_and_bias(
     bias = pin.rnea(model, data, q, v, np.zeros(model.nv))
     bias[6:] += nm.joint_friction * v[6:]
     if nm.bodies is not None:
-        _body_kinematics(nm, nd, q, v)
+        _body_kinematics(nm, nd, q, v, nm.has_added_mass)
         if nm.has_added_mass:
             mass += joint_space_mass(nd.jacobians, nm.bodies.added_mass)
-        bias += _medium_forces(nm, nd, v, v, None, current_world)
+        _add_medium_forces(nm, nd, v, v, None, current_world, bias, added=nm.has_added_mass)
     return mass, bias
 
 
