@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, finite_state, quat_error, quat_to_matrix
+from autopilot.control import _kernels
+from autopilot.control.base import ControlOutput, Reference, finite_state
 from autopilot.dynamics.nominal import NominalData, NominalModel, inertia_diagonal, law_terms, mass_and_bias
 from autopilot.estimation.base import StateEstimate
-from autopilot.vehicle.hydrodynamics import cross3
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +65,8 @@ def smc_params_for(medium: str, *, dt_s: float, **overrides) -> SmcParams:
 
 @dataclass
 class SmcTerms:
-    """Last evaluation, for logging and tests: ζ_s, ζ̇_s, s and the nominal part of τ (all (12,))."""
+    """Last evaluation, for logging and tests: ζ_s, ζ̇_s, s and the nominal part of τ (all (12,)); the controller
+    rewrites them in place each step."""
 
     v_s: np.ndarray = field(default_factory=lambda: np.zeros(12))
     a_s: np.ndarray = field(default_factory=lambda: np.zeros(12))
@@ -75,25 +76,11 @@ class SmcTerms:
 
 def reference_velocity(reference: Reference, estimate: StateEstimate, lambda_p: np.ndarray, lambda_o: np.ndarray,
                        lambda_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ζ_s, ζ̇_s) of docs/control.md (2.1), (2.2), (2.4) (analytic; uses the measured ζ only)."""
-    q, v = estimate.q, estimate.v
-    rot = quat_to_matrix(q[3:7])
-    rot_d, pd_dot, pd_ddot = reference.world_translation()
-    rot_err = rot.T @ rot_d  # R̃: desired expressed in the current body frame
-    eta, eps = quat_error(q[3:7], reference.q[3:7])
-    w_d, w_d_dot = reference.v[3:6], reference.a[3:6]
-    nu1, nu2 = v[:3], v[3:6]
-    p_err = reference.q[:3] - q[:3]
-    w_d_b = rot_err @ w_d
-    w_err = w_d_b - nu2  # ω̃
-    v_s = np.empty(12)
-    a_s = np.empty(12)
-    v_s[:3] = rot.T @ (pd_dot + lambda_p * p_err)
-    v_s[3:6] = w_d_b + lambda_o * eps
-    v_s[6:] = reference.v[6:] + lambda_q * (reference.q[7:] - q[7:])
-    a_s[:3] = -cross3(nu2, v_s[:3]) + rot.T @ (pd_ddot + lambda_p * (pd_dot - rot @ nu1))
-    a_s[3:6] = cross3(w_err, w_d_b) + rot_err @ w_d_dot + lambda_o * 0.5 * (eta * w_err - cross3(eps, w_err))
-    a_s[6:] = reference.a[6:] + lambda_q * (reference.v[6:] - v[6:])
+    """(ζ_s, ζ̇_s) of docs/control.md (2.1), (2.2), (2.4) (analytic; uses the measured ζ only; `_kernels.
+    reference_velocity`)."""
+    v_s, a_s = np.empty(12), np.empty(12)
+    _kernels.reference_velocity(estimate.q, estimate.v, reference.q, reference.v, reference.a,
+                                np.concatenate((lambda_p, lambda_o, lambda_q)), v_s, a_s)
     return v_s, a_s
 
 
@@ -161,11 +148,16 @@ class SmcController:
         if self.loop_gain > 1.5:
             log.warning("boundary-layer loop gain dt*lambda_max(M^-1 (K_s/Phi + K_D)) = %.2f (> 1.5): expect "
                         "chattering or divergence at dt = %.4f s", self.loop_gain, p.dt_s)
-        self.terms = SmcTerms()
-        self._last = ControlOutput(np.zeros(6), np.zeros(6))
+        hold = np.concatenate((self.hold_kp, self.hold_kd))
+        # Λ, K_D, K_s, Φ and the joint hold's K_P | K_D, rows of `_kernels.smc_surface`
+        self._gains = np.vstack((np.concatenate((self.lambda_p, self.lambda_o, self.lambda_q)), self.k_d, self.k_s,
+                                 self.phi, hold))
+        self._surface = np.zeros((4, 12))  # ζ_s, ζ̇_s, s, K_D s + K_s sat(s/Φ)
+        self.reset()
 
     def reset(self) -> None:
-        self.terms = SmcTerms()
+        self._surface[:] = 0.0
+        self.terms = SmcTerms(*self._surface[:3], np.zeros(12))
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
     def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
@@ -173,16 +165,12 @@ class SmcController:
         (SMC)."""
         if not finite_state(estimate, reference):
             return self._last
-        v_s, a_s = reference_velocity(reference, estimate, self.lambda_p, self.lambda_o, self.lambda_q)
-        if self.mode == "vehicle":  # joints: follow the reference rates exactly in the feed-forward
-            v_s[6:] = reference.v[6:]
-            a_s[6:] = reference.a[6:]
-        tau_model = law_terms(self.nominal, self.data, estimate.q, estimate.v, v_s, a_s, self.current)
-        s = v_s - estimate.v
-        tau = tau_model + self.k_d * s + self.k_s * np.minimum(np.maximum(s / self.phi, -1.0), 1.0)  # sat(s/Φ)
-        if self.mode == "vehicle":
-            q_err = reference.q[7:] - estimate.q[7:]
-            tau[6:] = tau_model[6:] + self.hold_kp * q_err + self.hold_kd * (reference.v[6:] - estimate.v[6:])
-        self.terms = SmcTerms(v_s, a_s, s, tau_model)
-        self._last = ControlOutput(tau[:6].copy(), tau[6:].copy())
+        surface = self._surface
+        # vehicle mode: the joints follow the reference rates exactly in the feed-forward, a stiff PD holds them
+        _kernels.smc_surface(estimate.q, estimate.v, reference.q, reference.v, reference.a, self._gains,
+                             self.mode == "vehicle", surface)
+        tau_model = law_terms(self.nominal, self.data, estimate.q, estimate.v, surface[0], surface[1], self.current)
+        self.terms.tau_model = tau_model
+        tau = tau_model + surface[3]
+        self._last = ControlOutput(tau[:6], tau[6:])
         return self._last
