@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, finite_state, quat_error, quat_to_matrix
+from autopilot.control import _kernels
+from autopilot.control.base import ControlOutput, Reference, finite_state
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, static_load
 from autopilot.estimation.base import StateEstimate
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
@@ -51,14 +52,9 @@ class PidData:
 
 
 def pid_error(reference: Reference, estimate: StateEstimate) -> tuple[np.ndarray, np.ndarray]:
-    """(e, ė) in body and joint coordinates (docs/control.md §4)."""
-    q, v = estimate.q, estimate.v
-    rot = quat_to_matrix(q[3:7])
-    rot_d, pd_dot, _ = reference.world_translation()
-    _, eps = quat_error(q[3:7], reference.q[3:7])
-    e = np.concatenate((rot.T @ (reference.q[:3] - q[:3]), 2.0 * eps, reference.q[7:] - q[7:]))
-    e_dot = np.concatenate((rot.T @ pd_dot - v[:3], (rot.T @ rot_d) @ reference.v[3:6] - v[3:6],
-                            reference.v[6:] - v[6:]))
+    """(e, ė) in body and joint coordinates (docs/control.md §4; `_kernels.pid_error`)."""
+    e, e_dot = np.empty(12), np.empty(12)
+    _kernels.pid_error(estimate.q, estimate.v, reference.q, reference.v, e, e_dot)
     return e, e_dot
 
 
@@ -80,6 +76,7 @@ class PidController:
                      np.abs(static[6:])]
         self.integral_limit = load + _vec(p.integral_margin, 12)  # N, N m
         self.integral_max = self.integral_limit / self.k_i
+        self._gains = np.vstack((self.k_p, self.k_i, self.k_d, self.integral_max))  # rows of `_kernels.pid_law`
         self.state = PidData(np.zeros(12))
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
@@ -98,12 +95,11 @@ class PidController:
         """τ = K_p e + K_I ∫e + K_d ė (+ ĝ if configured); ∫e frozen while `saturated`."""
         if not finite_state(estimate, reference):
             return self._last
-        e, e_dot = pid_error(reference, estimate)
         step = self._step_s(estimate.t)
-        if not saturated:
-            self.state.integral = np.clip(self.state.integral + e * step, -self.integral_max, self.integral_max)
-        tau = self.k_p * e + self.k_i * self.state.integral + self.k_d * e_dot
+        tau = np.empty(12)
+        _kernels.pid_law(estimate.q, estimate.v, reference.q, reference.v, self._gains, step, not saturated,
+                         self.state.integral, tau)  # updates ∫e in place
         if self.params.gravity_feedforward:
             tau += static_load(self.nominal, self._nominal_data, estimate.q)
-        self._last = ControlOutput(tau[:6].copy(), tau[6:].copy())
+        self._last = ControlOutput(tau[:6], tau[6:])
         return self._last
