@@ -156,3 +156,59 @@ def pid_law(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, gain
         if integrate:
             integral[i] = min(max(integral[i] + e[i] * step, -gains[3, i]), gains[3, i])
         tau[i] = gains[0, i] * e[i] + gains[1, i] * integral[i] + gains[2, i] * e_dot[i]
+
+
+@numba.njit(cache=True)
+def planar_errors(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray,
+                  out: np.ndarray) -> None:
+    """The drive mode's planar terms (docs/control.md §5) into out (10,): e_x, e_y (m, current body frame), ψ_d − ψ
+    (rad, not wrapped), v_ref, a_ref (along the reference heading), r_ref, ṙ_ref (about world down), and the measured
+    v, v_lat, r; ψ = atan2(R₁₀, R₀₀) as `angles.yaw_of_rotation`."""
+    rot, rot_d = np.empty((3, 3)), np.empty((3, 3))
+    _rotation(q, rot)
+    _rotation(q_d, rot_d)
+    t1, pd_dot, pd_ddot, v_world, w_world = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    _matvec(rot_d, v_d[:3], pd_dot)
+    _cross(v_d[3:6], v_d[:3], t1)
+    for i in range(3):
+        t1[i] += a_d[i]
+    _matvec(rot_d, t1, pd_ddot)
+    psi, psi_d = np.arctan2(rot[1, 0], rot[0, 0]), np.arctan2(rot_d[1, 0], rot_d[0, 0])
+    c, s = np.cos(psi), np.sin(psi)
+    cd, sd = np.cos(psi_d), np.sin(psi_d)
+    dx, dy = q_d[0] - q[0], q_d[1] - q[1]
+    _matvec(rot, v[:3], v_world)
+    _matvec(rot, v[3:6], w_world)
+    out[0], out[1], out[2] = c * dx + s * dy, -s * dx + c * dy, psi_d - psi
+    out[3], out[4] = cd * pd_dot[0] + sd * pd_dot[1], cd * pd_ddot[0] + sd * pd_ddot[1]
+    out[5] = rot_d[2, 0] * v_d[3] + rot_d[2, 1] * v_d[4] + rot_d[2, 2] * v_d[5]
+    out[6] = rot_d[2, 0] * a_d[3] + rot_d[2, 1] * a_d[4] + rot_d[2, 2] * a_d[5]
+    out[7], out[8], out[9] = c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1], w_world[2]
+
+
+@numba.njit(cache=True)
+def wheel_speeds(accel: np.ndarray, wrench: np.ndarray, measured: np.ndarray, dt: float, restart: bool,
+                 wheel_y: np.ndarray, split: np.ndarray, consts: np.ndarray, rates: np.ndarray,
+                 speed: np.ndarray) -> bool:
+    """`land.WheelRealisation.wheel_speeds` (docs/control.md §5) into speed (6,) rad/s; rates (2,) the nominal planar
+    velocity (v_c, r_c), restarted from `measured` or integrated and kept within the margins; returns `saturated`.
+    consts: margin_v (m/s), margin_r (rad/s), f_r N, ε_l (m/s), μ_x N, max friction use, v_sl (m/s), lead T (s),
+    wheel radius (m), max wheel speed (rad/s)."""
+    for i in range(2):
+        if restart:
+            rates[i] = measured[i]
+        else:
+            rates[i] = min(max(rates[i] + accel[i] * dt, measured[i] - consts[i]), measured[i] + consts[i])
+    peak = 0.0
+    for i in range(6):
+        hub = rates[0] - rates[1] * wheel_y[i]
+        force = (split[i, 0] * wrench[0] + split[i, 1] * wrench[1]) + consts[2] * np.tanh(hub / consts[3])
+        use = min(max(force / consts[4], -consts[5]), consts[5])
+        rolling = hub + consts[6] * np.arctanh(use) + consts[7] * (accel[0] - accel[1] * wheel_y[i])
+        speed[i] = rolling / consts[8]
+        peak = max(peak, abs(speed[i]))
+    saturated = peak > consts[9]
+    if saturated:
+        for i in range(6):
+            speed[i] *= consts[9] / peak
+    return saturated

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.base import Reference, quat_to_matrix
+from autopilot.control import _kernels
+from autopilot.control.base import Reference
 from autopilot.dynamics.nominal import NominalModel, static_load
 from autopilot.estimation.base import StateEstimate
-from autopilot.vehicle.angles import wrap_angle, yaw_of_rotation
+from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.description import DrivesDescription
 
 
@@ -44,19 +45,11 @@ class PlanarErrors:
 
 
 def planar_errors(reference: Reference, estimate: StateEstimate) -> PlanarErrors:
-    rot = quat_to_matrix(estimate.q[3:7])
-    rot_d, pd_dot, pd_ddot = reference.world_translation()
-    psi, psi_d = yaw_of_rotation(rot), yaw_of_rotation(rot_d)
-    c, s = np.cos(psi), np.sin(psi)
-    dx, dy = reference.q[0] - estimate.q[0], reference.q[1] - estimate.q[1]
-    cd, sd = np.cos(psi_d), np.sin(psi_d)
-    v_world = rot @ estimate.v[:3]
-    w_world = rot @ estimate.v[3:6]
-    return PlanarErrors(
-        e_x=float(c * dx + s * dy), e_y=float(-s * dx + c * dy), e_psi=wrap_angle(psi_d - psi),
-        v_ref=float(cd * pd_dot[0] + sd * pd_dot[1]), a_ref=float(cd * pd_ddot[0] + sd * pd_ddot[1]),
-        r_ref=float((rot_d @ reference.v[3:6])[2]), r_ref_dot=float((rot_d @ reference.a[3:6])[2]),
-        v=float(c * v_world[0] + s * v_world[1]), v_lat=float(-s * v_world[0] + c * v_world[1]), r=float(w_world[2]))
+    """The planar errors and rates of the current step (`_kernels.planar_errors`; e_ψ wrapped to [-π, π))."""
+    out = np.empty(10)
+    _kernels.planar_errors(estimate.q, estimate.v, reference.q, reference.v, reference.a, out)
+    e_x, e_y, d_psi, v_ref, a_ref, r_ref, r_ref_dot, v, v_lat, r = out.tolist()
+    return PlanarErrors(e_x, e_y, wrap_angle(d_psi), v_ref, a_ref, r_ref, r_ref_dot, v, v_lat, r)
 
 
 def kanayama_velocity(e: PlanarErrors, k_x: float, k_y: float, k_psi: float) -> tuple[np.ndarray, np.ndarray]:
@@ -115,6 +108,11 @@ class WheelRealisation:
         self.track_m = float(np.max(np.abs(self.wheel_y_m)))
         self.model_rates: np.ndarray | None = None  # (v_c, r_c)
         self.saturated = False
+        t = self.tyre
+        self._consts = np.array([  # `_kernels.wheel_speeds`
+            t.model_speed_margin_m_s, t.model_speed_margin_m_s / self.track_m, self.f_r * self.normal_n,
+            t.lateral_velocity_m_s, self.mu_x * self.normal_n, t.max_friction_use, t.slip_velocity_m_s, self.lead_s,
+            self.radius_m, self.max_speed_rad_s])
 
     def reset(self) -> None:
         self.model_rates, self.saturated = None, False
@@ -126,22 +124,13 @@ class WheelRealisation:
 
     def wheel_speeds(self, accel: np.ndarray, wrench: np.ndarray, measured: np.ndarray, dt: float) -> np.ndarray:
         """(6,) rolling speeds (rad/s). accel = [v̇, ṙ], wrench = [F_x, M_z], measured = [v, r]; dt = elapsed s."""
-        t = self.tyre
-        if self.model_rates is None or dt <= 0.0:
-            self.model_rates = measured.copy()
-        else:
-            margin = np.array([t.model_speed_margin_m_s, t.model_speed_margin_m_s / self.track_m])
-            self.model_rates = np.clip(self.model_rates + accel * dt, measured - margin, measured + margin)
-        v_c, r_c = self.model_rates
-        hub = v_c - r_c * self.wheel_y_m
-        force = self.split @ wrench + self.f_r * self.normal_n * np.tanh(hub / t.lateral_velocity_m_s)
-        use = np.clip(force / (self.mu_x * self.normal_n), -t.max_friction_use, t.max_friction_use)
-        rolling = hub + t.slip_velocity_m_s * np.arctanh(use) + self.lead_s * (accel[0] - accel[1] * self.wheel_y_m)
-        speed = rolling / self.radius_m
-        peak = float(np.max(np.abs(speed)))
-        self.saturated = peak > self.max_speed_rad_s
-        if self.saturated:
-            speed *= self.max_speed_rad_s / peak
+        restart = self.model_rates is None or dt <= 0.0
+        if restart:
+            self.model_rates = np.empty(2)
+        speed = np.empty(6)
+        self.saturated = _kernels.wheel_speeds(np.asarray(accel, dtype=float), np.asarray(wrench, dtype=float),
+                                               np.asarray(measured, dtype=float), float(dt), restart, self.wheel_y_m,
+                                               self.split, self._consts, self.model_rates, speed)
         return speed
 
 
