@@ -11,6 +11,7 @@ import pytest
 
 from autopilot.dynamics.nominal import (
     MEDIA,
+    _body_kinematics,
     build_nominal_model,
     forward_dynamics,
     inertia_diagonal,
@@ -34,6 +35,26 @@ def desc():
 def _random_state(model, rng):
     q = pin.randomConfiguration(model)
     return q, rng.normal(size=model.nv), rng.normal(size=model.nv)
+
+
+def test_kernel_kinematics_match_pinocchio(desc):
+    """The kernel's placements, LOCAL Jacobians and Jacobian rates equal pinocchio's getters (to rounding)."""
+    nm = build_nominal_model(desc, "water")
+    nd = nm.create_data()
+    model, data = nm.pin_model, nm.pin_model.createData()
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q, v, _ = _random_state(model, rng)
+        _body_kinematics(nm, nd, q, v, True)
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        for k, j in enumerate(nm.bodies.joint_ids.tolist()):
+            np.testing.assert_allclose(nd.rotations[k], data.oMi[j].rotation, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(nd.positions[k], data.oMi[j].translation, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(nd.jacobians[k], pin.getJointJacobian(model, data, j, pin.LOCAL), rtol=0,
+                                       atol=1e-13)
+            np.testing.assert_allclose(nd.jacobian_rates[k], pin.getJointJacobianTimeVariation(model, data, j,
+                                                                                                pin.LOCAL),
+                                       rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("medium", MEDIA)
