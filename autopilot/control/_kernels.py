@@ -12,6 +12,20 @@ import numpy as np
 
 
 @numba.njit(cache=True)
+def _finite(arr: np.ndarray) -> bool:
+    for x in arr:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def all_finite(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray) -> bool:
+    """True when every element of the five controller inputs is finite."""
+    return _finite(q) and _finite(v) and _finite(q_d) and _finite(v_d) and _finite(a_d)
+
+
+@numba.njit(cache=True)
 def _rotation(q: np.ndarray, out: np.ndarray) -> None:
     """out = R (3, 3) body -> world of the unit quaternion q[3:7] (x, y, z, w), as `base.quat_to_matrix`."""
     x, y, z, w = q[3], q[4], q[5], q[6]

@@ -8,12 +8,12 @@ frame, a_d = d/dt v_d (the LOCAL derivative, what `pin.integrate` along v_d prod
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from autopilot.control._kernels import all_finite
 from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.hydrodynamics import cross3
 
@@ -110,13 +110,11 @@ class Controller(Protocol):
 
 def finite_state(estimate: StateEstimate, reference: Reference) -> bool:
     """True when every input number is finite; logs and returns False otherwise (caller keeps its last output)."""
-    total = (float(np.add.reduce(estimate.q)) + float(np.add.reduce(estimate.v)) + float(np.add.reduce(reference.q))
-             + float(np.add.reduce(reference.v)) + float(np.add.reduce(reference.a)))
-    if math.isfinite(total):  # a NaN or an infinity anywhere makes the sum non-finite
+    if all_finite(estimate.q, estimate.v, reference.q, reference.v, reference.a):
         return True
     for name, arr in (("q", estimate.q), ("v", estimate.v), ("q_d", reference.q), ("v_d", reference.v),
                       ("a_d", reference.a)):
         if not np.isfinite(arr).all():
             log.warning("non-finite %s in controller input; holding the last output", name)
             return False
-    return True  # finite numbers whose sum overflowed
+    return True
