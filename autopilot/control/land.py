@@ -16,6 +16,7 @@ Wheels: unit i at (x_i, y_i) in FRD (units 0-2 at y > 0), rolling speed of its h
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,6 +110,7 @@ class WheelRealisation:
         self.model_rates: np.ndarray | None = None  # (v_c, r_c)
         self.saturated = False
         t = self.tyre
+        self._scrub = list(zip(self.wheel_x_m.tolist(), (self.wheel_x_m * self.mu_l * self.normal_n).tolist()))
         self._consts = np.array([  # `_kernels.wheel_speeds`
             t.model_speed_margin_m_s, t.model_speed_margin_m_s / self.track_m, self.f_r * self.normal_n,
             t.lateral_velocity_m_s, self.mu_x * self.normal_n, t.max_friction_use, t.slip_velocity_m_s, self.lead_s,
@@ -119,8 +121,8 @@ class WheelRealisation:
 
     def scrub_moment(self, r: float) -> float:
         """Yaw moment (N m) the lateral tyres oppose to a pure turn at rate r (rad/s): Σ x_i μ_l N tanh(x_i r/ε)."""
-        x = self.wheel_x_m
-        return float(np.sum(x * self.mu_l * self.normal_n * np.tanh(x * r / self.tyre.lateral_velocity_m_s)))
+        eps = self.tyre.lateral_velocity_m_s
+        return sum(c * math.tanh(x * r / eps) for x, c in self._scrub)
 
     def wheel_speeds(self, accel: np.ndarray, wrench: np.ndarray, measured: np.ndarray, dt: float) -> np.ndarray:
         """(6,) rolling speeds (rad/s). accel = [v̇, ṙ], wrench = [F_x, M_z], measured = [v, r]; dt = elapsed s."""

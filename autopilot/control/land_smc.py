@@ -66,6 +66,8 @@ class LandSmcController:
         self.k_d = p.k_d * self.inertia
         self.k_s = np.asarray(p.k_s, float)
         self.phi = self.k_s / (self.inertia * p.layer_rate)  # m/s, rad/s
+        (self._m, self._i_z), self._k_d, self._k_s, self._phi = (  # the same as Python floats, for `compute`
+            self.inertia.tolist(), self.k_d.tolist(), self.k_s.tolist(), self.phi.tolist())
         gravity = float(np.linalg.norm(nominal.pin_model.gravity.linear))
         self.wheels = WheelRealisation(drives, float(self.inertia[0]), gravity, p.dt_s, p.tyre)
         self.arm = ArmHold(nominal, gains, p.joint_hold_bandwidth_rad_s)
@@ -89,10 +91,12 @@ class LandSmcController:
         measured = np.array([e.v, e.r])
         self.s = rates - measured
         # desired [v̇, ṙ] (ζ̇_s + M̂_p⁻¹(K_D s + K_s sat(s/Φ))), then the wrench: Coriolis and scrub terms added
-        alpha = accel + (self.k_d * self.s + self.k_s * np.clip(self.s / self.phi, -1.0, 1.0)) / self.inertia
-        planar = self.inertia * alpha
-        planar[0] -= self.inertia[0] * e.r * e.v_lat
-        planar[1] += self.wheels.scrub_moment(float(rates[1]))
+        (s_v, s_r), (a_v, a_r) = self.s.tolist(), accel.tolist()
+        alpha_v = a_v + (self._k_d[0] * s_v + self._k_s[0] * min(max(s_v / self._phi[0], -1.0), 1.0)) / self._m
+        alpha_r = a_r + (self._k_d[1] * s_r + self._k_s[1] * min(max(s_r / self._phi[1], -1.0), 1.0)) / self._i_z
+        alpha = np.array([alpha_v, alpha_r])
+        planar = np.array([self._m * alpha_v - self._m * e.r * e.v_lat,
+                           self._i_z * alpha_r + self.wheels.scrub_moment(float(rates[1]))])
         dt = elapsed_s(self._last_t, estimate.t, p.dt_s)
         self._last_t = estimate.t
         speeds = self.wheels.wheel_speeds(alpha, planar, measured, dt)
