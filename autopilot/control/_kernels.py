@@ -226,3 +226,13 @@ def wheel_speeds(accel: np.ndarray, wrench: np.ndarray, measured: np.ndarray, dt
         for i in range(6):
             speed[i] *= consts[9] / peak
     return saturated
+
+
+@numba.njit(cache=True)
+def body_reference_velocity(q: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, out: np.ndarray) -> None:
+    """out (3,) = Rᵀ η̇₁d = Rᵀ R_d v_d: the reference's linear velocity in the current body frame (m/s)."""
+    rot, rot_d, pd_dot = np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
+    _rotation(q, rot)
+    _rotation(q_d, rot_d)
+    _matvec(rot_d, v_d[:3], pd_dot)
+    _tmatvec(rot, pd_dot, out)

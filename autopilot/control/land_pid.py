@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.base import ControlOutput, Reference, finite_state, quat_to_matrix
+from autopilot.control import _kernels
+from autopilot.control.base import ControlOutput, Reference, finite_state
 from autopilot.control.land import ArmHold, TyreParams, WheelRealisation, elapsed_s, planar_errors
 from autopilot.dynamics.nominal import NominalModel, inertia_diagonal
 from autopilot.estimation.base import StateEstimate
@@ -56,6 +57,8 @@ class LandPidController:
         rolling = drives.rolling_resistance * self.inertia[0] * gravity
         load = np.array([rolling, rolling * float(np.max(np.abs(drives.unit_positions_m()[:, 1])))])
         self.integral_max = (load + np.asarray(p.integral_margin, float)) / self.k_i
+        self._gains = (self.k_p.tolist(), self.k_i.tolist(), self.k_d.tolist(), self.integral_max.tolist())  # floats
+        self._inertia = self.inertia.tolist()
         self.arm = ArmHold(nominal, gains, p.joint_hold_bandwidth_rad_s)
         self.integral = np.zeros(2)
         self._last_t: float | None = None
@@ -73,18 +76,22 @@ class LandPidController:
             return self._last
         p = self.params
         e = planar_errors(reference, estimate)
-        rot = quat_to_matrix(estimate.q[3:7])
-        _, pd_dot, _ = reference.world_translation()
-        v_ref_body = rot.T @ pd_dot
-        err = np.array([e.e_x, e.e_psi + p.k_lat * e.e_y])
-        err_dot = np.array([v_ref_body[0] - estimate.v[0],
-                            e.r_ref - e.r + p.k_lat * (v_ref_body[1] - estimate.v[1])])
+        v_ref_body = np.empty(3)
+        _kernels.body_reference_velocity(estimate.q, reference.q, reference.v, v_ref_body)
+        v_ref_x, v_ref_y, _ = v_ref_body.tolist()
+        v_x, v_y = estimate.v[:2].tolist()
+        err = (e.e_x, e.e_psi + p.k_lat * e.e_y)
+        err_dot = (v_ref_x - v_x, e.r_ref - e.r + p.k_lat * (v_ref_y - v_y))
         dt = elapsed_s(self._last_t, estimate.t, p.dt_s)
         self._last_t = estimate.t
+        k_p, k_i, k_d, i_max = self._gains
+        integral = self.integral.tolist()
         if not (saturated or self.wheels.saturated):
-            self.integral = np.clip(self.integral + err * dt, -self.integral_max, self.integral_max)
-        planar = self.k_p * err + self.k_i * self.integral + self.k_d * err_dot
-        speeds = self.wheels.wheel_speeds(planar / self.inertia, planar, np.array([e.v, e.r]), dt)
+            integral = [min(max(integral[i] + err[i] * dt, -i_max[i]), i_max[i]) for i in range(2)]
+            self.integral = np.array(integral)
+        planar = [k_p[i] * err[i] + k_i[i] * integral[i] + k_d[i] * err_dot[i] for i in range(2)]
+        speeds = self.wheels.wheel_speeds(np.array([planar[0] / self._inertia[0], planar[1] / self._inertia[1]]),
+                                          np.array(planar), np.array([e.v, e.r]), dt)
         wrench = np.zeros(6)
         wrench[0], wrench[5] = planar
         self._last = ControlOutput(wrench, self.arm.torque(reference, estimate), speeds)
