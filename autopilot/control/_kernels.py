@@ -112,10 +112,13 @@ def reference_velocity(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.nd
 
 @numba.njit(cache=True)
 def smc_surface(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray, gains: np.ndarray,
-                vehicle: bool, terms: np.ndarray) -> None:
+                vehicle: bool, terms: np.ndarray) -> bool:
     """The SMC's terms into terms (4, 12): ζ_s, ζ̇_s, s = ζ_s − ζ and the feedback K_D s + K_s sat(s/Φ) of
     docs/control.md (2.5). gains (5, 12): Λ, K_D, K_s, Φ, [K_P,hold; K_D,hold]. `vehicle`: the joints follow the
-    reference rates in the feed-forward and a PD holds them (feedback rows 6.. = K_P,hold q̃ + K_D,hold (q̇_d − q̇))."""
+    reference rates in the feed-forward and a PD holds them (feedback rows 6.. = K_P,hold q̃ + K_D,hold (q̇_d − q̇)).
+    Returns False, writing nothing, when an input is not finite (`all_finite`)."""
+    if not all_finite(q, v, q_d, v_d, a_d):
+        return False
     v_s, a_s = terms[0], terms[1]
     reference_velocity(q, v, q_d, v_d, a_d, gains[0], v_s, a_s)
     if vehicle:
@@ -128,6 +131,7 @@ def smc_surface(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, 
     if vehicle:
         for i in range(6):
             terms[3, 6 + i] = gains[4, i] * (q_d[7 + i] - q[7 + i]) + gains[4, 6 + i] * (v_d[6 + i] - v[6 + i])
+    return True
 
 
 @numba.njit(cache=True)
@@ -160,16 +164,20 @@ def pid_error(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, e:
 
 
 @numba.njit(cache=True)
-def pid_law(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, gains: np.ndarray, step: float,
-            integrate: bool, integral: np.ndarray, tau: np.ndarray) -> None:
+def pid_law(q: np.ndarray, v: np.ndarray, q_d: np.ndarray, v_d: np.ndarray, a_d: np.ndarray, gains: np.ndarray,
+            step: float, integrate: bool, integral: np.ndarray, tau: np.ndarray) -> bool:
     """τ = K_p e + K_I ∫e + K_d ė (docs/control.md §4) into tau (12,); with `integrate` first ∫e += e·step (s),
-    clamped to ±∫e_max. gains (4, 12): K_p, K_I, K_d, ∫e_max."""
+    clamped to ±∫e_max. gains (4, 12): K_p, K_I, K_d, ∫e_max. Returns False, writing nothing, when an input is not
+    finite (`all_finite`; a_d is only checked)."""
+    if not all_finite(q, v, q_d, v_d, a_d):
+        return False
     e, e_dot = np.empty(12), np.empty(12)
     pid_error(q, v, q_d, v_d, e, e_dot)
     for i in range(12):
         if integrate:
             integral[i] = min(max(integral[i] + e[i] * step, -gains[3, i]), gains[3, i])
         tau[i] = gains[0, i] * e[i] + gains[1, i] * integral[i] + gains[2, i] * e_dot[i]
+    return True
 
 
 @numba.njit(cache=True)

@@ -85,7 +85,7 @@ class PidController:
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
     def _step_s(self, t: float) -> float:
-        last, self.state.last_t = self.state.last_t, t
+        last = self.state.last_t
         if last is None:
             return 0.0
         step = t - last
@@ -93,12 +93,12 @@ class PidController:
 
     def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
         """τ = K_p e + K_I ∫e + K_d ė (+ ĝ if configured); ∫e frozen while `saturated`."""
-        if not finite_state(estimate, reference):
-            return self._last
-        step = self._step_s(estimate.t)
         tau = np.empty(12)
-        _kernels.pid_law(estimate.q, estimate.v, reference.q, reference.v, self._gains, step, not saturated,
-                         self.state.integral, tau)  # updates ∫e in place
+        if not _kernels.pid_law(estimate.q, estimate.v, reference.q, reference.v, reference.a, self._gains,
+                                self._step_s(estimate.t), not saturated, self.state.integral, tau):  # ∫e in place
+            finite_state(estimate, reference)  # logs the non-finite input
+            return self._last
+        self.state.last_t = estimate.t
         if self.params.gravity_feedforward:
             tau += static_load(self.nominal, self._nominal_data, estimate.q)
         self._last = ControlOutput(tau[:6], tau[6:])

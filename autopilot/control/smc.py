@@ -163,12 +163,12 @@ class SmcController:
     def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
         """τ_c (docs/control.md (2.5)) split into the body wrench and the joint torques. `saturated` is not used
         (SMC)."""
-        if not finite_state(estimate, reference):
-            return self._last
         surface = self._surface
         # vehicle mode: the joints follow the reference rates exactly in the feed-forward, a stiff PD holds them
-        _kernels.smc_surface(estimate.q, estimate.v, reference.q, reference.v, reference.a, self._gains,
-                             self.mode == "vehicle", surface)
+        if not _kernels.smc_surface(estimate.q, estimate.v, reference.q, reference.v, reference.a, self._gains,
+                                    self.mode == "vehicle", surface):
+            finite_state(estimate, reference)  # logs the non-finite input
+            return self._last
         tau_model = law_terms(self.nominal, self.data, estimate.q, estimate.v, surface[0], surface[1], self.current)
         self.terms.tau_model = tau_model
         tau = tau_model + surface[3]
