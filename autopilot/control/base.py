@@ -13,6 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
+from autopilot.control._kernels import all_finite
 from autopilot.estimation.base import StateEstimate
 from autopilot.vehicle.hydrodynamics import cross3
 
@@ -109,6 +110,8 @@ class Controller(Protocol):
 
 def finite_state(estimate: StateEstimate, reference: Reference) -> bool:
     """True when every input number is finite; logs and returns False otherwise (caller keeps its last output)."""
+    if all_finite(estimate.q, estimate.v, reference.q, reference.v, reference.a):
+        return True
     for name, arr in (("q", estimate.q), ("v", estimate.v), ("q_d", reference.q), ("v_d", reference.v),
                       ("a_d", reference.a)):
         if not np.isfinite(arr).all():
