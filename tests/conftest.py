@@ -13,6 +13,9 @@ A `slow` test (any kind) is a long run with two budgets: the default run (CI) gi
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +26,7 @@ from tests.support import socket_guard
 pytest_plugins = ["pytester"]  # tests/unit/test_socket_guard.py runs a guarded test in a sandbox
 
 TESTS_DIR = Path(__file__).resolve().parent
+REPO_ROOT = TESTS_DIR.parent
 KINDS = ("unit", "simulation", "loopback", "e2e")
 SOCKET_FREE_KINDS = ("unit", "simulation")
 
@@ -30,6 +34,20 @@ SOCKET_FREE_KINDS = ("unit", "simulation")
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--full-budget", action="store_true",
                      help="run the `slow` tests on their full budget (more seeds, longer runs), not the short one")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Every process a test starts runs this checkout's code (PYTHONPATH, inherited by the xdist workers), and its
+    numba kernels are compiled or loaded once by `avvms kernels` before the workers start, so that parallel workers
+    and the plants and autopilots they start do not each compile them on a cold cache (~30 s of CPU each)."""
+    path = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = str(REPO_ROOT) + (os.pathsep + path if path else "")
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller has done it
+        return
+    done = subprocess.run([sys.executable, "-m", "avvms", "kernels"], cwd=REPO_ROOT, capture_output=True, text=True,
+                          timeout=600)
+    if done.returncode != 0:
+        raise pytest.UsageError(f"avvms kernels failed:\n{done.stdout}{done.stderr}")
 
 
 @dataclass(frozen=True)

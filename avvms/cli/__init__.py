@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "scenario": ("avvms.cli.scenario", "run a scripted scenario end to end (report.json, CSV, plots)"),
     "bridge": ("avvms.cli.bridge", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
     "telemetry": ("avvms.cli.telemetry", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
+    "kernels": ("avvms.cli.kernels", "compile the numba kernels now (first run after an install: ~1 min)"),
 }
 
 
