@@ -221,8 +221,8 @@ def bench_allocation(desc, wrenches: dict, n: int, rng: np.random.Generator) -> 
             s.append(a.allocate(b[k % 64], lo, hi, w[k]).status)
 
         t = time_calls(allocate, n)
-        osqp_share = np.mean([s != "exact" for s in status])
-        results[f"allocation {name}"] = stats_us(t, f"QpAllocator.allocate, {role}s; OSQP path {osqp_share:.0%}")
+        qp_share = np.mean([s != "exact" for s in status])
+        results[f"allocation {name}"] = stats_us(t, f"QpAllocator.allocate, {role}s; QP path {qp_share:.0%}")
     eff = time_calls(lambda k: compute_effectiveness(drives, beta, kappa), n)
     results["effectiveness B(beta)"] = stats_us(eff, "compute_effectiveness")
     return results

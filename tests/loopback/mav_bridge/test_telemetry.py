@@ -48,7 +48,12 @@ def test_telemetry_json_prints_samples_and_records_them(tmp_path):
     assert {"key": "avvms/1/alive", "alive": True} in [{k: v for k, v in line.items() if k != "rx"} for line in lines]
     poses = [line["value"] for line in lines if line["key"] == "avvms/1/pose"]
     assert len(poses) > 50 and poses[-1]["position_ned"] == [1.0, 2.0, 3.0]
-    assert [p["seq"] for p in poses] == list(range(poses[0]["seq"], poses[0]["seq"] + len(poses)))
+    # pose is a best-effort (CongestionControl.DROP) stream: while the CLI's subscription is being established one
+    # early sample can be lost (seen once under CI load: seq 53, 55, 56, ...); after its first samples no sample
+    # may be lost or reordered
+    established = [p["seq"] for p in poses[5:]]
+    assert established == list(range(established[0], established[0] + len(established)))
+    assert sorted(p["seq"] for p in poses[:6]) == [p["seq"] for p in poses[:6]]
     recorded = [json.loads(line) for line in record.read_text().splitlines()]
     assert [r["value"] for r in recorded] == [line["value"] for line in lines if "value" in line]
 
