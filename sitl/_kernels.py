@@ -25,6 +25,8 @@ import math
 import numba
 import numpy as np
 
+from autopilot.vehicle._kernels import chain_placements
+
 # the DrivesDescription fields packed into drive_params, in this order
 DRIVE_PARAMS = ("rotor_thrust_coefficient", "water_thrust_coefficient", "rotor_moment_constant_m",
                 "water_moment_constant_m", "rotor_drag_coefficient", "rotor_max_speed_rad_s", "water_max_speed_rad_s",
@@ -59,28 +61,8 @@ def _kinematics(q, v, placement_rot, placement_pos, rot, pos, twist, jac, bias):
     (sitl.dynamics.RigidBodyDynamics.kinematics): joint k > 0 at placement (R_k, p_k) in its parent, turned by
     Rz(q_k)."""
     nb, nv = rot.shape[0], len(v)
-    x, y, z, w = q[3], q[4], q[5], q[6]  # Eigen's quaternion -> matrix
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    twx, twy, twz = tx * w, ty * w, tz * w
-    txx, txy, txz, tyy, tyz, tzz = tx * x, ty * x, tz * x, ty * y, tz * y, tz * z
-    rot[0, 0, 0], rot[0, 0, 1], rot[0, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
-    rot[0, 1, 0], rot[0, 1, 1], rot[0, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
-    rot[0, 2, 0], rot[0, 2, 1], rot[0, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
-    pos[0, 0], pos[0, 1], pos[0, 2] = q[0], q[1], q[2]
     local = np.empty((nb, 3, 3))  # parent -> body rotation of each joint
-    for k in range(1, nb):
-        c, s = math.cos(q[6 + k]), math.sin(q[6 + k])
-        pr = placement_rot[k - 1]
-        for i in range(3):
-            local[k, i, 0] = pr[i, 0] * c + pr[i, 1] * s
-            local[k, i, 1] = -pr[i, 0] * s + pr[i, 1] * c
-            local[k, i, 2] = pr[i, 2]
-        for i in range(3):
-            for m in range(3):
-                rot[k, i, m] = rot[k - 1, i, 0] * local[k, 0, m] + rot[k - 1, i, 1] * local[k, 1, m] \
-                    + rot[k - 1, i, 2] * local[k, 2, m]
-            pos[k, i] = pos[k - 1, i] + rot[k - 1, i, 0] * placement_pos[k - 1, 0] \
-                + rot[k - 1, i, 1] * placement_pos[k - 1, 1] + rot[k - 1, i, 2] * placement_pos[k - 1, 2]
+    chain_placements(q, placement_rot, placement_pos, rot, pos, local)
     jac[:] = 0.0
     r = np.empty((3, 3))
     p = np.empty(3)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from autopilot.vehicle._kernels import chain_placements
+
 
 @numba.njit(cache=True)
 def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
@@ -31,31 +33,7 @@ def body_kinematics(q: np.ndarray, v: np.ndarray, placement_rot: np.ndarray, pla
     (getJointJacobianTimeVariation, LOCAL).
     """
     n, nv = jac.shape[0], jac.shape[2]
-    x, y, z, w = q[3], q[4], q[5], q[6]
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    twx, twy, twz = tx * w, ty * w, tz * w
-    txx, txy, txz = tx * x, ty * x, tz * x
-    tyy, tyz, tzz = ty * y, tz * y, tz * z
-    rot[0, 0, 0], rot[0, 0, 1], rot[0, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
-    rot[0, 1, 0], rot[0, 1, 1], rot[0, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
-    rot[0, 2, 0], rot[0, 2, 1], rot[0, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
-    pos[0, 0], pos[0, 1], pos[0, 2] = q[0], q[1], q[2]
-    local = np.empty((3, 3))
-    for k in range(1, n):
-        c, s = np.cos(q[6 + k]), np.sin(q[6 + k])
-        for i in range(3):  # placement rotation · R_z(q)
-            local[i, 0] = placement_rot[k - 1, i, 0] * c + placement_rot[k - 1, i, 1] * s
-            local[i, 1] = -placement_rot[k - 1, i, 0] * s + placement_rot[k - 1, i, 1] * c
-            local[i, 2] = placement_rot[k - 1, i, 2]
-        for i in range(3):
-            pos[k, i] = pos[k - 1, i]
-            for m in range(3):
-                pos[k, i] += rot[k - 1, i, m] * placement_pos[k - 1, m]
-            for j in range(3):
-                acc = 0.0
-                for m in range(3):
-                    acc += rot[k - 1, i, m] * local[m, j]
-                rot[k, i, j] = acc
+    chain_placements(q, placement_rot, placement_pos, rot, pos, np.empty((n, 3, 3)))
     nu = np.empty(6)
     jac[:] = 0.0
     if rates:
