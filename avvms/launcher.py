@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +36,29 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass
+
+
+def _child_setup(cpus: frozenset[int] | None) -> Callable[[], None]:
+    """What the child runs between fork and exec: die with its parent, and run on `cpus` if given."""
+    def setup() -> None:
+        _die_with_parent()
+        if cpus:
+            try:
+                os.sched_setaffinity(0, cpus)
+            except OSError:  # a CPU set the platform refuses: the scheduler places the child
+                pass
+    return setup
+
+
+def lockstep_cpu(index: int) -> frozenset[int] | None:
+    """The CPU of vehicle `index`'s plant and autopilot: the i-th allowed CPU, cyclically (None on a platform
+    without CPU affinity or with one CPU). The two processes of a vehicle alternate in lockstep, so one CPU serves
+    both at no loss; on a virtual machine an idle CPU halts and waking it costs far more than a context switch
+    (paper mission, this 2-core VM: 5.6x real time pinned vs 4.0x unpinned, docs/performance.md §3)."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    allowed = sorted(os.sched_getaffinity(0))
+    return frozenset({allowed[index % len(allowed)]}) if len(allowed) > 1 else None
 
 
 @dataclass
@@ -63,8 +87,9 @@ class ProcessGroup:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    def start(self, name: str, args: list[str]) -> Child:
-        """Start `python -m avvms <args>` as child `name`; output goes to <run_dir>/<name>.out."""
+    def start(self, name: str, args: list[str], cpus: frozenset[int] | None = None) -> Child:
+        """Start `python -m avvms <args>` as child `name` (on `cpus` if given); output goes to
+        <run_dir>/<name>.out."""
         argv = [sys.executable, "-m", "avvms", *args]
         self.run_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.run_dir / f"{name}.out"
@@ -72,7 +97,7 @@ class ProcessGroup:
         child_env = dict(os.environ if self.env is None else self.env)
         child_env.setdefault("PYTHONUNBUFFERED", "1")
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=child_env, preexec_fn=_die_with_parent)
+                                env=child_env, preexec_fn=_child_setup(cpus))
         out.close()
         child = Child(name, argv, log_path, proc, time.monotonic())
         self.children[name] = child
@@ -148,6 +173,7 @@ class VehicleLaunch:
     suffix: str = ""
     estimator: str = "ekf"
     wait_autopilot: bool = True  # wait for its AUTOPILOT_READY line (False: return once it is started)
+    cpus: frozenset[int] | None = None  # run the plant and the autopilot there (`lockstep_cpu`); None: anywhere
     ready_timeout_s: float = 60.0
 
 
@@ -187,7 +213,7 @@ def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -
     name = f"sitl{launch.suffix}"
     for attempt in range(attempts):
         hil = launch.hil or f"tcp://{LOOPBACK}:{free_tcp_port()}"
-        child = group.start(name, child_args(launch, hil)["sitl"])
+        child = group.start(name, child_args(launch, hil)["sitl"], cpus=launch.cpus)
         try:
             line = group.wait_ready(name, SITL_READY, timeout_s=launch.ready_timeout_s)
         except RuntimeError:
@@ -207,7 +233,7 @@ def start_vehicle(group: ProcessGroup, launch: VehicleLaunch) -> VehicleEndpoint
     listening, sitl = _start_sitl(group, launch)
     hil = launch.hil or listening  # the template: the children apply the instance offset themselves
     args = child_args(launch, hil)
-    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"])
+    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"], cpus=launch.cpus)
     if launch.wait_autopilot:
         group.wait_ready(autopilot.name, AUTOPILOT_READY, timeout_s=launch.ready_timeout_s)
     bridge = None

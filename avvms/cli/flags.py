@@ -57,6 +57,10 @@ _FLAGS: dict[str, tuple[tuple, dict]] = {
                                               "ground truth, sent only by `avvms sitl --truth-link` (sim and "
                                               "scenarios start the plant so) (default: %(default)s)")),
     "log-dir": (("--log-dir",), dict(default=None, metavar="DIR", help="where logs and the .tlog go")),
+    "pin-cpu": (("--pin-cpu",), dict(action=argparse.BooleanOptionalAction, default=True,
+                                     help="run each vehicle's plant and autopilot on one CPU (vehicle i on the i-th, "
+                                          "cyclically): they alternate in lockstep, and waking an idle CPU costs "
+                                          "more than sharing one (default: on)")),
 }
 
 

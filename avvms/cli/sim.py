@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from avvms.cli.flags import add_flags
-from avvms.launcher import ProcessGroup, VehicleLaunch, start_vehicle
+from avvms.launcher import ProcessGroup, VehicleLaunch, lockstep_cpu, start_vehicle
 from mav_bridge.links import instance_url
 
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
@@ -99,7 +99,7 @@ def vehicle_launch(args: argparse.Namespace, i: int, run_dir: Path) -> VehicleLa
     return VehicleLaunch(run_dir / f"vehicle{i}", hil=args.hil, instance=i, gcs=args.gcs, api=args.api,
                          bridge_out=args.bridge_out, sitl_args=tuple(sitl), autopilot_args=tuple(autopilot),
                          bridge_args=None if bridge is None else tuple(bridge), suffix=str(i),
-                         estimator=args.estimator)
+                         estimator=args.estimator, cpus=lockstep_cpu(i) if args.pin_cpu else None)
 
 
 def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
@@ -125,7 +125,8 @@ def _run_scenario(args: argparse.Namespace) -> int:
     scenario_cli.add_arguments(parser)
     speed = args.speed if args.speed != 1.0 else 0.0
     ns = parser.parse_args(["run", args.scenario, "--controller", args.controller, "--estimator", args.estimator,
-                            "--seed", str(args.seed), "--speed", str(speed), "--out", args.out or "scenario-out"])
+                            "--seed", str(args.seed), "--speed", str(speed), "--out", args.out or "scenario-out",
+                            "--pin-cpu" if args.pin_cpu else "--no-pin-cpu"])
     return scenario_cli.main(ns)
 
 

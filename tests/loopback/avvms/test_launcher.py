@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 
 from avvms import launcher
@@ -24,3 +25,14 @@ def test_a_lost_free_port_is_retried(tmp_path, monkeypatch):
             assert f"--hil {vehicle.hil}" in " ".join(vehicle.autopilot.argv)
             assert vehicle.autopilot.process.poll() is None and vehicle.bridge is None
             assert vehicle.gcs == "udpout://127.0.0.1:14550"  # the autopilot's default, instance 0
+
+
+def test_a_pinned_vehicle_runs_its_plant_and_autopilot_on_its_cpu(tmp_path):
+    """`VehicleLaunch.cpus`: both lockstep processes run on the CPU `lockstep_cpu` gave."""
+    cpus = launcher.lockstep_cpu(1)
+    assert cpus is not None, "this test needs a machine with two CPUs or more"
+    with ProcessGroup(tmp_path, env=subprocess_env()) as group:
+        started = start_vehicle(group, VehicleLaunch(tmp_path, cpus=cpus, sitl_args=("--speed", "0"),
+                                                     autopilot_args=("--no-gcs",)))
+        for child in (started.sitl, started.autopilot):
+            assert os.sched_getaffinity(child.process.pid) == cpus

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-from avvms.launcher import VehicleLaunch, child_args
+from avvms.launcher import VehicleLaunch, child_args, lockstep_cpu
 
 
 def test_child_args_give_every_child_the_instance_and_log_dir():
@@ -26,3 +27,12 @@ def test_the_truth_estimator_starts_the_plant_with_its_truth_link():
     assert "--truth-link" not in ekf["sitl"]
     assert truth["sitl"][-3:] == ["--truth-link", "--seed", "3"]
     assert truth["autopilot"][-2:] == ["--estimator", "truth"]
+
+
+def test_lockstep_cpu_gives_vehicle_i_the_ith_allowed_cpu_cyclically():
+    allowed = sorted(os.sched_getaffinity(0))
+    picks = [lockstep_cpu(i) for i in range(2 * len(allowed))]
+    if len(allowed) == 1:
+        assert picks == [None, None]
+    else:
+        assert picks == [frozenset({allowed[i % len(allowed)]}) for i in range(2 * len(allowed))]
