@@ -33,7 +33,7 @@ AUTOPILOT_FLAGS = ("domain", "world", "vehicle", "params", "home", "sysid")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "zenoh-config", "zenoh-listen",
               "zenoh-connect", "sysid", "seed", "speed", "domain", "world", "vehicle", "params", "home", "estimator",
-              "log-dir")
+              "log-dir", "pin-cpu")
     parser.add_argument("--instances", type=int, default=1, help="number of vehicles (fleet), default 1")
     parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
     parser.add_argument("--control-rate", type=float, default=None, metavar="HZ",
