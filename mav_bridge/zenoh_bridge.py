@@ -185,12 +185,14 @@ class ZenohBridge:
 def run(connection: Any, bridge: ZenohBridge, stop: threading.Event) -> None:
     """Read `connection` (a pymavlink mavfile) until `stop` is set, feeding the bridge and its timers."""
     next_tick = 0.0
+    pending = False  # the last read stopped for the timers with frames maybe left in pymavlink's buffer
     while not stop.is_set():
-        # a datagram can carry several frames (the autopilot sends one per link per step): frames left in
-        # pymavlink's buffer after a timer break are read at once, not after the next datagram arrives
-        buffered = connection.mav.buf_len() > 0
-        ready, _, _ = select.select([connection.fd], [], [], 0.0 if buffered else TICK_PERIOD_S)
-        if ready or buffered:
+        # a datagram can carry several frames (the autopilot sends one per link per step): after a timer break
+        # the rest is read at once, not after the next datagram arrives (a partial frame does not count: the
+        # read below returns None for it and the loop waits in select again)
+        ready, _, _ = select.select([connection.fd], [], [], 0.0 if pending else TICK_PERIOD_S)
+        pending = False
+        if ready or connection.mav.buf_len() > 0:
             while True:
                 try:
                     msg = connection.recv_msg()
@@ -202,6 +204,7 @@ def run(connection: Any, bridge: ZenohBridge, stop: threading.Event) -> None:
                     break
                 bridge.handle(msg, time.monotonic())
                 if time.monotonic() >= next_tick:  # a flood must not starve the timers
+                    pending = True
                     break
         now = time.monotonic()
         if now >= next_tick:

@@ -99,6 +99,25 @@ def test_pose_at_250_hz_arrives_without_loss(bridge, sender, session):
     assert latest["fields"]["time_boot_ms"] == 10_000 + 4 * (n - 1) and latest["seq"] == n
 
 
+def test_a_datagram_of_several_frames_gives_every_sample_at_once(bridge, sender, session):
+    """The autopilot sends a step's frames in one datagram per link: every frame is published, in order, without
+    waiting for the next datagram (the last datagram's frames arrive with nothing sent after it)."""
+    c = Collector(session, "avvms/1/pose")
+    warm_up(sender, Collector(session, "avvms/1/mavlink/HEARTBEAT"))
+    mav, per_datagram, datagrams = sender.mav(1), 8, 100
+    t_ms = 20_000
+    for _ in range(datagrams):
+        frames = []
+        for _ in range(per_datagram):
+            t_ms += 1
+            frames.append(mav.attitude_quaternion_encode(t_ms, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(mav))
+        sender.raw(b"".join(frames))
+        time.sleep(0.008)
+    n = per_datagram * datagrams
+    assert c.wait_for(lambda: len(c.of("avvms/1/pose")) >= n, timeout=2.0), len(c.of("avvms/1/pose"))
+    assert [round(p["t"] * 1000) for p in c.of("avvms/1/pose")] == list(range(20_001, 20_001 + n))
+
+
 def test_late_joiner_gets_the_latched_status():
     proc = BridgeProcess("--status-period", "600")  # no periodic re-publish: only the cache can deliver it
     sender = Sender(proc.udp_port)
