@@ -21,6 +21,19 @@ def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> 
 
 
 @numba.njit(cache=True)
+def _world_to_local(world: np.ndarray, col: int, px: float, py: float, pz: float, rot: np.ndarray, k: int,
+                    out: np.ndarray) -> None:
+    """out[k, :, col] = oM_k⁻¹ · world[:, col]: a motion column in world axes at the origin moved to body k
+    (origin p_k, rotation rot[k]) and expressed in its axes, [R_kᵀ (v − p_k × ω); R_kᵀ ω]."""
+    wx, wy, wz = world[3, col], world[4, col], world[5, col]
+    cx, cy, cz = _cross(px, py, pz, wx, wy, wz)
+    lx, ly, lz = world[0, col] - cx, world[1, col] - cy, world[2, col] - cz
+    for i in range(3):
+        out[k, i, col] = rot[k, 0, i] * lx + rot[k, 1, i] * ly + rot[k, 2, i] * lz
+        out[k, 3 + i, col] = rot[k, 0, i] * wx + rot[k, 1, i] * wy + rot[k, 2, i] * wz
+
+
+@numba.njit(cache=True)
 def body_kinematics(q: np.ndarray, v: np.ndarray, placement_rot: np.ndarray, placement_pos: np.ndarray,
                     jac_world: np.ndarray, djac_world: np.ndarray, rates: bool, rot: np.ndarray, pos: np.ndarray,
                     jac: np.ndarray, djac: np.ndarray) -> None:
@@ -41,12 +54,7 @@ def body_kinematics(q: np.ndarray, v: np.ndarray, placement_rot: np.ndarray, pla
     for k in range(n):
         px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
         for col in range(6 + k):  # the free flyer's and the supporting arm joints' columns
-            wx, wy, wz = jac_world[3, col], jac_world[4, col], jac_world[5, col]
-            cx, cy, cz = _cross(px, py, pz, wx, wy, wz)
-            lx, ly, lz = jac_world[0, col] - cx, jac_world[1, col] - cy, jac_world[2, col] - cz
-            for i in range(3):
-                jac[k, i, col] = rot[k, 0, i] * lx + rot[k, 1, i] * ly + rot[k, 2, i] * lz
-                jac[k, 3 + i, col] = rot[k, 0, i] * wx + rot[k, 1, i] * wy + rot[k, 2, i] * wz
+            _world_to_local(jac_world, col, px, py, pz, rot, k, jac)
         if rates:
             for i in range(6):
                 acc = 0.0
@@ -54,12 +62,7 @@ def body_kinematics(q: np.ndarray, v: np.ndarray, placement_rot: np.ndarray, pla
                     acc += jac[k, i, col] * v[col]
                 nu[i] = acc
             for col in range(6 + k):
-                wx, wy, wz = djac_world[3, col], djac_world[4, col], djac_world[5, col]
-                cx, cy, cz = _cross(px, py, pz, wx, wy, wz)
-                lx, ly, lz = djac_world[0, col] - cx, djac_world[1, col] - cy, djac_world[2, col] - cz
-                for i in range(3):
-                    djac[k, i, col] = rot[k, 0, i] * lx + rot[k, 1, i] * ly + rot[k, 2, i] * lz
-                    djac[k, 3 + i, col] = rot[k, 0, i] * wx + rot[k, 1, i] * wy + rot[k, 2, i] * wz
+                _world_to_local(djac_world, col, px, py, pz, rot, k, djac)
                 # − ν × m for the motion m = J_j column: [ω × m_v + v × m_ω ; ω × m_ω]
                 a0, a1, a2 = _cross(nu[3], nu[4], nu[5], jac[k, 0, col], jac[k, 1, col], jac[k, 2, col])
                 b0, b1, b2 = _cross(nu[0], nu[1], nu[2], jac[k, 3, col], jac[k, 4, col], jac[k, 5, col])
