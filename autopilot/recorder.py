@@ -37,9 +37,14 @@ def _csv_text(text: str) -> str:
     return text
 
 
+def _floats(values: np.ndarray | list[float] | tuple[float, ...]) -> list[float]:
+    """`values` as a list of Python floats' values (one `tolist` for an array)."""
+    return values.tolist() if isinstance(values, np.ndarray) else list(values)
+
+
 class Recorder:
-    """Appends rows to `path`: one preallocated block of `flush_every` rows, formatted and written (then flushed)
-    when full and on close, so a step only copies its numbers."""
+    """Appends rows to `path`: a block of `flush_every` rows (lists of Python floats), formatted and written (then
+    flushed) when full and on close, so a step only collects its numbers."""
 
     def __init__(self, path: str | Path, flush_every: int = 250):
         self.path = Path(path)
@@ -47,28 +52,31 @@ class Recorder:
         self._file = open(self.path, "w", newline="")  # noqa: SIM115 - closed in close()
         csv.writer(self._file).writerow(COLUMNS)
         self.flush_every = flush_every
-        self._values = np.empty((flush_every, N_VALUES))
+        self._rows: list[list[float]] = []
         self._heads: list[str] = []  # per buffered row: "t,phase,domain,armed,"
 
     def record(self, t: float, phase: str, domain: int, armed: bool, q: np.ndarray, q_d: np.ndarray,
                ee: np.ndarray, ee_d: np.ndarray, wrench: np.ndarray, tau_q: np.ndarray, thrust: np.ndarray,
                vel_body: np.ndarray) -> None:
         """q, q_d: pinocchio configurations (13); ee, ee_d: [p (3), quat x,y,z,w (4)]; vel_body: estimated body
-        linear velocity (FRD, m/s)."""
-        row = len(self._heads)
-        np.concatenate((q[:7], q_d[:7], q[7:], q_d[7:], ee, ee_d, wrench, tau_q, thrust, vel_body),
-                       out=self._values[row])
+        linear velocity (FRD, m/s). Arrays or sequences of floats."""
+        ql, qdl = _floats(q), _floats(q_d)
+        row = (ql[:7] + qdl[:7] + ql[7:] + qdl[7:] + _floats(ee) + _floats(ee_d) + _floats(wrench) + _floats(tau_q)
+               + _floats(thrust) + _floats(vel_body))
+        if len(row) != N_VALUES:
+            raise ValueError(f"recorder row of {len(row)} values, expected {N_VALUES}")
+        self._rows.append(row)
         self._heads.append(f"{t:.6f},{_csv_text(phase)},{int(domain)},{int(armed)},")
-        if row + 1 == self.flush_every:
+        if len(self._rows) == self.flush_every:
             self._write()
 
     def _write(self) -> None:
         """Format the buffered rows (CRLF, as the csv module ends them), write and flush them."""
-        rows = self._values[:len(self._heads)].tolist()
         self._file.write("".join(f"{head}{_VALUES_FORMAT % tuple(values)}\r\n"
-                                 for head, values in zip(self._heads, rows, strict=True)))
+                                 for head, values in zip(self._heads, self._rows, strict=True)))
         self._file.flush()
         self._heads.clear()
+        self._rows.clear()
 
     def close(self) -> None:
         self._write()
