@@ -206,6 +206,9 @@ class StreamService:
         now = snap.time_s
         due: list[int] = []
         if schedule.valid and now >= schedule.lo_max:
+            heap = schedule.heap
+            if not heap or heap[0][0] > now:
+                return []  # nothing due on this link (most steps of a link without control-rate streams)
             for i in schedule.pop_due(now):
                 msgid, period = schedule.entries[i]
                 t = nxt[msgid]  # due: t - period <= now (lo_max) and t - tol <= now (the heap)
