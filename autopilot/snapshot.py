@@ -44,24 +44,13 @@ def battery_of(status: BatteryStatus | None) -> api.Battery:
 
 def end_effector_state(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> api.EndEffectorState:
     """EE pose and twist (linear, angular; world NED) at configuration q and velocity v (fills `data`)."""
-    frame = _ee_frame_id(model)
+    frame = model.getFrameId(EE_FRAME)
     pin.forwardKinematics(model, data, q, v)
     placement = pin.updateFramePlacement(model, data, frame)
     twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).vector.tolist()  # [linear, angular]
     x, y, z, w = pin.Quaternion(placement.rotation).coeffs().tolist()
     return api.EndEffectorState(tuple(placement.translation.tolist()), (w, x, y, z), tuple(twist[:3]),
                                 tuple(twist[3:]))
-
-
-_last_ee_frame: tuple[pin.Model | None, int] = (None, 0)  # (model, its EE frame index) of the last lookup
-
-
-def _ee_frame_id(model: pin.Model) -> int:
-    """`model.getFrameId(EE_FRAME)`, looked up again only when the model changes (a name search per call)."""
-    global _last_ee_frame
-    if _last_ee_frame[0] is not model:
-        _last_ee_frame = (model, model.getFrameId(EE_FRAME))
-    return _last_ee_frame[1]
 
 
 def ee_pose_of(ee: api.EndEffectorState) -> np.ndarray:
