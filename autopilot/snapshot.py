@@ -47,9 +47,10 @@ def end_effector_state(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.nd
     frame = model.getFrameId(EE_FRAME)
     pin.forwardKinematics(model, data, q, v)
     placement = pin.updateFramePlacement(model, data, frame)
-    twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    twist = pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED).vector.tolist()  # [linear, angular]
     x, y, z, w = pin.Quaternion(placement.rotation).coeffs().tolist()
-    return api.EndEffectorState(_vec(placement.translation), (w, x, y, z), _vec(twist.linear), _vec(twist.angular))
+    return api.EndEffectorState(tuple(placement.translation.tolist()), (w, x, y, z), tuple(twist[:3]),
+                                tuple(twist[3:]))
 
 
 def ee_pose_of(ee: api.EndEffectorState) -> np.ndarray:
