@@ -24,8 +24,10 @@ READ_LAG_S = 0.5  # wall-clock slack between a message's arrival on the two port
 
 @pytest.fixture(scope="module")
 def ekf_stack(tmp_path_factory) -> Iterator[Stack]:
-    # half real time: the EKF converges within a few seconds of vehicle time, and MAVSDK must be connected before
-    stack = start_stack(tmp_path_factory.mktemp("ekf"), speed="0.5", autopilot_args=("--estimator", "ekf"))
+    # 1/20 of real time: the EKF converges about 0.1 s of vehicle time after its first ESTIMATOR_STATUS (seen at
+    # 0.096 s, converged at 0.192 s), so the arm attempt has ~2 s of wall clock to reach the vehicle before that;
+    # at half real time the window was 0.2 s, and a loaded CI machine missed it (the arm was accepted)
+    stack = start_stack(tmp_path_factory.mktemp("ekf"), speed="0.05", autopilot_args=("--estimator", "ekf"))
     try:
         yield stack
     finally:
