@@ -50,15 +50,46 @@ def _child_setup(cpus: frozenset[int] | None) -> Callable[[], None]:
     return setup
 
 
-def lockstep_cpu(index: int) -> frozenset[int] | None:
-    """The CPU of vehicle `index`'s plant and autopilot: the i-th allowed CPU, cyclically (None on a platform
-    without CPU affinity or with one CPU). The two processes of a vehicle alternate in lockstep, so one CPU serves
-    both at no loss; on a virtual machine an idle CPU halts and waking it costs far more than a context switch
-    (paper mission, this 2-core VM: 5.6x real time pinned vs 4.0x unpinned, docs/performance.md §3)."""
-    if not hasattr(os, "sched_getaffinity"):
-        return None
-    allowed = sorted(os.sched_getaffinity(0))
-    return frozenset({allowed[index % len(allowed)]}) if len(allowed) > 1 else None
+CPU_LAYOUTS = ("shared", "split", "free")
+"""Where a vehicle's two lockstep processes run (`place_vehicle`): `shared` both on one CPU (vehicle i on the
+i-th), `split` the plant and the autopilot on CPUs of their own, each spinning on the lockstep link before it
+blocks (two free CPUs per vehicle), `free` wherever the scheduler puts them (docs/performance.md §3)."""
+SPLIT_SPIN_US = 2000
+"""How long each process of a `split` vehicle polls the lockstep link before it blocks (us): longer than the
+other process's step (plant ~0.5 ms, autopilot control ~0.4 ms in the loop), so the wake-up of a halted CPU is
+paid only after a slow step."""
+
+
+@dataclass(frozen=True)
+class CpuPlacement:
+    """The CPUs of one vehicle's plant and autopilot (None: anywhere) and their lockstep spin (us, 0: block)."""
+
+    plant: frozenset[int] | None = None
+    autopilot: frozenset[int] | None = None
+    spin_us: int = 0
+
+
+def place_vehicle(index: int, layout: str = "shared", vehicles: int = 1) -> CpuPlacement:
+    """Vehicle `index` of `vehicles` in CPU `layout` (`CPU_LAYOUTS`), over this process's allowed CPUs.
+
+    `shared`: the i-th allowed CPU, cyclically, for both processes: they alternate in lockstep, so one CPU
+    serves both at no loss; on a virtual machine an idle CPU halts and waking it costs more than a context
+    switch (paper mission, this 2-core VM: 5.1x real time shared vs 4.0x free). `split`: CPUs 2i and 2i + 1,
+    each process spinning `SPLIT_SPIN_US` on the link (the autopilot's GCS work then overlaps the plant's
+    step); ValueError unless there are two allowed CPUs per vehicle. One CPU, or no CPU affinity on the
+    platform: no pinning."""
+    if layout not in CPU_LAYOUTS:
+        raise ValueError(f"CPU layout {layout!r}: expected one of {', '.join(CPU_LAYOUTS)}")
+    allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if layout == "split":
+        if len(allowed) < 2 * vehicles:
+            raise ValueError(f"CPU layout split needs two CPUs per vehicle: {vehicles} vehicle(s), "
+                             f"{len(allowed)} CPU(s) allowed; use --cpu-layout shared")
+        return CpuPlacement(frozenset({allowed[2 * index]}), frozenset({allowed[2 * index + 1]}), SPLIT_SPIN_US)
+    if layout == "free" or len(allowed) < 2:
+        return CpuPlacement()
+    cpu = frozenset({allowed[index % len(allowed)]})
+    return CpuPlacement(cpu, cpu)
 
 
 @dataclass
@@ -173,7 +204,7 @@ class VehicleLaunch:
     suffix: str = ""
     estimator: str = "ekf"
     wait_autopilot: bool = True  # wait for its AUTOPILOT_READY line (False: return once it is started)
-    cpus: frozenset[int] | None = None  # run the plant and the autopilot there (`lockstep_cpu`); None: anywhere
+    placement: CpuPlacement = CpuPlacement()  # the plant's and the autopilot's CPUs and spin (`place_vehicle`)
     ready_timeout_s: float = 60.0
 
 
@@ -195,13 +226,14 @@ def child_args(launch: VehicleLaunch, hil: str) -> dict[str, list[str]]:
     """The `python -m avvms` arguments of each child of `launch` with the plant on `hil` (a URL template)."""
     common = ["--instance", str(launch.instance), "--log-dir", str(launch.log_dir)]
     truth_link = ["--truth-link"] if launch.estimator == "truth" else []
-    sitl = ["sitl", "--hil", hil, *common, *truth_link, *launch.sitl_args]
+    spin = ["--lockstep-spin-us", str(launch.placement.spin_us)] if launch.placement.spin_us else []
+    sitl = ["sitl", "--hil", hil, *common, *truth_link, *spin, *launch.sitl_args]
     autopilot = ["autopilot", "--hil", hil]
     for flag, url in (("--gcs", launch.gcs), ("--api", launch.api), ("--bridge-out", launch.bridge_out)):
         if url is not None:
             autopilot += [flag, url]
     out = {"sitl": sitl,
-           "autopilot": [*autopilot, *common, "--estimator", launch.estimator, *launch.autopilot_args]}
+           "autopilot": [*autopilot, *common, "--estimator", launch.estimator, *spin, *launch.autopilot_args]}
     if launch.bridge_args is not None:
         out["bridge"] = ["bridge", *common, *launch.bridge_args]
     return out
@@ -213,7 +245,7 @@ def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -
     name = f"sitl{launch.suffix}"
     for attempt in range(attempts):
         hil = launch.hil or f"tcp://{LOOPBACK}:{free_tcp_port()}"
-        child = group.start(name, child_args(launch, hil)["sitl"], cpus=launch.cpus)
+        child = group.start(name, child_args(launch, hil)["sitl"], cpus=launch.placement.plant)
         try:
             line = group.wait_ready(name, SITL_READY, timeout_s=launch.ready_timeout_s)
         except RuntimeError:
@@ -233,7 +265,7 @@ def start_vehicle(group: ProcessGroup, launch: VehicleLaunch) -> VehicleEndpoint
     listening, sitl = _start_sitl(group, launch)
     hil = launch.hil or listening  # the template: the children apply the instance offset themselves
     args = child_args(launch, hil)
-    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"], cpus=launch.cpus)
+    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"], cpus=launch.placement.autopilot)
     if launch.wait_autopilot:
         group.wait_ready(autopilot.name, AUTOPILOT_READY, timeout_s=launch.ready_timeout_s)
     bridge = None

@@ -7,6 +7,7 @@ import argparse
 from autopilot.estimation.factory import ESTIMATOR_KINDS
 from autopilot.vehicle.domains import DOMAIN_KEYS, Domain
 from autopilot.vehicle.worlds import DEFAULT_WORLD
+from avvms.launcher import CPU_LAYOUTS
 from mav_bridge import links
 from mav_bridge.defaults import DEFAULT_HOME
 
@@ -57,10 +58,11 @@ _FLAGS: dict[str, tuple[tuple, dict]] = {
                                               "ground truth, sent only by `avvms sitl --truth-link` (sim and "
                                               "scenarios start the plant so) (default: %(default)s)")),
     "log-dir": (("--log-dir",), dict(default=None, metavar="DIR", help="where logs and the .tlog go")),
-    "pin-cpu": (("--pin-cpu",), dict(action=argparse.BooleanOptionalAction, default=True,
-                                     help="run each vehicle's plant and autopilot on one CPU (vehicle i on the i-th, "
-                                          "cyclically): they alternate in lockstep, and waking an idle CPU costs "
-                                          "more than sharing one (default: on)")),
+    "cpu-layout": (("--cpu-layout",), dict(choices=CPU_LAYOUTS, default="shared",
+                                           help="where each vehicle's plant and autopilot run: shared = both on "
+                                                "one CPU (vehicle i on the i-th; they alternate in lockstep), "
+                                                "split = a CPU each, spinning on the lockstep link (fastest; needs "
+                                                "two free CPUs per vehicle), free = unpinned (default: shared)")),
 }
 
 

@@ -21,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run = sub.add_parser("run", help="run a scenario")
     run.add_argument("name", choices=SCENARIOS)
     run.add_argument("--controller", choices=("smc", "pid", "both"), default="smc")
-    add_flags(run, "estimator", "pin-cpu")
+    add_flags(run, "estimator", "cpu-layout")
     run.add_argument("--out", default="scenario-out", metavar="DIR", help="output directory")
     run.add_argument("--seed", type=int, default=1, help="plant randomness seed")
     run.add_argument("--speed", type=float, default=0.0, help="pacing (0 = free-run, the default)")
@@ -77,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         report = run_scenario(SCRIPTED[args.name], _controllers(args.controller), args.out, seed=args.seed,
                               speed=args.speed, progress=lambda text: print(text, flush=True), estimator=args.estimator,
-                              pin_cpu=args.pin_cpu)
+                              cpu_layout=args.cpu_layout)
     except (RuntimeError, TimeoutError, ValueError) as exc:
         print(f"scenario {args.name} failed: {exc}", file=sys.stderr)
         return 1

@@ -20,7 +20,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from avvms.cli.flags import add_flags
-from avvms.launcher import ProcessGroup, VehicleLaunch, lockstep_cpu, start_vehicle
+from avvms.launcher import ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
 from mav_bridge.links import instance_url
 
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
@@ -33,7 +33,7 @@ AUTOPILOT_FLAGS = ("domain", "world", "vehicle", "params", "home", "sysid")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "zenoh-config", "zenoh-listen",
               "zenoh-connect", "sysid", "seed", "speed", "domain", "world", "vehicle", "params", "home", "estimator",
-              "log-dir", "pin-cpu")
+              "log-dir", "cpu-layout")
     parser.add_argument("--instances", type=int, default=1, help="number of vehicles (fleet), default 1")
     parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
     parser.add_argument("--control-rate", type=float, default=None, metavar="HZ",
@@ -99,7 +99,7 @@ def vehicle_launch(args: argparse.Namespace, i: int, run_dir: Path) -> VehicleLa
     return VehicleLaunch(run_dir / f"vehicle{i}", hil=args.hil, instance=i, gcs=args.gcs, api=args.api,
                          bridge_out=args.bridge_out, sitl_args=tuple(sitl), autopilot_args=tuple(autopilot),
                          bridge_args=None if bridge is None else tuple(bridge), suffix=str(i),
-                         estimator=args.estimator, cpus=lockstep_cpu(i) if args.pin_cpu else None)
+                         estimator=args.estimator, placement=place_vehicle(i, args.cpu_layout, args.instances))
 
 
 def _endpoints(args: argparse.Namespace, i: int) -> list[str]:
@@ -126,7 +126,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
     speed = args.speed if args.speed != 1.0 else 0.0
     ns = parser.parse_args(["run", args.scenario, "--controller", args.controller, "--estimator", args.estimator,
                             "--seed", str(args.seed), "--speed", str(speed), "--out", args.out or "scenario-out",
-                            "--pin-cpu" if args.pin_cpu else "--no-pin-cpu"])
+                            "--cpu-layout", args.cpu_layout])
     return scenario_cli.main(ns)
 
 
@@ -135,6 +135,11 @@ def main(args: argparse.Namespace) -> int:
         return _run_scenario(args)
     if args.instances < 1:
         print("avvms sim: --instances must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        place_vehicle(0, args.cpu_layout, args.instances)
+    except ValueError as exc:  # e.g. a split layout without two CPUs per vehicle
+        print(f"avvms sim: {exc}", file=sys.stderr)
         return 2
     run_dir = Path(args.log_dir or Path("runs") / datetime.now(UTC).strftime("%Y%m%d-%H%M%S"))
     stopping = {"signal": None}

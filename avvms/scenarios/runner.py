@@ -16,7 +16,7 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from avvms.launcher import Child, ProcessGroup, VehicleLaunch, lockstep_cpu, start_vehicle
+from avvms.launcher import Child, ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
 from avvms.scenarios.plots import write_plots
 from avvms.scenarios.report import controller_report, scored_series
 
@@ -46,24 +46,25 @@ class _Flight:
 
 def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, seed: int, speed: float,
                     progress: Callable[[str], None] = print, estimator: str = "ekf",
-                    pin_cpu: bool = True) -> dict[str, float]:
+                    cpu_layout: str = "shared") -> dict[str, float]:
     """Run `spec` with every controller at the same time (one sitl + autopilot pair each, started one after the
     other from this thread, watched together) until each script has finished; returns each run's wall time (s).
     A pair steps in lockstep and keeps about one core busy, so two pairs on two cores take the wall time of one;
-    each run is seeded and stepped by its plant, so its results do not depend on the other. With `pin_cpu` each pair
-    runs on a CPU of its own (`lockstep_cpu`). Logs, time series and the plant's truth log land in
-    `out_dir/<controller>`."""
+    each run is seeded and stepped by its plant, so its results do not depend on the other. `cpu_layout` places
+    each pair (`place_vehicle`; ValueError before anything starts if the layout does not fit). Logs, time series
+    and the plant's truth log land in `out_dir/<controller>`."""
     walls: dict[str, float] = {}
+    placements = [place_vehicle(i, cpu_layout, len(controllers)) for i in range(len(controllers))]
     with ExitStack() as stack:
         flights = []
-        for i, controller in enumerate(controllers):
+        for controller, placement in zip(controllers, placements, strict=True):
             run_dir = out_dir / controller
             csv_path = run_dir / "timeseries.csv"
             launch = VehicleLaunch(run_dir, sitl_args=("--seed", str(seed), "--speed", str(speed), *spec.sitl_args),
                                    autopilot_args=("--controller", controller, "--record", str(csv_path),
                                                    "--exit-when-done", *spec.autopilot_args),
                                    wait_autopilot=False, estimator=estimator,
-                                   cpus=lockstep_cpu(i) if pin_cpu else None)
+                                   placement=placement)
             group = stack.enter_context(ProcessGroup(run_dir))
             flights.append(_Flight(controller, group, start_vehicle(group, launch).autopilot, csv_path))
         last = 0.0
@@ -120,13 +121,13 @@ def _last_phase(csv_path: Path) -> str:
 
 def run_scenario(spec: ScenarioSpec, controllers: list[str], out_dir: str | Path, seed: int = 1,
                  speed: float = 0.0, progress: Callable[[str], None] = print, estimator: str = "ekf",
-                 pin_cpu: bool = True) -> dict:
+                 cpu_layout: str = "shared") -> dict:
     """Run every controller with `estimator` (at the same time: `fly_controllers`), score each against the plant's
     truth, write `<out_dir>/report.json` and return the report."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = {"scenario": spec.name, "seed": seed, "estimator": estimator, "notes": spec.notes, "controllers": {}}
-    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, pin_cpu)
+    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, cpu_layout)
     for controller in controllers:
         report["controllers"][controller] = score_controller(out, controller, walls[controller])
         (out / "report.json").write_text(json.dumps(report, indent=2))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import socket
 
+import pytest
+
 from avvms import launcher
 from avvms.launcher import ProcessGroup, VehicleLaunch, start_vehicle
 from tests.support.processes import subprocess_env
@@ -27,12 +29,13 @@ def test_a_lost_free_port_is_retried(tmp_path, monkeypatch):
             assert vehicle.gcs == "udpout://127.0.0.1:14550"  # the autopilot's default, instance 0
 
 
-def test_a_pinned_vehicle_runs_its_plant_and_autopilot_on_its_cpu(tmp_path):
-    """`VehicleLaunch.cpus`: both lockstep processes run on the CPU `lockstep_cpu` gave."""
-    cpus = launcher.lockstep_cpu(1)
-    assert cpus is not None, "this test needs a machine with two CPUs or more"
+@pytest.mark.parametrize("layout", ["shared", "split"])
+def test_a_placed_vehicle_runs_its_plant_and_autopilot_on_their_cpus(tmp_path, layout):
+    """`VehicleLaunch.placement`: each lockstep process runs on the CPU `place_vehicle` gave it."""
+    placement = launcher.place_vehicle(1 if layout == "shared" else 0, layout)
+    assert placement.plant is not None, "this test needs a machine with two CPUs or more"
     with ProcessGroup(tmp_path, env=subprocess_env()) as group:
-        started = start_vehicle(group, VehicleLaunch(tmp_path, cpus=cpus, sitl_args=("--speed", "0"),
+        started = start_vehicle(group, VehicleLaunch(tmp_path, placement=placement, sitl_args=("--speed", "0"),
                                                      autopilot_args=("--no-gcs",)))
-        for child in (started.sitl, started.autopilot):
-            assert os.sched_getaffinity(child.process.pid) == cpus
+        assert os.sched_getaffinity(started.sitl.process.pid) == placement.plant
+        assert os.sched_getaffinity(started.autopilot.process.pid) == placement.autopilot

@@ -5,7 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from avvms.launcher import VehicleLaunch, child_args, lockstep_cpu
+import pytest
+
+from avvms.launcher import SPLIT_SPIN_US, CpuPlacement, VehicleLaunch, child_args, place_vehicle
 
 
 def test_child_args_give_every_child_the_instance_and_log_dir():
@@ -29,10 +31,31 @@ def test_the_truth_estimator_starts_the_plant_with_its_truth_link():
     assert truth["autopilot"][-2:] == ["--estimator", "truth"]
 
 
-def test_lockstep_cpu_gives_vehicle_i_the_ith_allowed_cpu_cyclically():
+def test_shared_layout_gives_vehicle_i_the_ith_allowed_cpu_cyclically_for_both_processes():
     allowed = sorted(os.sched_getaffinity(0))
-    picks = [lockstep_cpu(i) for i in range(2 * len(allowed))]
+    picks = [place_vehicle(i, "shared") for i in range(2 * len(allowed))]
     if len(allowed) == 1:
-        assert picks == [None, None]
+        assert picks == [CpuPlacement(), CpuPlacement()]
     else:
-        assert picks == [frozenset({allowed[i % len(allowed)]}) for i in range(2 * len(allowed))]
+        cpus = [frozenset({allowed[i % len(allowed)]}) for i in range(2 * len(allowed))]
+        assert picks == [CpuPlacement(cpu, cpu, 0) for cpu in cpus]
+    assert place_vehicle(0, "free") == CpuPlacement()
+
+
+def test_split_layout_gives_each_process_a_cpu_and_a_spin_or_refuses():
+    allowed = sorted(os.sched_getaffinity(0))
+    assert len(allowed) >= 2, "this test needs a machine with two CPUs or more"
+    assert place_vehicle(0, "split") == CpuPlacement(frozenset({allowed[0]}), frozenset({allowed[1]}), SPLIT_SPIN_US)
+    with pytest.raises(ValueError, match="two CPUs per vehicle"):
+        place_vehicle(0, "split", vehicles=len(allowed) // 2 + 1)
+    with pytest.raises(ValueError, match="expected one of shared, split, free"):
+        place_vehicle(0, "pinned")
+
+
+def test_a_spinning_placement_passes_its_spin_to_both_lockstep_processes():
+    launch = VehicleLaunch(Path("/logs"), placement=CpuPlacement(frozenset({0}), frozenset({1}), 1500))
+    args = child_args(launch, "tcp://127.0.0.1:5000")
+    for child in ("sitl", "autopilot"):
+        i = args[child].index("--lockstep-spin-us")
+        assert args[child][i + 1] == "1500"
+    assert "--lockstep-spin-us" not in child_args(VehicleLaunch(Path("/logs")), "tcp://127.0.0.1:5000")["sitl"]
