@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sitl": ("avvms.cli.sitl", "run the SITL plant (HIL TCP server, clock master)"),
     "autopilot": ("avvms.cli.autopilot", "run the autopilot (HIL client, controller, ground-station MAVLink)"),
     "scenario": ("avvms.cli.scenario", "run a scripted scenario end to end (report.json, CSV, plots)"),
+    "campaign": ("avvms.cli.campaign", "run a scenario for many seeds x controllers, locally or on Ray"),
     "bridge": ("avvms.cli.bridge", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
     "telemetry": ("avvms.cli.telemetry", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
     "kernels": ("avvms.cli.kernels", "compile the numba kernels now (first run after an install: ~1 min)"),

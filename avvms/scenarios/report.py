@@ -10,6 +10,10 @@ Tracking errors per phase (docs/interfaces.md §2 report keys, truth vs referenc
 of R^T R_d; water — end-effector position and rotation angle, the largest joint error and the vehicle position
 error. Estimation errors per phase (estimate vs truth): position, NED velocity, attitude; in water also joints and
 end effector. Max and RMS of each, plus control effort (RMS of the commanded force, moment and joint torques).
+
+A shortened run (`duration_s`: the series cut at that vehicle time) scores only the phases it flew to their end
+(`completed_phases`) and names the others under `phases_not_scored`. `PAPER_BOUNDS` are the paper's reported
+error bounds (docs/paper.md §2), the one definition of a successful run.
 """
 
 from __future__ import annotations
@@ -28,6 +32,13 @@ from autopilot.vehicle.angles import euler_of
 log = logging.getLogger(__name__)
 
 SCORED_PHASES = ("land", "air", "water")
+# docs/paper.md §2, "reported errors": phase -> report figure -> largest value that meets the paper's bound
+PAPER_BOUNDS: dict[str, dict[str, float]] = {
+    "land": {"vehicle_pos_err_max_m": 0.05, "vehicle_att_err_max_deg": 2.0},
+    "air": {"vehicle_pos_err_max_m": 0.05, "vehicle_att_err_max_deg": 2.0},
+    "water": {"ee_pos_err_max_m": 0.15, "ee_att_err_max_deg": 3.0, "joint_err_max_deg": 2.0},
+}
+DRAWN_FACTORS_KEY = "drawn_factors"  # report.json: the plant's seeded draw (name -> value), when the plant reports it
 TRUTH_COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
                  "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
                  "contact_mask", "submerged_fraction")
@@ -217,8 +228,35 @@ def scored_series(run_dir: Path, csv_path: Path) -> tuple[dict[str, np.ndarray],
     return join_truth(load_series(csv_path), load_truth(truth_path))
 
 
-def controller_report(series: dict[str, np.ndarray], counts: JoinCounts, wall_s: float) -> dict:
-    """One controller's report section from a joined series (docs/interfaces.md §2)."""
+def truncated(series: dict[str, np.ndarray], duration_s: float) -> dict[str, np.ndarray]:
+    """The rows of `series` at vehicle times t <= `duration_s` (s, the plant's clock)."""
+    keep = series["t"] <= duration_s
+    return {name: values[keep] for name, values in series.items()}
+
+
+def completed_phases(series: dict[str, np.ndarray]) -> list[str]:
+    """The `SCORED_PHASES` flown to their end in `series`: present, and followed by a row of another phase."""
+    phase = series["phase"]
+    done = []
+    for name in SCORED_PHASES:
+        rows = np.flatnonzero(phase == name)
+        if rows.size and rows[-1] + 1 < phase.size:
+            done.append(name)
+    return done
+
+
+def controller_report(series: dict[str, np.ndarray], counts: JoinCounts, wall_s: float,
+                      duration_s: float | None = None) -> dict:
+    """One controller's report section from a joined series (docs/interfaces.md §2). With `duration_s` the series
+    is cut at that vehicle time (`run_duration_s`) and only the phases completed by then are scored
+    (`phases_not_scored`: the rest)."""
+    phases = list(SCORED_PHASES)
+    if duration_s is not None:
+        series = truncated(series, duration_s)
+        phases = completed_phases(series)
     sim_s = float(series["t"][-1] - series["t"][0]) if series["t"].size else 0.0
-    return {"sim_s": sim_s, "wall_s": wall_s, "real_time_factor": sim_s / wall_s if wall_s > 0 else 0.0,
-            "phases": {ph: phase_metrics(series, ph) for ph in SCORED_PHASES}, "truth_join": asdict(counts)}
+    out = {"sim_s": sim_s, "wall_s": wall_s, "real_time_factor": sim_s / wall_s if wall_s > 0 else 0.0,
+           "phases": {ph: phase_metrics(series, ph) for ph in phases}, "truth_join": asdict(counts)}
+    if duration_s is not None:
+        out |= {"run_duration_s": duration_s, "phases_not_scored": [ph for ph in SCORED_PHASES if ph not in phases]}
+    return out

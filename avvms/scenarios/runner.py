@@ -4,12 +4,17 @@ link (started by `avvms.launcher.start_vehicle`), until the autopilot's script h
 Each controller gets its own run directory (logs, the autopilot's time-series CSV, the plant's truth log
 truth.csv, plots); `report.json` gathers them, every error scored against the plant's truth (docs/paper.md §4)
 and the estimator named.
+
+A shortened run (`duration_s`, vehicle seconds on the plant's clock): the processes are stopped once the
+autopilot's time series has passed that time, the series is cut there (so the scores do not depend on when the
+stop landed) and only the phases flown to their end are scored (`avvms.scenarios.report.controller_report`).
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import signal
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -18,9 +23,11 @@ from pathlib import Path
 
 from avvms.launcher import Child, ProcessGroup, VehicleLaunch, lockstep_cpu, start_vehicle
 from avvms.scenarios.plots import write_plots
-from avvms.scenarios.report import controller_report, scored_series
+from avvms.scenarios.report import controller_report, scored_series, truncated
 
 log = logging.getLogger(__name__)
+
+STOP_TIMEOUT_WALL_S = 10.0  # a shortened run's autopilot has this long to flush and exit after SIGTERM
 
 
 @dataclass(frozen=True)
@@ -46,13 +53,13 @@ class _Flight:
 
 def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, seed: int, speed: float,
                     progress: Callable[[str], None] = print, estimator: str = "ekf",
-                    pin_cpu: bool = True) -> dict[str, float]:
+                    pin_cpu: bool = True, duration_s: float | None = None) -> dict[str, float]:
     """Run `spec` with every controller at the same time (one sitl + autopilot pair each, started one after the
     other from this thread, watched together) until each script has finished; returns each run's wall time (s).
     A pair steps in lockstep and keeps about one core busy, so two pairs on two cores take the wall time of one;
     each run is seeded and stepped by its plant, so its results do not depend on the other. With `pin_cpu` each pair
-    runs on a CPU of its own (`lockstep_cpu`). Logs, time series and the plant's truth log land in
-    `out_dir/<controller>`."""
+    runs on a CPU of its own (`lockstep_cpu`). With `duration_s` a run ends once its time series has passed that
+    vehicle time (s). Logs, time series and the plant's truth log land in `out_dir/<controller>`."""
     walls: dict[str, float] = {}
     with ExitStack() as stack:
         flights = []
@@ -71,7 +78,7 @@ def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, s
             now = time.monotonic()
             for f in flights:
                 if f.controller not in walls:
-                    _check(spec, f, now, walls)
+                    _check(spec, f, now, walls, duration_s)
             if now - last > 5.0:
                 last = now
                 for f in flights:
@@ -82,9 +89,13 @@ def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, s
     return walls
 
 
-def _check(spec: ScenarioSpec, f: _Flight, now: float, walls: dict[str, float]) -> None:
-    """Record a finished run's wall time (and stop its plant); raise if a process died or the run is too long."""
+def _check(spec: ScenarioSpec, f: _Flight, now: float, walls: dict[str, float], duration_s: float | None) -> None:
+    """Record a finished run's wall time (and stop its plant; a shortened run: once its series has passed
+    `duration_s`); raise if a process died or the run is too long."""
     code = f.autopilot.process.poll()
+    if code is None and duration_s is not None and _last_row(f.csv_path)[0] > duration_s:
+        f.autopilot.process.send_signal(signal.SIGTERM)  # the autopilot flushes its series and exits 0
+        code = f.autopilot.process.wait(STOP_TIMEOUT_WALL_S)
     if code is not None:
         if code != 0:
             raise RuntimeError(f"{f.controller}: autopilot exited with {code}:\n{f.group.tail('autopilot')}")
@@ -99,35 +110,47 @@ def _check(spec: ScenarioSpec, f: _Flight, now: float, walls: dict[str, float]) 
         raise TimeoutError(f"{spec.name}/{f.controller}: not finished after {spec.timeout_wall_s} s")
 
 
-def score_controller(out_dir: Path, controller: str, wall_s: float) -> dict:
-    """The report section of a finished run: scored against the plant's truth log, plots written."""
+def score_controller(out_dir: Path, controller: str, wall_s: float, duration_s: float | None = None,
+                     plots: bool = True) -> dict:
+    """The report section of a finished run: scored against the plant's truth log (cut at `duration_s`, vehicle
+    seconds, if given), plots written unless `plots` is False."""
     run_dir = out_dir / controller
     series, counts = scored_series(run_dir, run_dir / "timeseries.csv")
-    write_plots(series, run_dir, controller)
-    return controller_report(series, counts, wall_s)
+    if plots:
+        write_plots(truncated(series, duration_s) if duration_s is not None else series, run_dir, controller)
+    return controller_report(series, counts, wall_s, duration_s)
 
 
-def _last_phase(csv_path: Path) -> str:
+def _last_row(csv_path: Path) -> tuple[float, str]:
+    """Vehicle time (s) and phase of the last complete row the autopilot has written (-inf, '' before the first)."""
     try:
         with open(csv_path, "rb") as f:
             f.seek(0, 2)
             f.seek(max(0, f.tell() - 2000))
             line = f.read().decode(errors="replace").strip().splitlines()[-1].split(",")
-        return f"t = {float(line[0]):.1f} s, phase {line[1] or '-'}"
+        return float(line[0]), line[1]
     except (OSError, IndexError, ValueError):
-        return "starting"
+        return float("-inf"), ""
+
+
+def _last_phase(csv_path: Path) -> str:
+    t, phase = _last_row(csv_path)
+    return f"t = {t:.1f} s, phase {phase or '-'}" if t > float("-inf") else "starting"
 
 
 def run_scenario(spec: ScenarioSpec, controllers: list[str], out_dir: str | Path, seed: int = 1,
                  speed: float = 0.0, progress: Callable[[str], None] = print, estimator: str = "ekf",
-                 pin_cpu: bool = True) -> dict:
-    """Run every controller with `estimator` (at the same time: `fly_controllers`), score each against the plant's
-    truth, write `<out_dir>/report.json` and return the report."""
+                 pin_cpu: bool = True, duration_s: float | None = None, plots: bool = True) -> dict:
+    """Run every controller with `estimator` (at the same time: `fly_controllers`; shortened to `duration_s` vehicle
+    seconds if given), score each against the plant's truth (with plots unless `plots` is False), write
+    `<out_dir>/report.json` and return the report."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = {"scenario": spec.name, "seed": seed, "estimator": estimator, "notes": spec.notes, "controllers": {}}
-    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, pin_cpu)
+    if duration_s is not None:
+        report["run_duration_s"] = duration_s
+    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, pin_cpu, duration_s)
     for controller in controllers:
-        report["controllers"][controller] = score_controller(out, controller, walls[controller])
+        report["controllers"][controller] = score_controller(out, controller, walls[controller], duration_s, plots)
         (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
