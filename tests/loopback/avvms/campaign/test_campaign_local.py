@@ -1,0 +1,128 @@
+"""Issue 11 items 3, 4, 7: `avvms campaign run` on the local pool, real processes over the real links.
+
+One campaign of 3 seeds x 2 controllers of the shortened paper scenario (`--duration`, the land phase) with two
+workers; the test SIGKILLs one run's autopilot mid-flight: that run is recorded as failed with its reason, the
+others finish, and `--resume` reruns only it. Then campaign.json and campaign.csv are complete and the statistics
+are those of the per-run figures. Measured on the shared 2-core machine: ~75 s for the campaign, ~25 s for the
+resume.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avvms.scenarios.report import PAPER_BOUNDS
+from tests.loopback.avvms.campaign.support import load, run_campaign, runs_by_key, start_campaign
+from tests.loopback.avvms.conftest import pids_mentioning, wait_until
+
+SEEDS, CONTROLLERS = (1, 2, 3), ("smc", "pid")
+KILLED = "pid-seed2"
+
+
+def _autopilot_pid(run_dir: Path) -> int | None:
+    """The pid of the run's autopilot process (its command line names the run directory), once it has written
+    its first block of rows (mid-flight)."""
+    csv_path = run_dir / "pid" / "timeseries.csv"
+    if not csv_path.exists() or csv_path.stat().st_size < 10_000:
+        return None
+    pids = [pid for pid, argv in pids_mentioning(str(run_dir)).items() if argv[3:4] == ["autopilot"]]
+    return pids[0] if pids else None
+
+
+@pytest.fixture(scope="module")
+def killed_then_resumed(tmp_path_factory) -> dict:
+    out = tmp_path_factory.mktemp("campaign") / "out"
+    t0 = time.monotonic()
+    proc = start_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2")
+    pid = wait_until(lambda: _autopilot_pid(out / "runs" / "pid" / "seed2"), timeout=300.0, poll=0.1)
+    os.kill(pid, signal.SIGKILL)
+    proc.wait(400.0)
+    first = {"code": proc.returncode, "output": proc.log_path.read_text(), "wall_s": time.monotonic() - t0,
+             "campaign": load(out), "results_mtime": {p.name: p.stat().st_mtime_ns
+                                                      for p in (out / "results").glob("*.json")}}
+    code, text, wall = run_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2",
+                                    "--resume")
+    print(f"campaign {first['wall_s']:.1f} s wall, resume {wall:.1f} s wall")
+    return {"out": out, "killed_pid": pid, "first": first,
+            "resumed": {"code": code, "output": text, "wall_s": wall, "campaign": load(out)}}
+
+
+def test_a_killed_autopilot_is_a_failed_run_and_the_campaign_goes_on(killed_then_resumed):
+    first = killed_then_resumed["first"]
+    assert first["code"] == 1, first["output"][-3000:]  # 1: a run failed
+    runs = runs_by_key(first["campaign"])
+    assert set(runs) == {f"{c}-seed{s}" for s in SEEDS for c in CONTROLLERS}
+    failed = runs[KILLED]
+    assert failed["status"] == "failed" and failed["success"] is False
+    assert "autopilot exited with -9" in failed["reason"], failed["reason"]
+    assert all(r["status"] == "ok" for k, r in runs.items() if k != KILLED), first["output"][-3000:]
+    assert first["campaign"]["summary"]["pid"]["failed"] == 1
+    assert f"{KILLED} failed" in first["output"]  # the plain progress line of a non-TTY stderr
+
+
+def test_resume_reruns_only_the_failed_run(killed_then_resumed):
+    first, resumed = killed_then_resumed["first"], killed_then_resumed["resumed"]
+    assert resumed["code"] == 0, resumed["output"][-3000:]
+    out = killed_then_resumed["out"]
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "results").glob("*.json")}
+    changed = {name for name in mtimes if mtimes[name] != first["results_mtime"][name]}
+    assert changed == {f"{KILLED}.json"}
+    assert "1 to run on local" in resumed["output"]
+    assert all(r["status"] == "ok" for r in resumed["campaign"]["runs"])
+
+
+def test_campaign_json_and_csv_are_complete(killed_then_resumed):
+    campaign = killed_then_resumed["resumed"]["campaign"]
+    assert campaign["executor"] == "local" and campaign["scenario"] == "paper"
+    assert campaign["seeds"] == list(SEEDS) and campaign["controllers"] == list(CONTROLLERS)
+    assert campaign["worker_cpus"] == [[c] for c in sorted(os.sched_getaffinity(0))[:2]]
+    assert campaign["bounds"] == PAPER_BOUNDS
+    worker_pids = set()
+    for r in campaign["runs"]:
+        assert r["phases_scored"] == ["land"] and r["duration_s"] == 14.0
+        assert 13.5 < r["sim_s"] <= 14.0 and r["wall_s"] > 0 and r["host"]
+        assert r["figures"]["land.duration_s"] == pytest.approx(12.0, abs=0.02)
+        assert 0 < r["figures"]["land.vehicle_pos_err_max_m"] < 0.05
+        assert r["factors"] is None  # report.json records no drawn factors yet
+        worker_pids.add(r["worker_pid"])
+        report = json.loads((Path(r["run_dir"]) / "report.json").read_text())
+        assert report["controllers"][r["controller"]]["phases_not_scored"] == ["air", "water"]
+    assert len(worker_pids) == 6  # one worker process per run
+    with open(killed_then_resumed["out"] / "campaign.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(int(r["seed"]), r["controller"]) for r in rows] == [(s, c) for s in SEEDS for c in CONTROLLERS]
+    by_key = runs_by_key(campaign)
+    for row in rows:
+        figures = by_key[row["key"]]["figures"]
+        for name, value in figures.items():
+            assert float(row[name]) == value
+    assert (killed_then_resumed["out"] / "errors_land.png").stat().st_size > 5000
+
+
+def test_statistics_are_those_of_the_runs(killed_then_resumed):
+    campaign = killed_then_resumed["resumed"]["campaign"]
+    for controller in CONTROLLERS:
+        runs = [r for r in campaign["runs"] if r["controller"] == controller]
+        summary = campaign["summary"][controller]
+        assert summary["runs"] == summary["ok"] == 3 and summary["failed"] == 0
+        for name, stats in summary["figures"].items():
+            values = np.array([r["figures"][name] for r in runs])
+            assert stats["n"] == 3
+            assert stats["median"] == pytest.approx(np.median(values), rel=1e-12)
+            assert stats["p95"] == pytest.approx(np.percentile(values, 95), rel=1e-12)
+            assert stats["worst"] == values.max()
+        bounds = PAPER_BOUNDS["land"]
+        ok = [all(r["figures"][f"land.{k}"] <= b for k, b in bounds.items()) for r in runs]
+        assert summary["success_rate"] == pytest.approx(sum(ok) / 3)
+        for k, b in bounds.items():
+            assert summary["figures"][f"land.{k}"]["success_rate"] == pytest.approx(
+                np.mean([r["figures"][f"land.{k}"] <= b for r in runs]))
+        assert [r["success"] for r in runs] == ok
