@@ -15,14 +15,15 @@ DURATION_S = 14.0  # vehicle seconds: the paper's land phase (t = 1.2 ... 13.2 s
 CAMPAIGN_TIMEOUT_S = 400.0
 
 
-def start_campaign(out: Path, *flags: str) -> subprocess.Popen:
-    """`avvms campaign run paper --duration DURATION_S --out OUT FLAGS...`; its output goes to OUT.<n>.log."""
+def start_campaign(out: Path, *flags: str, env: dict[str, str] | None = None) -> subprocess.Popen:
+    """`avvms campaign run paper --duration DURATION_S --out OUT FLAGS...` (in `env`, default `subprocess_env()`);
+    its output goes to OUT.<n>.log."""
     out.parent.mkdir(parents=True, exist_ok=True)
     n = len(list(out.parent.glob(f"{out.name}.*.log")))
     log = open(out.parent / f"{out.name}.{n}.log", "wb")  # noqa: SIM115 - owned by the child
     argv = [sys.executable, "-m", "avvms", "campaign", "run", "paper", "--duration", str(DURATION_S),
             "--out", str(out), *flags]
-    proc = subprocess.Popen(argv, cwd=REPO_ROOT, env=subprocess_env(), stdout=log, stderr=subprocess.STDOUT,
+    proc = subprocess.Popen(argv, cwd=REPO_ROOT, env=env or subprocess_env(), stdout=log, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL)
     log.close()
     proc.log_path = Path(log.name)  # type: ignore[attr-defined]
@@ -52,3 +53,16 @@ def load(out: Path) -> dict:
 
 def runs_by_key(campaign: dict) -> dict[str, dict]:
     return {r["key"]: r for r in campaign["runs"]}
+
+
+RAY_READY = "Ray runtime started"
+RAY_PORT_FLAGS = ("--port", "--node-manager-port", "--object-manager-port", "--dashboard-agent-listen-port",
+                  "--dashboard-agent-grpc-port", "--runtime-env-agent-port", "--metrics-export-port")
+
+
+def ray_env(temp_dir: Path) -> dict[str, str]:
+    """The environment of the test's Ray cluster and of the campaign that uses it: this checkout importable, the
+    cluster's token in `temp_dir`, and Ray kept on the loopback address (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0: a
+    single-node cluster whose node address stays 127.0.0.1 instead of being resolved to the machine's IP)."""
+    return subprocess_env() | {"RAY_AUTH_TOKEN_PATH": str(temp_dir / "auth_token"),
+                               "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}

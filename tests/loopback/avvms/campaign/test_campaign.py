@@ -1,10 +1,13 @@
-"""Issue 11 items 3, 4, 7: `avvms campaign run` on the local pool, real processes over the real links.
+"""Issue 11 items 3, 4, 7: `avvms campaign run`, real processes over the real links, on the local pool and on a
+real local Ray cluster (127.0.0.1 only).
 
-One campaign of 3 seeds x 2 controllers of the shortened paper scenario (`--duration`, the land phase) with two
-workers; the test SIGKILLs one run's autopilot mid-flight: that run is recorded as failed with its reason, the
+Local: one campaign of 3 seeds x 2 controllers of the shortened paper scenario (`--duration`, the land phase) with
+two workers; the test SIGKILLs one run's autopilot mid-flight: that run is recorded as failed with its reason, the
 others finish, and `--resume` reruns only it. Then campaign.json and campaign.csv are complete and the statistics
-are those of the per-run figures. Measured on the shared 2-core machine: ~75 s for the campaign, ~25 s for the
-resume.
+are those of the per-run figures. Ray: the test starts a head node (`ray start --head --block` on 127.0.0.1, free
+ports, a temporary directory and token), runs 2 seeds as Ray tasks and stops it; the seed flown by both executors
+gives the same campaign row. Measured on the shared 2-core machine (other sessions running): local campaign
+~66 s, resume ~23 s, Ray start ~5 s, Ray campaign ~23 s.
 """
 
 from __future__ import annotations
@@ -12,16 +15,30 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from avvms.ports import free_tcp_port
 from avvms.scenarios.report import PAPER_BOUNDS
-from tests.loopback.avvms.campaign.support import load, run_campaign, runs_by_key, start_campaign
-from tests.loopback.avvms.conftest import pids_mentioning, wait_until
+from tests.loopback.avvms.campaign.support import (
+    RAY_PORT_FLAGS,
+    RAY_READY,
+    finish,
+    load,
+    ray_env,
+    run_campaign,
+    runs_by_key,
+    start_campaign,
+)
+from tests.loopback.avvms.conftest import pids_mentioning, proc_cmdline, wait_until
 
 SEEDS, CONTROLLERS = (1, 2, 3), ("smc", "pid")
 KILLED = "pid-seed2"
@@ -43,6 +60,7 @@ def killed_then_resumed(tmp_path_factory) -> dict:
     t0 = time.monotonic()
     proc = start_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2")
     pid = wait_until(lambda: _autopilot_pid(out / "runs" / "pid" / "seed2"), timeout=300.0, poll=0.1)
+    assert pid, f"no autopilot of {KILLED} mid-flight:\n{proc.log_path.read_text()[-3000:]}"
     os.kill(pid, signal.SIGKILL)
     proc.wait(400.0)
     first = {"code": proc.returncode, "output": proc.log_path.read_text(), "wall_s": time.monotonic() - t0,
@@ -126,3 +144,69 @@ def test_statistics_are_those_of_the_runs(killed_then_resumed):
             assert summary["figures"][f"land.{k}"]["success_rate"] == pytest.approx(
                 np.mean([r["figures"][f"land.{k}"] <= b for r in runs]))
         assert [r["success"] for r in runs] == ok
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """A one-node Ray cluster on 127.0.0.1 (2 CPUs), its processes stopped and checked gone afterwards."""
+    temp_dir = Path(tempfile.mkdtemp(prefix="avvms-ray-", dir="/tmp"))  # short: Ray's socket paths live under it
+    (temp_dir / "auth_token").write_text(os.urandom(32).hex())
+    env = ray_env(temp_dir)
+    ports = {flag: free_tcp_port() for flag in RAY_PORT_FLAGS}
+    argv = [sys.executable, "-m", "ray.scripts.scripts", "start", "--head", "--block", "--node-ip-address",
+            "127.0.0.1", "--num-cpus", "2", "--temp-dir", str(temp_dir), "--include-dashboard", "false",
+            "--disable-usage-stats", "--min-worker-port", "0", "--max-worker-port", "0",
+            "--object-store-memory", str(100 * 2**20), *(str(x) for kv in ports.items() for x in kv)]
+    log_path = temp_dir / "ray-start.log"
+    t0, cluster = time.monotonic(), {"worker_pids": set()}
+    with open(log_path, "wb") as log:
+        head = subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    try:
+        wait_until(lambda: RAY_READY in log_path.read_text() or head.poll() is not None, timeout=120.0, poll=0.2)
+        assert head.poll() is None, log_path.read_text()[-3000:]
+        print(f"ray start {time.monotonic() - t0:.1f} s wall")
+        cluster = {"address": f"127.0.0.1:{ports['--port']}", "env": env, "worker_pids": set()}
+        yield cluster
+    finally:
+        # the head's children name the temp dir; its workers (retitled "ray::...") the tests add
+        pids = set(pids_mentioning(str(temp_dir))) | cluster["worker_pids"]
+        head.send_signal(signal.SIGTERM)  # --block: the head stops every Ray process it started
+        try:
+            head.wait(60)
+        except subprocess.TimeoutExpired:
+            head.kill()
+            head.wait()
+        alive = lambda: {pid for pid in pids if proc_cmdline(pid)}  # noqa: E731
+        left = wait_until(lambda: not alive(), timeout=30.0, poll=0.2) is False
+        for pid in alive():
+            os.kill(pid, signal.SIGKILL)
+        shutil.rmtree(temp_dir, ignore_errors=True)
+        assert not left, "Ray processes outlived the head node"
+
+
+def test_ray_runs_are_ray_tasks_and_give_the_local_rows(ray_cluster, killed_then_resumed, tmp_path):
+    out = tmp_path / "ray"
+    t0 = time.monotonic()
+    proc = start_campaign(out, "--seeds", "1-2", "--controller", "smc", "--ray", ray_cluster["address"],
+                          env=ray_cluster["env"])
+    driver = proc.pid
+    code, text = finish(proc)
+    print(f"ray campaign {time.monotonic() - t0:.1f} s wall")
+    assert code == 0, text[-3000:]
+    campaign = load(out)
+    assert campaign["executor"] == "ray" and campaign["ray_address"] == ray_cluster["address"]
+    runs = runs_by_key(campaign)
+    assert set(runs) == {"smc-seed1", "smc-seed2"}
+    for r in runs.values():
+        assert r["status"] == "ok" and r["executor"] == "ray", r["reason"]
+        assert r["worker_pid"] != driver and r["host"]
+        assert r["ray"]["node_ip"] == "127.0.0.1" and len(r["ray"]["task_id"]) > 20
+        # the process that ran it is one of the cluster's Ray workers (they idle until the cluster stops)
+        ray_cluster["worker_pids"].add(r["worker_pid"])
+        argv = proc_cmdline(r["worker_pid"])
+        assert argv and argv[0].startswith("ray::"), argv
+    assert len({r["ray"]["task_id"] for r in runs.values()}) == 2
+    # the same seed flown by the local pool and by Ray: the same row (every figure equal)
+    local = runs_by_key(killed_then_resumed["resumed"]["campaign"])["smc-seed1"]
+    same = ("figures", "phases_scored", "sim_s", "truth_join", "factors", "seed", "controller", "estimator")
+    assert {k: runs["smc-seed1"][k] for k in same} == {k: local[k] for k in same}
