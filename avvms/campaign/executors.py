@@ -110,7 +110,8 @@ class LocalPool:
 
 
 def _ray_run(task_fields: dict) -> dict:
-    """A Ray task: one run in the Ray worker process (its plant and autopilot are children of that process)."""
+    """A Ray task: one run in the Ray worker process (its plant and autopilot are children of that process); the
+result names the task, the node and the worker's parent (the node's raylet)."""
     import ray
 
     from avvms.campaign.worker import execute
@@ -118,7 +119,7 @@ def _ray_run(task_fields: dict) -> dict:
     result = execute(RunTask(**task_fields))
     context = ray.get_runtime_context()
     return result | {"ray": {"task_id": context.get_task_id(), "node_id": context.get_node_id(),
-                             "node_ip": ray.util.get_node_ip_address()}}
+                             "node_ip": ray.util.get_node_ip_address(), "worker_parent_pid": os.getppid()}}
 
 
 class RayExecutor:

@@ -56,8 +56,9 @@ def runs_by_key(campaign: dict) -> dict[str, dict]:
 
 
 RAY_READY = "Ray runtime started"
-RAY_PORT_FLAGS = ("--port", "--node-manager-port", "--object-manager-port", "--dashboard-agent-listen-port",
-                  "--dashboard-agent-grpc-port", "--runtime-env-agent-port", "--metrics-export-port")
+RAY_PORT_FLAGS = ("--port", "--node-manager-port", "--object-manager-port", "--dashboard-port",
+                  "--dashboard-agent-listen-port", "--dashboard-agent-grpc-port", "--runtime-env-agent-port",
+                  "--metrics-export-port")  # every port of the head node: free ones, none of Ray's fixed defaults
 
 
 def ray_env(temp_dir: Path) -> dict[str, str]:

@@ -165,7 +165,10 @@ def ray_cluster():
         wait_until(lambda: RAY_READY in log_path.read_text() or head.poll() is not None, timeout=120.0, poll=0.2)
         assert head.poll() is None, log_path.read_text()[-3000:]
         print(f"ray start {time.monotonic() - t0:.1f} s wall")
-        cluster = {"address": f"127.0.0.1:{ports['--port']}", "env": env, "worker_pids": set()}
+        raylets = [pid for pid, argv in pids_mentioning(str(temp_dir)).items() if argv[0].endswith("/raylet")]
+        assert len(raylets) == 1, pids_mentioning(str(temp_dir))
+        cluster = {"address": f"127.0.0.1:{ports['--port']}", "env": env, "worker_pids": set(),
+                   "raylet_pid": raylets[0]}
         yield cluster
     finally:
         # the head's children name the temp dir; its workers (retitled "ray::...") the tests add
@@ -201,10 +204,8 @@ def test_ray_runs_are_ray_tasks_and_give_the_local_rows(ray_cluster, killed_then
         assert r["status"] == "ok" and r["executor"] == "ray", r["reason"]
         assert r["worker_pid"] != driver and r["host"]
         assert r["ray"]["node_ip"] == "127.0.0.1" and len(r["ray"]["task_id"]) > 20
-        # the process that ran it is one of the cluster's Ray workers (they idle until the cluster stops)
         ray_cluster["worker_pids"].add(r["worker_pid"])
-        argv = proc_cmdline(r["worker_pid"])
-        assert argv and argv[0].startswith("ray::"), argv
+        assert r["ray"]["worker_parent_pid"] == ray_cluster["raylet_pid"]  # a worker of this cluster's raylet
     assert len({r["ray"]["task_id"] for r in runs.values()}) == 2
     # the same seed flown by the local pool and by Ray: the same row (every figure equal)
     local = runs_by_key(killed_then_resumed["resumed"]["campaign"])["smc-seed1"]
