@@ -11,7 +11,7 @@ of R^T R_d; water — end-effector position and rotation angle, the largest join
 error. Estimation errors per phase (estimate vs truth): position, NED velocity, attitude; in water also joints and
 end effector. Max and RMS of each, plus control effort (RMS of the commanded force, moment and joint torques).
 
-A shortened run (`duration_s`: the series cut at that vehicle time) scores only the phases it flew to their end
+A shortened run (`duration_s`: both logs cut at that vehicle time) scores only the phases it flew to their end
 (`completed_phases`) and names the others under `phases_not_scored`. `PAPER_BOUNDS` are the paper's reported
 error bounds (docs/paper.md §2), the one definition of a successful run.
 """
@@ -220,17 +220,23 @@ def phase_metrics(series: dict[str, np.ndarray], phase: str) -> dict[str, float]
     return out
 
 
-def scored_series(run_dir: Path, csv_path: Path) -> tuple[dict[str, np.ndarray], JoinCounts]:
-    """The autopilot's time series at `csv_path` joined with the plant's truth log `<run_dir>/truth.csv`."""
+def scored_series(run_dir: Path, csv_path: Path, duration_s: float | None = None) -> tuple[dict[str, np.ndarray],
+                                                                                          JoinCounts]:
+    """The autopilot's time series at `csv_path` joined with the plant's truth log `<run_dir>/truth.csv`; with
+    `duration_s` both logs are first cut at that vehicle time (s), so a shortened run's series and join counts do
+    not depend on how far past it the processes ran before they stopped."""
     truth_path = run_dir / "truth.csv"
     if not truth_path.exists():
         raise RuntimeError(f"no plant truth log {truth_path} (the plant writes it with --log-dir)")
-    return join_truth(load_series(csv_path), load_truth(truth_path))
+    series, truth = load_series(csv_path), load_truth(truth_path)
+    if duration_s is not None:
+        series, truth = truncated(series, duration_s), truncated(truth, duration_s, "t_s")
+    return join_truth(series, truth)
 
 
-def truncated(series: dict[str, np.ndarray], duration_s: float) -> dict[str, np.ndarray]:
-    """The rows of `series` at vehicle times t <= `duration_s` (s, the plant's clock)."""
-    keep = series["t"] <= duration_s
+def truncated(series: dict[str, np.ndarray], duration_s: float, time_column: str = "t") -> dict[str, np.ndarray]:
+    """The rows of `series` at vehicle times (column `time_column`, s, the plant's clock) <= `duration_s`."""
+    keep = series[time_column] <= duration_s
     return {name: values[keep] for name, values in series.items()}
 
 
@@ -247,13 +253,10 @@ def completed_phases(series: dict[str, np.ndarray]) -> list[str]:
 
 def controller_report(series: dict[str, np.ndarray], counts: JoinCounts, wall_s: float,
                       duration_s: float | None = None) -> dict:
-    """One controller's report section from a joined series (docs/interfaces.md §2). With `duration_s` the series
-    is cut at that vehicle time (`run_duration_s`) and only the phases completed by then are scored
-    (`phases_not_scored`: the rest)."""
-    phases = list(SCORED_PHASES)
-    if duration_s is not None:
-        series = truncated(series, duration_s)
-        phases = completed_phases(series)
+    """One controller's report section from a joined series (docs/interfaces.md §2). A shortened run's series (cut
+    at `duration_s` vehicle seconds by `scored_series`, reported as `run_duration_s`) scores only the phases
+    completed in it (`phases_not_scored`: the rest)."""
+    phases = list(SCORED_PHASES) if duration_s is None else completed_phases(series)
     sim_s = float(series["t"][-1] - series["t"][0]) if series["t"].size else 0.0
     out = {"sim_s": sim_s, "wall_s": wall_s, "real_time_factor": sim_s / wall_s if wall_s > 0 else 0.0,
            "phases": {ph: phase_metrics(series, ph) for ph in phases}, "truth_join": asdict(counts)}

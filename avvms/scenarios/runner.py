@@ -23,7 +23,7 @@ from pathlib import Path
 
 from avvms.launcher import Child, ProcessGroup, VehicleLaunch, lockstep_cpu, start_vehicle
 from avvms.scenarios.plots import write_plots
-from avvms.scenarios.report import controller_report, scored_series, truncated
+from avvms.scenarios.report import controller_report, scored_series
 
 log = logging.getLogger(__name__)
 
@@ -115,9 +115,9 @@ def score_controller(out_dir: Path, controller: str, wall_s: float, duration_s: 
     """The report section of a finished run: scored against the plant's truth log (cut at `duration_s`, vehicle
     seconds, if given), plots written unless `plots` is False."""
     run_dir = out_dir / controller
-    series, counts = scored_series(run_dir, run_dir / "timeseries.csv")
+    series, counts = scored_series(run_dir, run_dir / "timeseries.csv", duration_s)
     if plots:
-        write_plots(truncated(series, duration_s) if duration_s is not None else series, run_dir, controller)
+        write_plots(series, run_dir, controller)
     return controller_report(series, counts, wall_s, duration_s)
 
 

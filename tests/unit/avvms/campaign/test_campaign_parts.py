@@ -102,3 +102,28 @@ def test_plain_progress_lines_when_not_a_terminal():
     assert lines[0].startswith("campaign: 2/3 smc-seed2 ok") and "0 failed" in lines[0]
     assert lines[1].startswith("campaign: 3/3 smc-seed3 failed: RuntimeError: autopilot exited with -9")
     assert "1 failed" in lines[1]
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_progress_bar_on_a_terminal():
+    out = _Terminal()
+    progress = Progress(2, stream=out)
+    progress.update(_result("smc", 1, 0.01, 1.0))
+    progress.update(_result("pid", 1, 0, 0, status="failed"))
+    progress.close()
+    text = out.getvalue()
+    assert "2/2" in text and "failed=1" in text and "\r" in text
+
+
+def test_usage_errors_exit_2_before_any_run(capsys):
+    from avvms.cli import main
+
+    assert main(["campaign", "run", "paper", "--seeds", "3-1"]) == 2
+    assert main(["campaign", "run", "paper", "--controller", "smc,lqr"]) == 2
+    assert main(["campaign", "run", "mission"]) == 2
+    assert main(["campaign", "run", "paper", "--duration", "0"]) == 2
+    assert "--seeds" in capsys.readouterr().err
