@@ -15,6 +15,7 @@ finish; the task records the Ray task, node and worker process that ran it.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import os
 import time
@@ -129,6 +130,8 @@ class RayExecutor:
     name = "ray"
 
     def __init__(self, address: str) -> None:
+        if importlib.util.find_spec("ray") is None:
+            raise ValueError("--ray needs Ray: pip install '.[ray]'")
         self.address = address
 
     def describe(self) -> dict:

@@ -2,7 +2,7 @@
 controller) run the real processes over the real links as `avvms scenario run`; on a local pool of worker
 processes (`--workers N`, default the CPU count) or as Ray tasks (`--ray auto|HOST:PORT`). Writes per-run results,
 campaign.json, campaign.csv and plots into `--out` (docs/campaign.md). Exit code 0 when every run finished, 1 when
-a run failed (recorded with its reason), 2 on a usage error.
+a run failed (recorded with its reason), 2 on a usage error or no Ray cluster at `--ray`.
 
 `avvms campaign run-one TASK_JSON RESULT_JSON` is one run as the local pool's worker process runs it.
 """
@@ -76,7 +76,11 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"campaign: {exc}", file=sys.stderr)
         return 2
-    campaign = run_campaign(config, executor)
+    try:
+        campaign = run_campaign(config, executor)
+    except ConnectionError as exc:  # no Ray cluster at --ray
+        print(f"campaign: {exc}", file=sys.stderr)
+        return 2
     for name, s in campaign["summary"].items():
         print(f"{name}: {s['ok']}/{s['runs']} runs ok, success rate {s['success_rate']:.0%} (paper bounds)")
     print(json.dumps({"campaign": str(Path(args.out) / "campaign.json"), "csv": str(Path(args.out) / "campaign.csv")}))
