@@ -6,7 +6,7 @@ truth.csv, plots); `report.json` gathers them, every error scored against the pl
 and the estimator named.
 
 A shortened run (`duration_s`, vehicle seconds on the plant's clock): the processes are stopped once the
-autopilot's time series has passed that time, the series is cut there (so the scores do not depend on when the
+autopilot's time series has passed that time, both logs are cut there (so the scores do not depend on when the
 stop landed) and only the phases flown to their end are scored (`avvms.scenarios.report.controller_report`).
 """
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import signal
+import subprocess
 import time
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -95,7 +96,11 @@ def _check(spec: ScenarioSpec, f: _Flight, now: float, walls: dict[str, float], 
     code = f.autopilot.process.poll()
     if code is None and duration_s is not None and _last_row(f.csv_path)[0] > duration_s:
         f.autopilot.process.send_signal(signal.SIGTERM)  # the autopilot flushes its series and exits 0
-        code = f.autopilot.process.wait(STOP_TIMEOUT_WALL_S)
+        try:
+            code = f.autopilot.process.wait(STOP_TIMEOUT_WALL_S)
+        except subprocess.TimeoutExpired:
+            raise TimeoutError(f"{spec.name}/{f.controller}: autopilot not stopped {STOP_TIMEOUT_WALL_S} s after "
+                               "SIGTERM") from None
     if code is not None:
         if code != 0:
             raise RuntimeError(f"{f.controller}: autopilot exited with {code}:\n{f.group.tail('autopilot')}")
@@ -122,7 +127,7 @@ def score_controller(out_dir: Path, controller: str, wall_s: float, duration_s: 
 
 
 def _last_row(csv_path: Path) -> tuple[float, str]:
-    """Vehicle time (s) and phase of the last complete row the autopilot has written (-inf, '' before the first)."""
+    """Vehicle time (s) and phase of the last row the autopilot has written (-inf, '' before the first)."""
     try:
         with open(csv_path, "rb") as f:
             f.seek(0, 2)
