@@ -41,7 +41,7 @@ from tests.loopback.avvms.campaign.support import (
 from tests.loopback.avvms.conftest import pids_mentioning, proc_cmdline, wait_until
 
 SEEDS, CONTROLLERS = (1, 2, 3), ("smc", "pid")
-KILLED = "pid-seed2"
+KILLED = "pid-seed1"  # a run of the first wave: its slot frees early
 
 
 def _autopilot_pid(run_dir: Path) -> int | None:
@@ -59,7 +59,7 @@ def killed_then_resumed(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("campaign") / "out"
     t0 = time.monotonic()
     proc = start_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2")
-    pid = wait_until(lambda: _autopilot_pid(out / "runs" / "pid" / "seed2"), timeout=300.0, poll=0.1)
+    pid = wait_until(lambda: _autopilot_pid(out / "runs" / "pid" / "seed1"), timeout=300.0, poll=0.1)
     assert pid, f"no autopilot of {KILLED} mid-flight:\n{proc.log_path.read_text()[-3000:]}"
     os.kill(pid, signal.SIGKILL)
     proc.wait(400.0)
