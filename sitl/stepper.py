@@ -46,7 +46,9 @@ class PlantConfig:
 
 class PlantStepper:
     """Plant + battery + sensors + codec (+ truth log): one control period per `advance`, and the encoded sensor
-    set of the step. The battery (`sitl.battery`, optional) drains by the plant's motor power of each step taken."""
+    set of the step. The battery (`sitl.battery`, optional) drains by the plant's motor power of each step taken.
+    What the frame does not need (the truth-log row, the battery on steps whose frame does not report it) waits
+    for `finish_step`, so that a server can send the frame first."""
 
     def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
                  battery_start: float = 1.0, truth_log: Any = None):
@@ -59,7 +61,9 @@ class PlantStepper:
         self.truth_log = truth_log  # sitl.truth_log.TruthLog | None: a row per step taken and the initial state
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
-        self.frame_bytes = self._record_step()
+        self._battery_due = False  # the last step's battery integration is still to run (`finish_step`)
+        self._row_due = truth_log is not None  # the current step's truth-log row is still to be written
+        self.frame_bytes = self._frame()
 
     @property
     def time_usec(self) -> int:
@@ -70,46 +74,63 @@ class PlantStepper:
         """One control period; False (state restored, nothing stepped) if the physics raised or diverged.
 
         `Plant.step` checks the state itself: on a non-finite state it restores the start of the step and raises
-        `PhysicsError`. The snapshot taken here restores everything else (applied command, outputs) for any
-        exception: a shallow copy of `PlantData` with its own copies of the integrated state (q, v, beta,
-        motor_speed: the arrays a step may write into)."""
+        `PhysicsError`; it writes its results into fresh arrays, never into the arrays of the state it started
+        from. So a shallow snapshot of `PlantData` (its attribute dict) restores everything else (applied command,
+        outputs) for any exception. The work of the previous step that its frame did not need (`finish_step`)
+        runs first if the caller has not run it."""
+        self.finish_step()
         data = self.plant.data
-        before = object.__new__(type(data))  # copy.copy of the dataclass without copy's generic protocol
-        before.__dict__.update(data.__dict__)
-        before.q, before.v, before.beta, before.motor_speed = (data.q.copy(), data.v.copy(), data.beta.copy(),
-                                                               data.motor_speed.copy())
+        before = data.__dict__.copy()
         try:
             self.plant.step(self._command(motor=motor, bevel_rad=bevel_rad, joint_torque=joint_torque))
         except Exception as exc:  # PhysicsError or a bug: never crash the plant, never take the step
             self._failed(f"plant step at t={self.time_usec / 1e6:.3f} s with motor {np.asarray(motor).tolist()} "
                          f"bevel {np.asarray(bevel_rad).tolist()} torque {np.asarray(joint_torque).tolist()} "
-                         f"failed ({exc!r})", before)
+                         f"failed ({exc!r})", data, before)
             return False
-        if self.battery is not None:
-            self.battery_data = self.battery.step(self.battery_data, self.plant.data.motor_power_w,
-                                                  self.period_us / 1e6)
         self.step_index += 1
-        self.frame_bytes = self._record_step()
+        self._battery_due = self.battery is not None
+        if self._battery_due and self.suite.uses_battery(self.step_index):
+            self._step_battery()  # this frame reports the battery: integrate it first
+        self._row_due = self.truth_log is not None
+        self.frame_bytes = self._frame()
         return True
 
+    def finish_step(self) -> None:
+        """The work of the step taken that its frame does not need: the battery integration (unless the frame
+        reported the battery) and the truth-log row. The HIL server calls it once the frame is sent; `advance` and
+        `close` run it if it is still due. Idempotent: each step's work runs once, in step order."""
+        if self._battery_due:
+            self._step_battery()
+        if self._row_due:
+            self._row_due = False
+            self.truth_log.write(self.time_usec, self.plant.data)
+
     def close(self) -> None:
-        """Flush and close the truth log, if any."""
+        """Finish the current step (`finish_step`), then flush and close the truth log, if any."""
+        self.finish_step()
         if self.truth_log is not None:
             self.truth_log.close()
 
-    def _failed(self, what: str, before: Any) -> None:
-        """Restore the state from before the step; log the first failure with its traceback, later ones briefly."""
-        self.plant.data = before
+    def _step_battery(self) -> None:
+        """Drain the battery by the plant's motor power of the last step taken (over one control period)."""
+        self._battery_due = False
+        self.battery_data = self.battery.step(self.battery_data, self.plant.data.motor_power_w, self.period_us / 1e6)
+
+    def _failed(self, what: str, data: Any, before: dict[str, Any]) -> None:
+        """Restore the state from before the step (a `PlantData` with the attributes `before` of `data`); log the
+        first failure with its traceback, later ones briefly."""
+        restored = object.__new__(type(data))  # copy.copy of the dataclass without copy's generic protocol
+        restored.__dict__.update(before)
+        self.plant.data = restored
         self.failures += 1
         if self.failures == 1:
             log.error("%s: state restored, step not taken", what, exc_info=True)
         else:
             log.debug("%s: state restored, step not taken (failure %d)", what, self.failures)
 
-    def _record_step(self) -> bytes:
-        """The current step's truth-log row (if logging) and its encoded sensor frame."""
-        if self.truth_log is not None:
-            self.truth_log.write(self.time_usec, self.plant.data)
+    def _frame(self) -> bytes:
+        """The current step's encoded sensor frame."""
         battery = None
         if self.battery is not None and self.suite.uses_battery(self.step_index):
             battery = self.battery.status(self.battery_data)
