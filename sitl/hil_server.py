@@ -7,6 +7,12 @@ period. Until the client answers (start-up, after a reconnect, after a rejected 
 are re-sent every `resend_period_s` of wall time without stepping. Bad input never steps the plant:
 non-finite values are rejected, out-of-range values clamped, malformed bytes skipped, each kind logged
 once per connection; a second client gets a STATUSTEXT and is closed.
+
+Per step the server does only what the next frame needs before sending it: the answer's fields are read from
+the parsed messages as Python floats (no decoder objects, no numpy), the plant advanced, the frame queued and
+sent; then the step's remaining work (`Stepper.finish_step`: the truth-log row, ...). With
+`ServerConfig.spin_s` > 0 it polls the client socket without blocking for up to that long once a frame is sent,
+before it blocks in `select` (for a layout where the plant has a CPU of its own).
 """
 
 from __future__ import annotations
@@ -17,43 +23,58 @@ import select
 import socket
 import time
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-import numpy as np
-
-from mav_bridge.hil import HilCodec, actuator_controls_from_msg, joint_torque_from_msg
+from mav_bridge.hil import BEVEL_CHANNELS, LOCKSTEP_FLAG, MOTOR_CHANNELS, HilCodec
 
 log = logging.getLogger(__name__)
 
 BUSY_TEXT = "sitl: a client is already connected"
 _RECV_BYTES = 65536
-_MOTOR_LIMITS = (1.0,) * 6  # |motor command| <= 1
-_BEVEL_LIMITS_RAD = (math.pi,) * 6  # |bevel command| <= pi
+_CONTROL_CHANNELS = 12  # HIL_ACTUATOR_CONTROLS channels in use: motors, then bevels (mav_bridge.hil.messages)
 
 
-def _clamp(values: list[float], limits: Any) -> list[float]:
+def _clamp(values: Sequence[float], limit: float) -> list[float]:
     """Each finite value clipped to [-limit, limit] (np.clip's values, on Python floats)."""
+    return [min(max(x, -limit), limit) for x in values]
+
+
+def _clamp_each(values: Sequence[float], limits: Sequence[float]) -> list[float]:
+    """Each finite value clipped to [-limit, limit] with its own limit (np.clip's values, on Python floats)."""
     return [min(max(x, -limit), limit) for x, limit in zip(values, limits, strict=True)]
 
 
 class Stepper(Protocol):
-    """What the server drives: the encoded sensor bytes of the current step and a one-period advance."""
+    """What the server drives: the encoded sensor bytes of the current step, a one-period advance and the work of
+    the step taken that its frame does not need."""
 
     time_usec: int
     frame_bytes: bytes
 
-    def advance(self, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque: np.ndarray) -> bool:
-        """Step one control period; False if the step was not taken (state kept)."""
+    def advance(self, motor: Sequence[float], bevel_rad: Sequence[float], joint_torque: Sequence[float]) -> bool:
+        """Step one control period (6 motor commands in [-1, 1], 6 bevels in rad, 6 joint torques in N m, all
+        finite); False if the step was not taken (state kept)."""
+
+    def finish_step(self) -> None:
+        """The rest of the step taken (called once its frame has been sent; the stepper runs it itself if not)."""
 
 
 @dataclass(frozen=True)
 class ServerConfig:
+    """Where to listen and how to pace. `speed`: F x real time (0 = free-run); `torque_limits_n_m`: per joint,
+    the clamp of AVVMS_JOINT_TORQUE_COMMAND; `resend_period_s`: wall time before an unanswered frame is sent
+    again; `spin_s`: once a frame is sent, poll the client socket without blocking for up to this long (wall s)
+    before blocking in `select` (0 = block at once; a bounded busy wait for a plant with a CPU of its own, as
+    `avvms sitl --lockstep-spin-us`): the same bytes and behaviour, the answer seen without a wake-up."""
+
     host: str
     port: int
-    speed: float = 1.0  # pacing: F x real time; 0 = free-run
+    speed: float = 1.0
     torque_limits_n_m: tuple[float, ...] = (10.0,) * 6
     resend_period_s: float = 0.1
+    spin_s: float = 0.0
 
 
 class _Connection:
@@ -65,8 +86,8 @@ class _Connection:
         self.out = bytearray()
         self.rx = bytearray(_RECV_BYTES)  # receive buffer, reused
         self.rx_view = memoryview(self.rx)
-        self.controls: Any = None  # validated ActuatorControls answering the current step
-        self.torque: np.ndarray | None = None  # validated torques answering the current step
+        self.controls: Sequence[float] | None = None  # validated channels 0-11 answering the current step
+        self.torque: list[float] | None = None  # validated, clamped torques (N m) answering the current step
         self.torque_lockstep = False  # the client sends lockstep joint torque commands
         self.logged: Counter[str] = Counter()
         self.resend_at = 0.0
@@ -78,10 +99,11 @@ class HilServer:
     def __init__(self, stepper: Stepper, config: ServerConfig):
         self.stepper, self.config = stepper, config
         self._limits = [float(limit) for limit in config.torque_limits_n_m]  # N m, per joint
-        self._held_torque = np.zeros(len(self._limits))
+        self._held_torque = [0.0] * len(self._limits)  # N m, the last accepted joint torques
         self._busy_codec = HilCodec()  # separate sequence counter: refusals do not change the step stream
         self._client: _Connection | None = None
         self._listener: socket.socket | None = None
+        self._rlist: list[socket.socket] = []  # what `poll` selects for reading: the listener (and the client)
         self._anchor: tuple[float, int] | None = None  # (wall s, sim us) for pacing
         self._send_at = 0.0
         self._frame_queued = True  # the current step's bytes have been handed to the connection
@@ -92,6 +114,7 @@ class HilServer:
         """Bind and listen; returns the URL (tcp://host:port)."""
         self._listener = socket.create_server((self.config.host, self.config.port), backlog=4)
         self._listener.setblocking(False)
+        self._rlist = [self._listener]
         host, port = self._listener.getsockname()[:2]
         return f"tcp://{host}:{port}"
 
@@ -101,6 +124,7 @@ class HilServer:
         if self._listener is not None:
             self._listener.close()
             self._listener = None
+            self._rlist = []
 
     def serve_forever(self) -> None:
         while not self.stopping:
@@ -116,10 +140,15 @@ class HilServer:
             deadline = min(deadline, self._send_at)
         elif c is not None:  # waiting for the answer: re-send at resend_at
             deadline = min(deadline, c.resend_at)
-        rlist = [self._listener] + ([c.sock] if c is not None else [])
-        wlist = [c.sock] if c is not None and c.out else []
+            if self.config.spin_s > 0.0 and not c.out:
+                if self._spin(c):
+                    self._maybe_step()
+                    self._send_due()
+                    return
+                now = time.monotonic()
         try:
-            readable, writable, _ = select.select(rlist, wlist, [], max(0.0, deadline - now))
+            readable, writable, _ = select.select(self._rlist, [c.sock] if c is not None and c.out else [], [],
+                                                  max(0.0, deadline - now))
         except InterruptedError:
             return
         if c is not None and c.sock in readable:  # before accepting: a client that left frees the slot
@@ -152,6 +181,7 @@ class HilServer:
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._client = _Connection(sock, peer)
+        self._rlist = [self._listener, sock]
         self._anchor = None
         log.info("client %s connected: serving the step at t=%.3f s (time_usec %d)", peer,
                  self.stepper.time_usec / 1e6, self.stepper.time_usec)
@@ -163,6 +193,7 @@ class HilServer:
         self._client = None
         if c is None:
             return
+        self._rlist = [self._listener] if self._listener is not None else []
         extra = ", ".join(f"{k}: {n}" for k, n in sorted(c.logged.items()) if n > 1)
         log.info("client %s disconnected (%s) at t=%.3f s; state kept, waiting for a client%s", c.peer, reason,
                  self.stepper.time_usec / 1e6, f" [counts: {extra}]" if extra else "")
@@ -180,6 +211,27 @@ class HilServer:
         except OSError as exc:
             self._drop_client(f"receive error: {exc}")
             return False
+        return self._received(c, n)
+
+    def _spin(self, c: _Connection) -> bool:
+        """Poll the client socket without blocking for up to `spin_s`; True once something was read and handled
+        (or the client left), False if nothing came."""
+        end = time.perf_counter() + self.config.spin_s
+        while True:
+            try:
+                n = c.sock.recv_into(c.rx)
+            except (BlockingIOError, InterruptedError):
+                if time.perf_counter() >= end:
+                    return False
+                continue
+            except OSError as exc:
+                self._drop_client(f"receive error: {exc}")
+                return True
+            self._received(c, n)
+            return True
+
+    def _received(self, c: _Connection, n: int) -> bool:
+        """Handle the `n` bytes just read into `c.rx` (0: the client closed); False when the client left."""
         if not n:
             self._drop_client("closed by the client")
             return False
@@ -217,9 +269,9 @@ class HilServer:
             key = reason.split(" 0x")[0][:40]
             self._once(c, f"bad:{key}", f"skipped malformed MAVLink bytes from {c.peer}: {reason}")
         elif kind == "HIL_ACTUATOR_CONTROLS":
-            self._on_controls(c, actuator_controls_from_msg(msg))
+            self._on_controls(c, msg)
         elif kind == "AVVMS_JOINT_TORQUE_COMMAND":
-            self._on_torque(c, joint_torque_from_msg(msg))
+            self._on_torque(c, msg)
         elif kind.startswith("UNKNOWN_"):
             self._once(c, "unknown message id", f"ignoring a message with an unknown id from {c.peer}: {kind}")
         elif kind not in ("HEARTBEAT",):
@@ -236,36 +288,41 @@ class HilServer:
                                             "ignored (answer with the HIL_SENSOR time_usec)")
         return False
 
-    def _on_controls(self, c: _Connection, ctrl: Any) -> None:
-        if not ctrl.lockstep:
+    def _on_controls(self, c: _Connection, msg: Any) -> None:
+        """A HIL_ACTUATOR_CONTROLS (a `wire.HilMessage` view or a pymavlink message: the same fields; channels are
+        Python floats): validate channels 0-11 for the current step (`mav_bridge.hil.messages` for the channels)."""
+        time_usec = int(msg.time_usec)
+        if not msg.flags & LOCKSTEP_FLAG:
             self._once(c, "no-lockstep", "HIL_ACTUATOR_CONTROLS without the lockstep flag (flags bit 0): ignored")
             return
-        if not self._answers_current_step(c, "HIL_ACTUATOR_CONTROLS", ctrl.time_usec):
+        if not self._answers_current_step(c, "HIL_ACTUATOR_CONTROLS", time_usec):
             return
-        used = ctrl.raw[:12]
+        used = tuple(map(float, msg.controls[:_CONTROL_CHANNELS]))
         if not all(map(math.isfinite, used)):
-            bad = [i for i in range(12) if not math.isfinite(used[i])]
-            self._once(c, "controls:non-finite", f"rejected HIL_ACTUATOR_CONTROLS at t={ctrl.time_usec} us: "
+            bad = [i for i in range(_CONTROL_CHANNELS) if not math.isfinite(used[i])]
+            self._once(c, "controls:non-finite", f"rejected HIL_ACTUATOR_CONTROLS at t={time_usec} us: "
                                                  f"non-finite channel(s) {bad}; not stepping, state kept")
             return
         if max(map(abs, used)) > 1.0:
-            bad = [i for i in range(12) if abs(used[i]) > 1.0]
+            bad = [i for i in range(_CONTROL_CHANNELS) if abs(used[i]) > 1.0]
             self._once(c, "controls:range", f"HIL_ACTUATOR_CONTROLS channel(s) {bad} outside [-1, 1]: clamped")
-        c.controls = ctrl
+        c.controls = used
 
-    def _on_torque(self, c: _Connection, cmd: Any) -> None:
-        c.torque_lockstep = c.torque_lockstep or cmd.lockstep
-        if not self._answers_current_step(c, "AVVMS_JOINT_TORQUE_COMMAND", cmd.time_usec):
+    def _on_torque(self, c: _Connection, msg: Any) -> None:
+        """An AVVMS_JOINT_TORQUE_COMMAND (view or pymavlink message): validate and clamp it for the current step."""
+        time_usec = int(msg.time_usec)
+        c.torque_lockstep = c.torque_lockstep or bool(msg.flags & LOCKSTEP_FLAG)
+        if not self._answers_current_step(c, "AVVMS_JOINT_TORQUE_COMMAND", time_usec):
             return
-        torque = np.asarray(cmd.torque_n_m, dtype=float).tolist()  # Python floats: a 6-vector's checks, no numpy
+        torque = list(map(float, msg.torque))  # Python floats: a 6-vector's checks, no numpy
         if not all(map(math.isfinite, torque)):
-            self._once(c, "torque:non-finite", f"rejected AVVMS_JOINT_TORQUE_COMMAND at t={cmd.time_usec} us: "
+            self._once(c, "torque:non-finite", f"rejected AVVMS_JOINT_TORQUE_COMMAND at t={time_usec} us: "
                                                f"non-finite torque {torque}; keeping the last torques")
             return
-        clamped = _clamp(torque, self._limits)
+        clamped = _clamp_each(torque, self._limits)
         if clamped != torque:
             self._once(c, "torque:range", f"joint torque {torque} outside the limits {self._limits} N m: clamped")
-        c.torque = np.array(clamped)
+        c.torque = clamped
 
     # -- stepping and sending --------------------------------------------------------------------------
     def _maybe_step(self) -> None:
@@ -276,8 +333,9 @@ class HilServer:
             return
         if c.torque is not None:
             self._held_torque = c.torque
-        motor = np.array(_clamp(c.controls.motor.tolist(), _MOTOR_LIMITS))  # finite (checked)
-        bevel = np.array(_clamp(c.controls.bevel_rad.tolist(), _BEVEL_LIMITS_RAD))
+        channels = c.controls  # finite (checked)
+        motor = _clamp(channels[MOTOR_CHANNELS], 1.0)  # |motor command| <= 1
+        bevel = _clamp([x * math.pi for x in channels[BEVEL_CHANNELS]], math.pi)  # channel = bevel / pi: rad
         c.controls, c.torque = None, None
         if self.stepper.advance(motor, bevel, self._held_torque):
             self._schedule_send()
@@ -303,6 +361,7 @@ class HilServer:
             self._frame_queued = True
             if c is not None:
                 self._queue_frame(c)
+            self.stepper.finish_step()
         elif c is not None and self._frame_queued and now >= c.resend_at and not c.out:
             log.debug("re-sending step t=%d us (no answer yet)", self.stepper.time_usec)
             if c.controls is not None and c.torque_lockstep and c.torque is None:

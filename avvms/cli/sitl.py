@@ -34,6 +34,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number >= 0")
+    return value
+
+
 def _fraction(text: str) -> float:
     try:
         value = float(text)
@@ -79,6 +89,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="uniform wind (m/s, world NED; default 0,0,0; =-2,0,0 for a leading minus)")
     parser.add_argument("--no-perturb", action="store_true",
                         help="true parameters = the description (no seeded perturbation)")
+    parser.add_argument("--lockstep-spin-us", type=_non_negative, default=0.0, metavar="US",
+                        help="once a frame is sent, poll for the autopilot's answer without blocking for up to US "
+                             "microseconds before blocking (a bounded busy wait: for a plant with a CPU of its own; "
+                             "the same bytes and behaviour; default 0 = block at once)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
 
 
@@ -118,7 +132,8 @@ def main(args: argparse.Namespace) -> int:
         log.error("cannot start: %s", exc.args[0] if isinstance(exc, KeyError) else exc)
         return 2
     server = HilServer(stepper, ServerConfig(host=url.host, port=url.port, speed=args.speed,
-                                             torque_limits_n_m=tuple(desc.arm.torque_limits())))
+                                             torque_limits_n_m=tuple(desc.arm.torque_limits()),
+                                             spin_s=args.lockstep_spin_us * 1e-6))
 
     def _stop(signum: int, _frame: Any) -> None:
         log.info("signal %d: stopping", signum)
@@ -133,10 +148,11 @@ def main(args: argparse.Namespace) -> int:
         stepper.close()
         return 2
     log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s, "
-             "current %s m/s, wind %s m/s NED, battery %.0f mAh at %.0f %%, truth link %s, truth log %s", config.domain,
-             config.world, config.seed, config.control_rate_hz, config.physics_rate_hz, args.speed, config.perturb,
-             list(config.current_ned_m_s), list(config.wind_ned_m_s), config.battery_capacity_mah,
-             100.0 * config.battery_start, config.truth_link, config.truth_log_path or "off")
+             "current %s m/s, wind %s m/s NED, battery %.0f mAh at %.0f %%, truth link %s, truth log %s, "
+             "lockstep spin %g us",
+             config.domain, config.world, config.seed, config.control_rate_hz, config.physics_rate_hz, args.speed,
+             config.perturb, list(config.current_ned_m_s), list(config.wind_ned_m_s), config.battery_capacity_mah,
+             100.0 * config.battery_start, config.truth_link, config.truth_log_path or "off", args.lockstep_spin_us)
     print(SITL_READY + listening, flush=True)
     try:
         server.serve_forever()

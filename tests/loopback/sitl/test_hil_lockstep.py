@@ -3,7 +3,9 @@ stepping, pacing, bit-identical streams for one seed, and a reconnecting client 
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -92,3 +94,41 @@ def test_instance_offsets_the_port_and_logs_go_to_the_log_dir(sitl, tmp_path):
     proc.stop()
     log = (tmp_path / "logs" / "sitl.log").read_text()
     assert "plant ready" in log and "connected" in log and "stopped at t=0.016 s after 2 steps" in log
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time (s) of process `pid` so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def test_lockstep_spin_polls_before_blocking_and_changes_no_byte(sitl, tmp_path):
+    """`--lockstep-spin-us 3000`: once a frame is sent the plant polls for the answer for up to 3 ms before it
+    blocks (CPU time while a client thinks 4 ms per step), and sends the same frames, re-sends and truth log as
+    without the spin."""
+    n, spin_us, think_s = 40, 3000, 0.004
+
+    def thinking(frame):
+        time.sleep(think_s)
+        return policy(frame)
+
+    runs = {}
+    for spin in (0, spin_us):
+        proc = sitl("--seed", "5", "--lockstep-spin-us", str(spin), "--log-dir", str(tmp_path / str(spin)))
+        client = LockstepClient(proc.port)
+        first, first_bytes = client.next_frame()
+        resent, resent_bytes = client.next_frame()  # silent client: re-sent after ~0.1 s, also while spinning
+        assert resent.time_usec == first.time_usec == 0 and resent_bytes == first_bytes
+        client.run(5, policy)
+        cpu_start = _cpu_s(proc.proc.pid)
+        client.run(n, thinking)
+        cpu_s = _cpu_s(proc.proc.pid) - cpu_start
+        client.close()
+        proc.stop()
+        log = (tmp_path / str(spin) / "sitl.log").read_text()
+        assert f"lockstep spin {spin:g} us" in log
+        runs[spin] = (b"".join(client.step_bytes), (tmp_path / str(spin) / "truth.csv").read_bytes(), cpu_s)
+    assert len(runs[0][0]) > 0 and runs[spin_us][0] == runs[0][0]
+    assert runs[spin_us][1] == runs[0][1]  # the truth log too
+    # spinning: up to 3 ms of CPU per step (120 ms); a quarter of it on a loaded machine
+    assert runs[spin_us][2] - runs[0][2] > 0.25 * n * spin_us * 1e-6
