@@ -19,6 +19,7 @@ perturbation).
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -43,6 +44,15 @@ from sitl.world import World
 __all__ = ["ActuatorCommand", "PhysicsError", "Plant", "PlantData", "PlantModel"]
 
 log = logging.getLogger(__name__)
+
+def _sum_abs_products(a: list[float], b: list[float]) -> float:
+    """sum_i |a_i b_i| of two short float lists, added left to right from 0.0: np.sum(np.abs(a * b))'s value for
+    fewer than 8 terms (numpy adds those in order), without numpy's per-call cost."""
+    total = 0.0
+    for x, y in zip(a, b, strict=True):
+        total += abs(x * y)
+    return total
+
 
 class PhysicsError(RuntimeError):
     """The integration produced a non-finite state; the plant keeps the state from before the step."""
@@ -266,19 +276,26 @@ class Plant:
                                       *world.ground_profile, *self._frames)
 
     def _apply_command(self, cmd: ActuatorCommand) -> PlantData:
+        """Hold `cmd` for the step: non-finite values keep the previous ones (logged), motors clipped to [-1, 1],
+        bevels wrapped, joint torques clamped to the motors' limits (on Python floats: 18 values, no numpy
+        per-call cost)."""
         d = self.data
-        motor = np.array(cmd.motor, dtype=float).reshape(6)
-        bevel = np.array(cmd.bevel_rad, dtype=float).reshape(6)
-        torque = np.array(cmd.joint_torque, dtype=float).reshape(6)
-        if not np.isfinite(np.concatenate([motor, bevel, torque])).all():
-            for name, value, keep in (("motor", motor, d.motor_cmd), ("bevel", bevel, d.beta_cmd),
-                                      ("joint torque", torque, self._joint_applied)):
+        try:
+            commands = np.array((cmd.motor, cmd.bevel_rad, cmd.joint_torque), dtype=float).reshape(3, 6)
+        except ValueError:  # fields of different shapes: each must still hold 6 values
+            commands = np.array([np.array(x, dtype=float).reshape(6) for x in (cmd.motor, cmd.bevel_rad,
+                                                                               cmd.joint_torque)])
+        motor, bevel, torque = commands.tolist()
+        if not all(map(math.isfinite, motor + bevel + torque)):
+            for name, value, keep in (("motor", commands[0], d.motor_cmd), ("bevel", commands[1], d.beta_cmd),
+                                      ("joint torque", commands[2], self._joint_applied)):
                 bad = ~np.isfinite(value)
                 if np.any(bad):
                     log.warning("non-finite %s command %s: keeping the previous values there", name, value)
                     value[bad] = keep[bad]
-        d.motor_cmd = np.minimum(np.maximum(motor, -1.0), 1.0)  # np.clip, without its call overhead
-        d.beta_cmd = wrap_angle(bevel)
+            motor, bevel, torque = commands.tolist()
+        d.motor_cmd = np.array([min(max(x, -1.0), 1.0) for x in motor])  # np.clip's values
+        d.beta_cmd = np.array([wrap_angle(x) for x in bevel])
         self._joint_applied = self.joints.clamp(torque)
         d.joint_effort = self._joint_applied.copy()
         return d
@@ -311,8 +328,8 @@ class Plant:
         d.contact_mask = int(contact_mask)
         d.wheel_torque = wheel_torque_n_m
         d.accel_body = d.v_dot[:3] + cross3(v[3:6], v[:3])
-        wheel_power = float(np.sum(np.abs(wheel_torque_n_m * d.motor_speed)))
-        joint_power = float(np.sum(np.abs(d.joint_effort * v[6:])))
+        wheel_power = _sum_abs_products(wheel_torque_n_m.tolist(), d.motor_speed.tolist())
+        joint_power = _sum_abs_products(d.joint_effort.tolist(), v[6:].tolist())
         d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / MOTOR_EFFICIENCY
 
     # ----------------------------------------------------------------------------------------- helpers

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,14 +36,18 @@ class JointMotors:
     friction_on: bool = True
     limits_on: bool = True
     _limits: list[tuple[float, float]] = field(init=False, repr=False, compare=False)  # (q_min, q_max) per joint
+    _torque_limits: list[float] = field(init=False, repr=False, compare=False)  # torque_limit_n_m as Python floats
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_limits", list(zip(np.asarray(self.q_min_rad, dtype=float).tolist(),
                                                      np.asarray(self.q_max_rad, dtype=float).tolist())))
+        object.__setattr__(self, "_torque_limits", np.asarray(self.torque_limit_n_m, dtype=float).tolist())
 
-    def clamp(self, torque_cmd_n_m: np.ndarray) -> np.ndarray:
-        """The torque the motors can apply (N m)."""
-        return np.minimum(np.maximum(torque_cmd_n_m, -self.torque_limit_n_m), self.torque_limit_n_m)
+    def clamp(self, torque_cmd_n_m: Sequence[float] | np.ndarray) -> np.ndarray:
+        """The torque the motors can apply (N m): each command clipped to +-its limit (np.clip's values, on Python
+        floats: no numpy per-call cost for a list)."""
+        return np.array([min(max(x, -limit), limit) for x, limit in zip(torque_cmd_n_m, self._torque_limits,
+                                                                        strict=True)])
 
     def joint_torques(self, q: np.ndarray, qdot: np.ndarray, applied_n_m: np.ndarray) -> np.ndarray:
         """Net joint torques (N m): applied − F_v q̇ (docs/models.md (3.1)) − end-stop spring–damper beyond a limit."""
