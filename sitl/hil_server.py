@@ -141,7 +141,7 @@ class HilServer:
         elif c is not None:  # waiting for the answer: re-send at resend_at
             deadline = min(deadline, c.resend_at)
             if self.config.spin_s > 0.0 and not c.out:
-                if self._spin(c):
+                if self._spin(c, min(now + self.config.spin_s, deadline)):
                     self._maybe_step()
                     self._send_due()
                     return
@@ -213,15 +213,14 @@ class HilServer:
             return False
         return self._received(c, n)
 
-    def _spin(self, c: _Connection) -> bool:
-        """Poll the client socket without blocking for up to `spin_s`; True once something was read and handled
-        (or the client left), False if nothing came."""
-        end = time.perf_counter() + self.config.spin_s
+    def _spin(self, c: _Connection, until: float) -> bool:
+        """Poll the client socket without blocking until `until` (time.monotonic(), s: `spin_s` from now, never past
+        the poll's deadline); True once something was read and handled (or the client left), False if nothing came."""
         while True:
             try:
                 n = c.sock.recv_into(c.rx)
             except (BlockingIOError, InterruptedError):
-                if time.perf_counter() >= end:
+                if time.monotonic() >= until:
                     return False
                 continue
             except OSError as exc:
