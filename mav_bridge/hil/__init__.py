@@ -5,8 +5,8 @@ NED <-> geodetic), `messages` (dataclasses and wire constants), `wire` (MAVLink 
 messages with precompiled structs), `encode` (`HilCodec`), `decode` (the `*_from_msg` decoders and
 `SensorFrameAssembler`). This module re-exports their public names.
 
-Plant side (sitl): build a `SensorFrame` per lockstep step and `HilCodec.pack_sensor_frame` it; decode the
-autopilot's replies with `actuator_controls_from_msg` / `joint_torque_from_msg`.
+Plant side (sitl): build a `SensorFrame` per lockstep step and `HilCodec.pack_sensor_frame` it; `HilCodec.parse_hil`
+the autopilot's replies (the `*_from_msg` decoders give the same values as dataclasses).
 Autopilot side: feed received messages (`HilCodec.parse_hil`) to `SensorFrameAssembler.add`, which returns a
 `SensorFrame` when the step is complete; answer with `HilCodec.pack_step_answer` (joint torques, optional, then
 actuators).
