@@ -1,4 +1,4 @@
-"""Controller gains as parameters: the SMC_* / PID_* parameters ↔ `SmcParams` (per medium) and `PidParams`.
+"""Controller gains as parameters: the SMC_* / PID_* parameters ↔ `SmcParams` (per medium) and the PID parameters.
 
 One definition: the controllers' own defaults (`smc_params_for("air"|"water")`, `PidParams()`; docs/control.md §3, §4)
 give the parameter defaults (`GAIN_PARAMETER_DEFAULTS`, read by `autopilot.params.store`), and `gains_from_params` maps
@@ -6,6 +6,10 @@ the parameters back, so a store at its defaults builds exactly the default contr
 differs per medium (air: the weight-mismatch bound; water: the current drag), hence SMC_AIR_KS_* / SMC_WAT_KS_*; the
 joint rows of K_s scale by SMC_KS_JSCALE. The boundary layer Φ is derived from the sample rate (`smc.boundary_layer`);
 its parameter is the loop ratio SMC_LAYER_RAT.
+
+Controllers (`CONTROLLER_KINDS`, CTRL_TYPE 0, 1, 2): "smc"; "pid", the fair PID (`pid.MatchedPidParams`: gains matched
+to the SMC of the same domain, so the SMC_* parameters set them too, plus PID_FAIR_KI; docs/control.md (4.2)-(4.4));
+"pid-plain", the paper's plain PID reproduced (`pid.PidParams`, the PID_W_* ... PID_GRAV_FF parameters; (4.1)).
 """
 
 from __future__ import annotations
@@ -15,10 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.pid import PidParams
+from autopilot.control.kinds import CONTROLLER_KINDS
+from autopilot.control.pid import MatchedPidParams, PidParams
 from autopilot.control.smc import AIR_K_S, WATER_K_S, SmcParams, smc_params_for
 
-CONTROLLER_KINDS = ("smc", "pid")  # CTRL_TYPE 0, 1
+__all__ = ["CONTROLLER_KINDS", "ControllerGains", "GAIN_PARAMETER_DEFAULTS", "gains_from_params"]
+SMC_MODE_OF_MEDIUM = {"air": "vehicle", "water": "full"}  # FLY holds the arm; SWIM controls all 12 DOFs
 JOINT_K_S = tuple(WATER_K_S[6:])
 if tuple(AIR_K_S[6:]) != JOINT_K_S:
     raise ImportError("SMC_KS_JSCALE assumes the same joint K_s in air and water")
@@ -30,7 +36,7 @@ def _field_defaults(cls: type) -> dict:
 
 def _parameter_defaults() -> dict[str, float]:
     """Parameter name -> default value, read from the controllers' dataclass defaults."""
-    smc, pid = _field_defaults(SmcParams), _field_defaults(PidParams)
+    smc, pid, fair = _field_defaults(SmcParams), _field_defaults(PidParams), _field_defaults(MatchedPidParams)
     w_pid = np.broadcast_to(np.asarray(pid["bandwidth_rad_s"], float), (12,))
     return {
         "CTRL_TYPE": CONTROLLER_KINDS.index("smc"),
@@ -44,6 +50,7 @@ def _parameter_defaults() -> dict[str, float]:
         "PID_DAMP": pid["damping_ratio"], "PID_KI_RAT": pid["integral_ratio"],
         "PID_I_MSCALE": 1.0,  # multiplier of PidParams.integral_margin
         "PID_GRAV_FF": int(pid["gravity_feedforward"]),
+        "PID_FAIR_KI": fair["integral_ratio"],
     }
 
 
@@ -54,14 +61,26 @@ GAIN_PARAMETER_DEFAULTS: dict[str, float] = _parameter_defaults()
 class ControllerGains:
     """What the control stack builds its FLY/SWIM controllers from (the DRIVE law keeps its own defaults)."""
 
-    kind: str  # "smc" | "pid"
+    kind: str  # one of CONTROLLER_KINDS
     smc_air: SmcParams
     smc_water: SmcParams
-    pid: PidParams
+    pid: PidParams  # "pid-plain"
+    pid_fair_integral_ratio: float = _field_defaults(MatchedPidParams)["integral_ratio"]  # "pid"
 
     @classmethod
     def defaults(cls, kind: str, dt_s: float) -> ControllerGains:
         return cls(kind, smc_params_for("air", dt_s=dt_s), smc_params_for("water", dt_s=dt_s), PidParams(dt_s=dt_s))
+
+    def smc_for(self, medium: str) -> SmcParams:
+        """The SMC parameters of `medium` ("air" FLY, "water" SWIM)."""
+        return {"air": self.smc_air, "water": self.smc_water}[medium]
+
+    def pid_for(self, medium: str) -> PidParams | MatchedPidParams:
+        """The FLY ("air") / SWIM ("water") PID parameters of a PID kind: the fair PID's are matched to that domain's
+        SMC in its mode (`SMC_MODE_OF_MEDIUM`), the plain PID's are the same in both."""
+        if self.kind == "pid":
+            return MatchedPidParams(self.smc_for(medium), SMC_MODE_OF_MEDIUM[medium], self.pid_fair_integral_ratio)
+        return self.pid
 
     def summary(self) -> str:
         """Short text naming the controller and its main gains (fits one 50-character STATUSTEXT with a prefix)."""
@@ -69,9 +88,11 @@ class ControllerGains:
             a, w = self.smc_air, self.smc_water
             return f"SMC L{a.lambda_p:g}/{a.lambda_o:g}/{a.lambda_q:g} KD{a.k_d:g} KsA{a.k_s[0]:g}/{a.k_s[3]:g} " \
                    f"KsW{w.k_s[0]:g}/{w.k_s[3]:g}"
+        if self.kind == "pid":
+            return f"PID fair (SMC-matched) ki{self.pid_fair_integral_ratio:g}"
         p = self.pid
         w = np.broadcast_to(np.asarray(p.bandwidth_rad_s, float), (12,))
-        return f"PID w{w[0]:g}/{w[3]:g}/{w[6]:g} z{p.damping_ratio:g} ki{p.integral_ratio:g}"
+        return f"PIDplain w{w[0]:g}/{w[3]:g}/{w[6]:g} z{p.damping_ratio:g} ki{p.integral_ratio:g}"
 
 
 def _k_s(force: float, moment: float, joint_scale: float) -> tuple[float, ...]:
@@ -91,4 +112,4 @@ def gains_from_params(store, dt_s: float, kind: str | None = None) -> Controller
     pid = PidParams(bandwidth_rad_s=(g("PID_W_POS"),) * 3 + (g("PID_W_ATT"),) * 3 + (g("PID_W_JNT"),) * 6,
                     damping_ratio=g("PID_DAMP"), integral_ratio=g("PID_KI_RAT"), integral_margin=margin,
                     gravity_feedforward=bool(g("PID_GRAV_FF")), dt_s=dt_s)
-    return ControllerGains(kind, air, water, pid)
+    return ControllerGains(kind, air, water, pid, g("PID_FAIR_KI"))

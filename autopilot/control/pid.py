@@ -1,14 +1,18 @@
-"""PID baseline (docs/control.md §4, the paper's eq. 21) with anti-windup.
+"""PID controllers (docs/control.md §4): the paper's plain PID (eq. 21, `pid-plain`) and the fair PID (`pid`).
 
-τ = K_p e + K_I ∫e + K_d ė, e = [Rᵀ η̃₁ ; 2 ε̃ ; q̃] (body and joint coordinates, so τ is directly a body
-wrench + joint torques), ė = [Rᵀ η̇₁d − ν₁ ; R̃ ω_d − ν₂ ; q̇_d − q̇]. Gains scale with the inertia as the
-SMC's do: K_p = G ω², K_d = 2 ζ_d ω G, K_I = k_i ω K_p with G = diag(M̂(q0)).
+Both: τ_fb = K_p e + K_I ∫e + K_d ė, e = [Rᵀ η̃₁ ; 2 ε̃ ; q̃] (body and joint coordinates, so τ is directly a body
+wrench + joint torques), ė = [Rᵀ η̇₁d − ν₁ ; R̃ ω_d − ν₂ ; q̇_d − q̇] (the reference velocity is in the D term).
+Anti-windup: each ∫e component is clamped to a documented |K_I ∫e| limit, and integration stops while the allocator
+reports saturation (`saturated=True`). The integral restarts at zero on `reset` (the commander resets the stack at
+arming and at every domain entry).
 
-No model feed-forward by default (the paper's plain PID: gravity and buoyancy are left to the integral);
-`gravity_feedforward=True` adds the nominal ĝ(q) (gravity minus buoyancy of the nominal model).
-Anti-windup: each ∫e component is clamped so that |K_I ∫e| stays below the nominal static load at q0
-(weight minus buoyancy, its moment, the joints' gravity torques) plus a margin for the disturbances,
-and integration stops while the allocator reports saturation (`saturated=True`).
+- `PidParams` (the paper's plain PID, docs/control.md (4.1)): K_p = G ω², K_d = 2 ζ_d ω G, K_I = k_i ω K_p with
+  G = diag(M̂(q0)) and hand-set ω; no model feed-forward by default (gravity and buoyancy are left to the integral,
+  whose limit is therefore the static load plus a margin); `gravity_feedforward=True` adds ĝ(q).
+- `MatchedPidParams` (the fair PID, docs/control.md (4.2)-(4.4)): K_p, K_d equal the linear loop of an SMC inside its
+  boundary layer row by row (`matched_gains`: same natural frequency and damping), K_I puts the integral corner a
+  decade below the loop's slowest closed-loop pole, the model feed-forward τ_ff = M̂ ζ̇_d + Ĉ ζ_d + D̂ ζ_d + ĝ is the
+  SMC's nominal terms on the reference (no Λ), and the integral limit is the SMC's disturbance bound K_s.
 """
 
 from __future__ import annotations
@@ -19,9 +23,12 @@ import numpy as np
 
 from autopilot.control import _kernels
 from autopilot.control.base import ControlOutput, Reference, finite_state
-from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, static_load
+from autopilot.control.smc import SmcController, SmcParams, reference_velocity
+from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms, static_load
 from autopilot.estimation.base import StateEstimate
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
+
+NO_LAMBDA = (np.zeros(3), np.zeros(3), np.zeros(6))  # Λ = 0: `reference_velocity` gives ζ_d, ζ̇_d in body coordinates
 
 
 def _vec(value, n: int) -> np.ndarray:
@@ -30,10 +37,11 @@ def _vec(value, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PidParams:
-    """PID parameters; per-row vectors are 12 long ([force x3, moment x3, joints x6]) or scalars."""
+    """The paper's plain PID (`pid-plain`); per-row vectors: 12 long ([force x3, moment x3, joints x6]) or scalars."""
 
-    # ω per row (1/s), matched to the SMC's Λ (position 4, attitude 8, joints 8). With 4 on attitude and
-    # joints the plain PID hovering in air has a slow unstable mode (linearised eigenvalue +0.08 ± 1.2j 1/s).
+    # ω per row (1/s), the paper set-up's hand choice (position 4, attitude 8, joints 8; not a bandwidth match to the
+    # SMC: see `matched_gains`). With 4 on attitude and joints the plain PID hovering in air has a slow unstable mode
+    # (linearised eigenvalue +0.08 ± 1.2j 1/s).
     bandwidth_rad_s: float | tuple[float, ...] = (4.0,) * 3 + (8.0,) * 9
     damping_ratio: float = 1.0  # ζ_d
     integral_ratio: float = 0.2  # k_i: K_I = k_i ω K_p
@@ -41,6 +49,70 @@ class PidParams:
     integral_margin: tuple[float, ...] = (30.0, 30.0, 30.0, 2.0, 2.0, 2.0, 2.0, 2.0, 1.0, 0.2, 0.2, 0.2)
     gravity_feedforward: bool = False
     dt_s: float = DEFAULT_CONTROL_PERIOD_S  # nominal control period (used when the time stamps do not advance sensibly)
+
+
+@dataclass(frozen=True)
+class MatchedPidParams:
+    """The fair PID (`pid`): gains matched to `smc` in `smc_mode` (docs/control.md (4.3)), model feed-forward."""
+
+    smc: SmcParams  # the SMC of the same domain, whose linear loop the PID matches (its dt_s is the control period)
+    smc_mode: str  # that SMC's mode: "vehicle" (FLY, arm held) or "full" (SWIM)
+    integral_ratio: float = 0.1  # ω_I / ω_dom: K_I = ratio ω_dom K_p, the integral corner a decade below the loop's
+    # slowest closed-loop pole ω_dom (`slowest_pole`)
+
+    @property
+    def dt_s(self) -> float:
+        return self.smc.dt_s
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Per-row gains (12,): K_p (N/m, N m/rad), K_I (K_p per s), K_d (N s/m, N m s/rad), limit of |K_I ∫e| (N, N m)."""
+
+    k_p: np.ndarray
+    k_i: np.ndarray
+    k_d: np.ndarray
+    integral_limit: np.ndarray
+
+
+def plain_gains(nominal: NominalModel, q0: np.ndarray, p: PidParams) -> PidGains:
+    """docs/control.md (4.1): K_p = G ω², K_d = 2 ζ_d ω G, K_I = k_i ω K_p; limit = the static load at q0 + margin."""
+    gain_scale = inertia_diagonal(nominal, q0)
+    w = _vec(p.bandwidth_rad_s, 12)
+    k_p = gain_scale * w * w
+    static = static_load(nominal, nominal.create_data(), q0)
+    load = np.r_[np.full(3, np.linalg.norm(static[:3])), np.full(3, np.linalg.norm(static[3:6])), np.abs(static[6:])]
+    return PidGains(k_p, p.integral_ratio * w * k_p, gain_scale * 2.0 * p.damping_ratio * w,
+                    load + _vec(p.integral_margin, 12))
+
+
+def smc_linear_loop(nominal: NominalModel, q0: np.ndarray, smc: SmcParams, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """(K_p, K_d) (12,) of the SMC's law inside its boundary layer in the PID's error coordinates (docs/control.md
+    (4.3)): per row s = ė + Λ_e e with K = K_D + K_s/Φ gives τ_fb = K Λ_e e + (G Λ_e + K) ė; Λ_e = Λ_p, Λ_o/2 (e is
+    2ε̃, ζ_s uses Λ_o ε̃), Λ_q; in "vehicle" mode the joints are the SMC's hold PD. Read from an `SmcController`, the
+    one definition of Λ, K_D, K_s and Φ."""
+    ctrl = SmcController(nominal, q0, smc, mode)
+    lam_e = np.concatenate((ctrl.lambda_p, 0.5 * ctrl.lambda_o, ctrl.lambda_q))
+    stiffness = ctrl.k_d + ctrl.k_s / ctrl.phi  # K_s/Φ = 0 on rows without a switching term (Φ = ∞)
+    k_p, k_d = stiffness * lam_e, ctrl.gain_scale * lam_e + stiffness
+    if mode == "vehicle":
+        k_p[6:], k_d[6:] = ctrl.hold_kp, ctrl.hold_kd
+    return k_p, k_d
+
+
+def slowest_pole(gain_scale: np.ndarray, k_p: np.ndarray, k_d: np.ndarray) -> np.ndarray:
+    """|Re| of the slower root of G s² + K_d s + K_p per row (1/s): the PD loop's dominant closed-loop pole."""
+    disc = np.sqrt(np.maximum(k_d * k_d - 4.0 * gain_scale * k_p, 0.0))
+    return (k_d - disc) / (2.0 * gain_scale)
+
+
+def matched_gains(nominal: NominalModel, q0: np.ndarray, p: MatchedPidParams) -> PidGains:
+    """docs/control.md (4.3), (4.4): K_p, K_d of `smc_linear_loop` (so ω_n = √(K_p/G), ζ = K_d/(2√(K_p G)) equal the
+    SMC's), K_I = r ω_dom K_p with ω_dom the PD loop's slowest pole (`slowest_pole`, = Λ_e where the SMC has a switching
+    term) and r = `integral_ratio`; |K_I ∫e| ≤ the SMC's disturbance bound K_s."""
+    k_p, k_d = smc_linear_loop(nominal, q0, p.smc, p.smc_mode)
+    omega_dom = slowest_pole(inertia_diagonal(nominal, q0), k_p, k_d)
+    return PidGains(k_p, p.integral_ratio * omega_dom * k_p, k_d, _vec(p.smc.k_s, 12))
 
 
 @dataclass
@@ -59,24 +131,20 @@ def pid_error(reference: Reference, estimate: StateEstimate) -> tuple[np.ndarray
 
 
 class PidController:
-    """PID with anti-windup; owns its integrator state."""
+    """PID with anti-windup; owns its integrator state. `params`: `PidParams` (plain, the default) or
+    `MatchedPidParams` (fair)."""
 
-    def __init__(self, nominal: NominalModel, q0: np.ndarray, params: PidParams | None = None):
+    def __init__(self, nominal: NominalModel, q0: np.ndarray, params: PidParams | MatchedPidParams | None = None):
         self.nominal = nominal
         self.params = params or PidParams()
-        p = self.params
-        self.gain_scale = inertia_diagonal(nominal, np.asarray(q0, float))
-        w = _vec(p.bandwidth_rad_s, 12)
-        self.k_p = self.gain_scale * w * w
-        self.k_d = self.gain_scale * 2.0 * p.damping_ratio * w
-        self.k_i = p.integral_ratio * w * self.k_p
-        self._nominal_data = nominal.create_data()
-        static = static_load(nominal, self._nominal_data, np.asarray(q0, float))
-        load = np.r_[np.full(3, np.linalg.norm(static[:3])), np.full(3, np.linalg.norm(static[3:6])),
-                     np.abs(static[6:])]
-        self.integral_limit = load + _vec(p.integral_margin, 12)  # N, N m
+        q0 = np.asarray(q0, float)
+        self.gain_scale = inertia_diagonal(nominal, q0)
+        self.matched = isinstance(self.params, MatchedPidParams)
+        gains = matched_gains(nominal, q0, self.params) if self.matched else plain_gains(nominal, q0, self.params)
+        self.k_p, self.k_i, self.k_d, self.integral_limit = gains.k_p, gains.k_i, gains.k_d, gains.integral_limit
         self.integral_max = self.integral_limit / self.k_i
         self._gains = np.vstack((self.k_p, self.k_i, self.k_d, self.integral_max))  # rows of `_kernels.pid_law`
+        self._nominal_data = nominal.create_data()
         self.state = PidData(np.zeros(12))
         self._last = ControlOutput(np.zeros(6), np.zeros(6))
 
@@ -91,15 +159,27 @@ class PidController:
         step = t - last
         return step if 0.0 < step <= 5.0 * self.params.dt_s else self.params.dt_s
 
+    def feedforward(self, reference: Reference, estimate: StateEstimate) -> np.ndarray | None:
+        """The model feed-forward (12,) N, N m, or None: ĝ(q) (plain with `gravity_feedforward`); fair: the SMC's
+        nominal terms on the reference, M̂ ζ̇_d + Ĉ ζ_d + D̂ ζ_d + ĝ (docs/control.md (4.2))."""
+        if self.matched:
+            v_d, a_d = reference_velocity(reference, estimate, *NO_LAMBDA)
+            return law_terms(self.nominal, self._nominal_data, estimate.q, estimate.v, v_d, a_d,
+                             np.asarray(self.params.smc.current_ned_m_s, float))
+        if self.params.gravity_feedforward:
+            return static_load(self.nominal, self._nominal_data, estimate.q)
+        return None
+
     def compute(self, reference: Reference, estimate: StateEstimate, *, saturated: bool = False) -> ControlOutput:
-        """τ = K_p e + K_I ∫e + K_d ė (+ ĝ if configured); ∫e frozen while `saturated`."""
+        """τ = K_p e + K_I ∫e + K_d ė (+ the feed-forward); ∫e frozen while `saturated`."""
         tau = np.empty(12)
         if not _kernels.pid_law(estimate.q, estimate.v, reference.q, reference.v, reference.a, self._gains,
                                 self._step_s(estimate.t), not saturated, self.state.integral, tau):  # ∫e in place
             finite_state(estimate, reference)  # logs the non-finite input
             return self._last
         self.state.last_t = estimate.t
-        if self.params.gravity_feedforward:
-            tau += static_load(self.nominal, self._nominal_data, estimate.q)
+        ff = self.feedforward(reference, estimate)
+        if ff is not None:
+            tau += ff
         self._last = ControlOutput(tau[:6], tau[6:])
         return self._last

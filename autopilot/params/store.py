@@ -199,7 +199,8 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
         # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
-        ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 1, "dynamic controller: 0 SMC, 1 PID"),
+        ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 2,
+                  "dynamic controller: 0 SMC, 1 fair PID, 2 the paper's plain PID"),
         ParamSpec("SMC_LAM_P", _R, _G["SMC_LAM_P"], 0.1, 50.0,
                   "Lambda_p, position error -> velocity, 1/s (docs/control.md §3)"),
         ParamSpec("SMC_LAM_O", _R, _G["SMC_LAM_O"], 0.1, 50.0, "Lambda_o, attitude error -> rate, 1/s"),
@@ -214,11 +215,17 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("SMC_LAYER_RAT", _R, _G["SMC_LAYER_RAT"], 0.05, 1.9,
                   "boundary layer: dt * lambda_max loop gain (Phi derived)"),
         ParamSpec("SMC_JHOLD_W", _R, _G["SMC_JHOLD_W"], 1.0, 100.0, "FLY: arm hold PD bandwidth, rad/s"),
-        ParamSpec("PID_W_POS", _R, _G["PID_W_POS"], 0.1, 50.0, "PID bandwidth, position, rad/s (docs/control.md §4)"),
-        ParamSpec("PID_W_ATT", _R, _G["PID_W_ATT"], 0.1, 50.0, "PID bandwidth, attitude, rad/s"),
-        ParamSpec("PID_W_JNT", _R, _G["PID_W_JNT"], 0.1, 50.0, "PID bandwidth, joints, rad/s"),
-        ParamSpec("PID_DAMP", _R, _G["PID_DAMP"], 0.05, 10.0, "PID damping ratio"),
-        ParamSpec("PID_KI_RAT", _R, _G["PID_KI_RAT"], 0.0, 10.0, "PID K_I = PID_KI_RAT * w * K_p"),
-        ParamSpec("PID_I_MSCALE", _R, _G["PID_I_MSCALE"], 0.0, 100.0, "PID anti-windup margin, multiplier"),
-        ParamSpec("PID_GRAV_FF", _I, _G["PID_GRAV_FF"], 0, 1, "PID gravity/buoyancy feed-forward: 0 off, 1 on"),
+        # the paper's plain PID (CTRL_TYPE 2, docs/control.md (4.1))
+        ParamSpec("PID_W_POS", _R, _G["PID_W_POS"], 0.1, 50.0,
+                  "plain PID bandwidth, position, rad/s (docs/control.md §4)"),
+        ParamSpec("PID_W_ATT", _R, _G["PID_W_ATT"], 0.1, 50.0, "plain PID bandwidth, attitude, rad/s"),
+        ParamSpec("PID_W_JNT", _R, _G["PID_W_JNT"], 0.1, 50.0, "plain PID bandwidth, joints, rad/s"),
+        ParamSpec("PID_DAMP", _R, _G["PID_DAMP"], 0.05, 10.0, "plain PID damping ratio"),
+        ParamSpec("PID_KI_RAT", _R, _G["PID_KI_RAT"], 0.0, 10.0, "plain PID K_I = PID_KI_RAT * w * K_p"),
+        ParamSpec("PID_I_MSCALE", _R, _G["PID_I_MSCALE"], 0.0, 100.0, "plain PID anti-windup margin, multiplier"),
+        ParamSpec("PID_GRAV_FF", _I, _G["PID_GRAV_FF"], 0, 1,
+                  "plain PID gravity/buoyancy feed-forward: 0 off, 1 on"),
+        # the fair PID (CTRL_TYPE 1): K_p, K_d matched to the SMC_* loop (docs/control.md (4.3))
+        ParamSpec("PID_FAIR_KI", _R, _G["PID_FAIR_KI"], 0.0, 1.0,
+                  "fair PID integral corner / slowest loop pole (K_I rule)"),
     ]

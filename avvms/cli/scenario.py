@@ -11,6 +11,7 @@ import json
 import logging
 import sys
 
+from autopilot.control.kinds import CONTROLLER_HELP, CONTROLLER_KINDS
 from avvms.cli.flags import add_flags
 
 SCENARIOS = ("paper", "mission")
@@ -20,7 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     run = sub.add_parser("run", help="run a scenario")
     run.add_argument("name", choices=SCENARIOS)
-    run.add_argument("--controller", choices=("smc", "pid", "both"), default="smc")
+    run.add_argument("--controller", choices=(*CONTROLLER_KINDS, "both"), default="smc",
+                     help="; ".join(f"{k}: {v}" for k, v in CONTROLLER_HELP.items()) + "; both: smc and pid")
     add_flags(run, "estimator", "pin-cpu")
     run.add_argument("--out", default="scenario-out", metavar="DIR", help="output directory")
     run.add_argument("--seed", type=int, default=1, help="plant randomness seed")
