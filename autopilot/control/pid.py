@@ -86,15 +86,24 @@ def plain_gains(nominal: NominalModel, q0: np.ndarray, p: PidParams) -> PidGains
                     load + _vec(p.integral_margin, 12))
 
 
+def linear_damping(nominal: NominalModel, q0: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
+    """diag D̂ (12,) at rest (N s/m, N m s/rad): `law_terms` at ζ = 0 is ĝ + D̂ ζ_s, linear in ζ_s."""
+    data, zero = nominal.create_data(), np.zeros(12)
+    rest = law_terms(nominal, data, q0, zero, zero, zero, current_ned_m_s)
+    return np.array([law_terms(nominal, data, q0, zero, unit, zero, current_ned_m_s)[i] - rest[i]
+                     for i, unit in enumerate(np.eye(12))])
+
+
 def smc_linear_loop(nominal: NominalModel, q0: np.ndarray, smc: SmcParams, mode: str) -> tuple[np.ndarray, np.ndarray]:
     """(K_p, K_d) (12,) of the SMC's law inside its boundary layer in the PID's error coordinates (docs/control.md
-    (4.3)): per row s = ė + Λ_e e with K = K_D + K_s/Φ gives τ_fb = K Λ_e e + (G Λ_e + K) ė; Λ_e = Λ_p, Λ_o/2 (e is
-    2ε̃, ζ_s uses Λ_o ε̃), Λ_q; in "vehicle" mode the joints are the SMC's hold PD. Read from an `SmcController`, the
-    one definition of Λ, K_D, K_s and Φ."""
+    (4.3)): per row s = ė + Λ_e e and K = K_D + K_s/Φ give τ_fb = (K + D̂) Λ_e e + (G Λ_e + K) ė (D̂ζ_s adds D̂ Λ_e e);
+    Λ_e = Λ_p, Λ_o/2 (e is 2ε̃, ζ_s uses Λ_o ε̃), Λ_q; in "vehicle" mode the joints are the SMC's hold PD. Read from an
+    `SmcController`, the one definition of Λ, K_D, K_s and Φ."""
     ctrl = SmcController(nominal, q0, smc, mode)
     lam_e = np.concatenate((ctrl.lambda_p, 0.5 * ctrl.lambda_o, ctrl.lambda_q))
     stiffness = ctrl.k_d + ctrl.k_s / ctrl.phi  # K_s/Φ = 0 on rows without a switching term (Φ = ∞)
-    k_p, k_d = stiffness * lam_e, ctrl.gain_scale * lam_e + stiffness
+    damping = linear_damping(nominal, q0, np.asarray(smc.current_ned_m_s, float))
+    k_p, k_d = (stiffness + damping) * lam_e, ctrl.gain_scale * lam_e + stiffness
     if mode == "vehicle":
         k_p[6:], k_d[6:] = ctrl.hold_kp, ctrl.hold_kd
     return k_p, k_d
@@ -142,7 +151,7 @@ class PidController:
         self.matched = isinstance(self.params, MatchedPidParams)
         gains = matched_gains(nominal, q0, self.params) if self.matched else plain_gains(nominal, q0, self.params)
         self.k_p, self.k_i, self.k_d, self.integral_limit = gains.k_p, gains.k_i, gains.k_d, gains.integral_limit
-        self.integral_max = self.integral_limit / self.k_i
+        self.integral_max = np.divide(self.integral_limit, self.k_i, out=np.full(12, np.inf), where=self.k_i > 0.0)
         self._gains = np.vstack((self.k_p, self.k_i, self.k_d, self.integral_max))  # rows of `_kernels.pid_law`
         self._nominal_data = nominal.create_data()
         self.state = PidData(np.zeros(12))
