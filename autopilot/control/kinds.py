@@ -8,3 +8,4 @@ CONTROLLER_HELP = {
     "pid": "fair PID baseline (model feed-forward, gains matched to the SMC's loop)",
     "pid-plain": "the paper's plain PID (reproduction: no feed-forward)",
 }
+CONTROLLER_TITLES = {"smc": "SMC", "pid": "fair PID", "pid-plain": "plain PID (the paper's)"}  # plot titles

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.control.kinds import CONTROLLER_TITLES
 from autopilot.vehicle.angles import euler_of
 from avvms.scenarios.report import rotation_angle_deg, velocity_ned
 
@@ -72,7 +73,8 @@ def _estimation_errors(path: Path, series: dict[str, np.ndarray], label: str) ->
 
 
 def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) -> list[Path]:
-    """Write the figures for one controller's run into `out_dir`; returns their paths."""
+    """Write the figures for one controller's run into `out_dir` (files named by `label`, the controller, titled by
+    its `CONTROLLER_TITLES` entry); returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -82,13 +84,14 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
     out.mkdir(parents=True, exist_ok=True)
     t = series["t"]
     paths = []
+    title = CONTROLLER_TITLES.get(label, label)
     p = out / f"{label}_vehicle_position.png"
     _measured_vs_commanded(p, t, _cols(series, "p", 3), _cols(series, "p_d", 3), ("x N", "y E", "z D"),
-                           f"{label}: vehicle position (Fig. 6/8)", "m", series)
+                           f"{title}: vehicle position (Fig. 6/8)", "m", series)
     paths.append(p)
     p = out / f"{label}_vehicle_orientation.png"
     _measured_vs_commanded(p, t, _euler_deg(_cols(series, "quat", 4)), _euler_deg(_cols(series, "quat_d", 4)),
-                           ("roll", "pitch", "yaw"), f"{label}: vehicle orientation and heading (Fig. 7/9)",
+                           ("roll", "pitch", "yaw"), f"{title}: vehicle orientation and heading (Fig. 7/9)",
                            "deg", series)
     paths.append(p)
     water = series["phase"] == "water"
@@ -98,7 +101,7 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
         meas = np.c_[_cols(series, "ee", 3, water), _euler_deg(_cols(series, "ee_quat", 4, water))]
         cmd = np.c_[_cols(series, "ee_d", 3, water), _euler_deg(_cols(series, "ee_quat_d", 4, water))]
         _measured_vs_commanded(p, tw, meas, cmd, ("x N", "y E", "z D", "roll", "pitch", "yaw"),
-                               f"{label}: end effector in water (Fig. 10)", "m | deg", None)
+                               f"{title}: end effector in water (Fig. 10)", "m | deg", None)
         paths.append(p)
         fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
         q, q_d = _cols(series, "q", 6, water), _cols(series, "q_d", 6, water)
@@ -110,7 +113,7 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
         axes[1].set_ylabel("joint error (deg)")
         axes[1].set_xlabel("vehicle time (s)")
         axes[0].legend(ncol=6, fontsize=7)
-        axes[0].set_title(f"{label}: joints in water (Fig. 11)")
+        axes[0].set_title(f"{title}: joints in water (Fig. 11)")
         fig.tight_layout()
         p = out / f"{label}_joints.png"
         fig.savefig(p, dpi=90)
@@ -118,7 +121,7 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
         paths.append(p)
     if "est_p0" in series:
         p = out / f"{label}_estimation.png"
-        _estimation_errors(p, series, label)
+        _estimation_errors(p, series, title)
         paths.append(p)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     w, tau = _cols(series, "wrench", 6), _cols(series, "tau_q", 6)
@@ -132,7 +135,7 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
         ax.set_ylabel(unit)
         ax.legend(ncol=6, fontsize=7)
         _shade_phases(ax, series)
-    axes[0].set_title(f"{label}: control forces and torques")
+    axes[0].set_title(f"{title}: control forces and torques")
     axes[2].set_xlabel("vehicle time (s)")
     fig.tight_layout()
     p = out / f"{label}_control.png"
