@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.gains import GAIN_PARAMETER_DEFAULTS, ControllerGains, gains_from_params
-from autopilot.control.pid import PidParams
+from autopilot.control.pid import MatchedPidParams, PidParams
 from autopilot.control.smc import smc_params_for
 from autopilot.modes.navigation import Domain
 from autopilot.params.store import ParamStore, default_specs
@@ -17,7 +17,7 @@ from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 DT = DEFAULT_CONTROL_PERIOD_S
 
 
-@pytest.mark.parametrize("kind", ["smc", "pid"])
+@pytest.mark.parametrize("kind", ["smc", "pid", "pid-plain"])
 def test_parameter_defaults_are_the_controller_defaults(kind):
     gains = gains_from_params(ParamStore(default_specs()), DT, kind)
     assert gains == ControllerGains.defaults(kind, DT)
@@ -36,6 +36,15 @@ def test_ctrl_type_picks_the_kind():
     store = ParamStore(default_specs())
     assert store.set("CTRL_TYPE", 1).ok
     assert gains_from_params(store, DT).kind == "pid"
+
+
+def test_ctrl_type_2_is_the_plain_pid_and_pid_fair_ki_reaches_the_fair_pid():
+    store = ParamStore(default_specs())
+    assert store.set("CTRL_TYPE", 2).ok and store.set("PID_FAIR_KI", 0.25).ok
+    assert gains_from_params(store, DT).kind == "pid-plain"
+    fair = gains_from_params(store, DT, "pid").pid_for("water")
+    assert fair == MatchedPidParams(smc_params_for("water", dt_s=DT), "full", 0.25)
+    assert gains_from_params(store, DT, "pid").summary() == "PID fair (SMC-matched) ki0.25"
 
 
 def test_rebuild_applies_a_gain_and_the_kind():
