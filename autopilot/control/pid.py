@@ -28,7 +28,7 @@ from autopilot.dynamics.nominal import NominalModel, inertia_diagonal, law_terms
 from autopilot.estimation.base import StateEstimate
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 
-NO_LAMBDA = (np.zeros(3), np.zeros(3), np.zeros(6))  # Λ = 0: `reference_velocity` gives ζ_d, ζ̇_d in body coordinates
+NO_LAMBDA = (np.zeros(3), np.zeros(3), np.zeros(6))  # Λ = 0 (read only): `reference_velocity` gives ζ_d, ζ̇_d
 
 
 def _vec(value, n: int) -> np.ndarray:
@@ -148,8 +148,9 @@ class PidController:
         self.params = params or PidParams()
         q0 = np.asarray(q0, float)
         self.gain_scale = inertia_diagonal(nominal, q0)
-        self.matched = isinstance(self.params, MatchedPidParams)
+        self.matched = isinstance(self.params, MatchedPidParams)  # the fair PID
         gains = matched_gains(nominal, q0, self.params) if self.matched else plain_gains(nominal, q0, self.params)
+        self._current = np.asarray(self.params.smc.current_ned_m_s, float) if self.matched else np.zeros(3)
         self.k_p, self.k_i, self.k_d, self.integral_limit = gains.k_p, gains.k_i, gains.k_d, gains.integral_limit
         self.integral_max = np.divide(self.integral_limit, self.k_i, out=np.full(12, np.inf), where=self.k_i > 0.0)
         self._gains = np.vstack((self.k_p, self.k_i, self.k_d, self.integral_max))  # rows of `_kernels.pid_law`
@@ -173,8 +174,7 @@ class PidController:
         nominal terms on the reference, M̂ ζ̇_d + Ĉ ζ_d + D̂ ζ_d + ĝ (docs/control.md (4.2))."""
         if self.matched:
             v_d, a_d = reference_velocity(reference, estimate, *NO_LAMBDA)
-            return law_terms(self.nominal, self._nominal_data, estimate.q, estimate.v, v_d, a_d,
-                             np.asarray(self.params.smc.current_ned_m_s, float))
+            return law_terms(self.nominal, self._nominal_data, estimate.q, estimate.v, v_d, a_d, self._current)
         if self.params.gravity_feedforward:
             return static_load(self.nominal, self._nominal_data, estimate.q)
         return None
