@@ -12,6 +12,7 @@ import logging
 import sys
 
 from autopilot.control.kinds import CONTROLLER_HELP, CONTROLLER_KINDS
+from avvms.campaign.tasks import parse_controllers
 from avvms.cli.flags import add_flags
 
 SCENARIOS = ("paper", "mission")
@@ -21,8 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     run = sub.add_parser("run", help="run a scenario")
     run.add_argument("name", choices=SCENARIOS)
-    run.add_argument("--controller", choices=(*CONTROLLER_KINDS, "both"), default="smc",
-                     help="; ".join(f"{k}: {v}" for k, v in CONTROLLER_HELP.items()) + "; both: smc and pid")
+    run.add_argument("--controller", type=_controllers, default="smc", metavar="NAME[,NAME...]",
+                     help="controllers flown at the same time, a comma list of: "
+                          + "; ".join(f"{k}: {v}" for k, v in CONTROLLER_HELP.items()) + "; or both: smc,pid")
     add_flags(run, "estimator", "cpu-layout")
     run.add_argument("--out", default="scenario-out", metavar="DIR", help="output directory")
     run.add_argument("--seed", type=int, default=1, help="plant randomness seed")
@@ -43,8 +45,12 @@ def summary(report: dict) -> str:
     return "\n".join(lines)
 
 
-def _controllers(choice: str) -> list[str]:
-    return ["smc", "pid"] if choice == "both" else [choice]
+def _controllers(text: str) -> list[str]:
+    """`--controller`: a comma list of `CONTROLLER_KINDS` (order kept), or "both" = smc,pid."""
+    try:
+        return parse_controllers("smc,pid" if text == "both" else text, CONTROLLER_KINDS)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
 
 
 def _run_mission(args: argparse.Namespace) -> int:
@@ -53,7 +59,7 @@ def _run_mission(args: argparse.Namespace) -> int:
     from avvms.scenarios.mission import run_mission
 
     try:
-        report = run_mission(args.mission, args.out, _controllers(args.controller), speed=args.speed, seed=args.seed,
+        report = run_mission(args.mission, args.out, args.controller, speed=args.speed, seed=args.seed,
                              estimator=args.estimator, progress=lambda text: print(text, flush=True))
     except (OSError, PlanFileError, RuntimeError, TimeoutError, ValueError) as exc:
         print(f"scenario mission failed: {exc}", file=sys.stderr)
@@ -77,7 +83,7 @@ def main(args: argparse.Namespace) -> int:
     from avvms.scenarios.specs import SCRIPTED
 
     try:
-        report = run_scenario(SCRIPTED[args.name], _controllers(args.controller), args.out, seed=args.seed,
+        report = run_scenario(SCRIPTED[args.name], args.controller, args.out, seed=args.seed,
                               speed=args.speed, progress=lambda text: print(text, flush=True), estimator=args.estimator,
                               cpu_layout=args.cpu_layout)
     except (RuntimeError, TimeoutError, ValueError) as exc:

@@ -19,6 +19,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from autopilot.control.kinds import CONTROLLER_KINDS
 from avvms.cli.flags import add_flags
 from avvms.launcher import ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
 from mav_bridge.links import instance_url
@@ -35,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
               "zenoh-connect", "sysid", "seed", "speed", "domain", "world", "vehicle", "params", "home", "estimator",
               "log-dir", "cpu-layout")
     parser.add_argument("--instances", type=int, default=1, help="number of vehicles (fleet), default 1")
-    parser.add_argument("--controller", choices=("smc", "pid"), default="smc", help="dynamic controller")
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, default="smc", help="dynamic controller")
     parser.add_argument("--control-rate", type=float, default=None, metavar="HZ",
                         help="lockstep control rate of sitl and autopilot (default theirs, 125 Hz)")
     parser.add_argument("--current", default=None, metavar="N,E,D", help="water current for the plant (m/s, NED)")
