@@ -35,12 +35,12 @@ from autopilot.modes.navigation import Domain
 from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
-from autopilot.snapshot import battery_of, build_snapshot, ee_pose_of, end_effector_state
+from autopilot.snapshot import EndEffectorKinematics, battery_of, build_snapshot, ee_state_of
 from autopilot.stack import ControlStack, StackOutput
 from autopilot.vehicle.description import VehicleDescription
-from autopilot.vehicle.rigid_body import build_model, end_effector_pose
+from autopilot.vehicle.rigid_body import build_model
 from autopilot.vehicle.worlds import DEFAULT_WORLD
-from autopilot.vehicle_api import EndEffectorState, GeoPoint
+from autopilot.vehicle_api import GeoPoint
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin, SensorFrame
 
@@ -97,6 +97,7 @@ class AutopilotLoop:
         self.recorder = Recorder(config.record_path) if config.record_path else None
         self._fk_model = build_model(desc)
         self._fk_data = self._fk_model.createData()
+        self._ee_kinematics = EndEffectorKinematics(self._fk_model)
         self._idle = (np.zeros(6), desc.drives.bevel_for_domain(Domain.DRIVE), np.zeros(6))
         self.navigator = Navigator(self.commander, self.params, MissionStore(config.mission_path),
                                    GeoPoint(*config.home), config.control_period_s)
@@ -143,12 +144,13 @@ class AutopilotLoop:
             return
         (est, out, reference), self._pending = self._pending, None
         record = self.recorder is not None and reference is not None
-        ee = None  # one forward-kinematics pass for the snapshot and the recorder
-        if self.gcs is not None or record:
-            ee = end_effector_state(self._fk_model, self._fk_data, est.state.q, est.state.v)
+        if self.gcs is None and not record:
+            return
+        q = est.state.q  # one compiled pass: the EE at the estimate (snapshot, recorder) and at the reference
+        ee = self._ee_kinematics.evaluate(q, est.state.v, reference.q if record else q)
         if self.gcs is not None:
             self.gcs.step(build_snapshot(est, self.navigator, out, self._battery, self._fk_model, self._fk_data,
-                                        self.estimator.name, ee))
+                                        self.estimator.name, ee_state_of(ee)))
         if record:
             self._record(est, reference, out, ee)
 
@@ -183,16 +185,14 @@ class AutopilotLoop:
         if self.gcs is not None:
             self.gcs.statustext(SEVERITY_INFO, f"Ctrl rebuilt: {gains.summary()}")
 
-    def _record(self, est: VehicleEstimate, reference: Reference, out: StackOutput,
-                ee_state: EndEffectorState) -> None:
-        """One recorder row; `ee_state`: the end effector's `EndEffectorState` at the estimate."""
-        ee = ee_pose_of(ee_state)
+    def _record(self, est: VehicleEstimate, reference: Reference, out: StackOutput, ee: list[float]) -> None:
+        """One recorder row; `ee`: `EndEffectorKinematics.evaluate` at the estimate and `reference.q`."""
         target = self.script.ee_target(est.t) if self.script is not None else None
-        ee_d = end_effector_pose(self._fk_model, self._fk_data, reference.q) if target is None else target
+        ee_d = ee[EndEffectorKinematics.REF_POSE] if target is None else target
         phase = self.script.phase if self.script is not None else ""
         self.recorder.record(est.t, phase, int(self.commander.domain), self.commander.armed, est.state.q,
-                             reference.q, ee, ee_d, out.wrench_body, out.joint_torque, out.thrust_n,
-                             est.state.v[:3])
+                             reference.q, ee[EndEffectorKinematics.POSE], ee_d, out.wrench_body, out.joint_torque,
+                             out.thrust_n, est.state.v[:3])
 
     def finished(self) -> bool:
         return bool(self.config.exit_when_done and self.script is not None and self.script.finished)

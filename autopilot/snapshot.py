@@ -2,7 +2,9 @@
 
 World NED, body FRD; quaternions leave here as w, x, y, z (pinocchio stores x, y, z, w). The end effector's
 pose and twist (world NED, at the EE frame origin) come from one first-order forward-kinematics pass of the
-vehicle + arm model at the estimate's (q, v). "Landed" is the one rule `autopilot.modes.domain.landed`.
+vehicle + arm model at the estimate's (q, v): per step the compiled `EndEffectorKinematics` (the same pass, and
+the pose at the reference configuration for the recorder, in one call; pinocchio's values to the bit), else
+pinocchio's (`end_effector_state`). "Landed" is the one rule `autopilot.modes.domain.landed`.
 Health follows the filter (docs/mavlink.md §7): the global position is healthy when the filter has converged
 with a GPS fix; under water (submerged at least DOM_SWIM_SUBM) the DVL / acoustic fix are the local position
 source, healthy when the filter has converged; the AHRS is healthy with a converged attitude.
@@ -16,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot import vehicle_api as api
+from autopilot.dynamics.nominal import _chain_placements
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes import navigation as nav
 from autopilot.modes.domain import landed
@@ -23,6 +26,7 @@ from autopilot.modes.navigation import Domain
 from autopilot.modes.transition import TransitionState
 from autopilot.navigation.navigator import Navigator
 from autopilot.stack import StackOutput
+from autopilot.vehicle._kernels import end_effector_kinematics
 from autopilot.vehicle.rigid_body import EE_FRAME
 from mav_bridge.hil import BatteryStatus
 
@@ -53,10 +57,41 @@ def end_effector_state(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.nd
                                 tuple(twist[3:]))
 
 
-def ee_pose_of(ee: api.EndEffectorState) -> np.ndarray:
-    """[p_ned (3), quat x, y, z, w (4)] of an `EndEffectorState` (the layout of `rigid_body.end_effector_pose`)."""
-    w, x, y, z = ee.q_wxyz
-    return np.array([*ee.position_ned_m, x, y, z, w])
+class EndEffectorKinematics:
+    """The end effector's pose and twist at (q, v) and its pose at a second configuration (the reference), in one
+    compiled pass (`_kernels.end_effector_kinematics`): the values `end_effector_state` and
+    `rigid_body.end_effector_pose` compute with pinocchio, to the bit, without their Python objects.
+
+    Needs the model's layout (a free flyer, then a serial chain of revolute-z joints, the EE frame on the last one);
+    compiles (or loads from numba's cache) on construction."""
+
+    POSE, TWIST, REF_POSE = slice(0, 7), slice(7, 13), slice(13, 20)  # of `evaluate`'s list
+
+    def __init__(self, model: pin.Model) -> None:
+        self._placement_rot, self._placement_pos = _chain_placements(model)
+        frame = model.frames[model.getFrameId(EE_FRAME)]
+        if frame.parentJoint != model.njoints - 1:
+            raise ValueError(f"the EE frame must be on the last joint, got joint {frame.parentJoint}")
+        self._frame_rot = np.array(frame.placement.rotation)
+        self._frame_pos = np.array(frame.placement.translation)
+        n = model.njoints - 1  # bodies: the base and the arm links
+        self._rot, self._pos, self._local = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+        self._out = np.empty(20)
+        q = pin.neutral(model)
+        self.evaluate(q, np.zeros(model.nv), q)  # compile now, not in the first control step
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray) -> list[float]:
+        """[p_ned (3), quat x, y, z, w (4)] and twist [linear (3), angular (3); world NED axes, at the EE origin] at
+        (q, v), then [p_ned, quat x, y, z, w] at `q_ref` (`POSE`, `TWIST`, `REF_POSE`); float64 arrays."""
+        end_effector_kinematics(q, v, q_ref, self._placement_rot, self._placement_pos, self._frame_rot,
+                                self._frame_pos, self._rot, self._pos, self._local, self._out)
+        return self._out.tolist()
+
+
+def ee_state_of(values: list[float]) -> api.EndEffectorState:
+    """The `EndEffectorState` of `EndEffectorKinematics.evaluate`'s pose and twist."""
+    px, py, pz, x, y, z, w, vx, vy, vz, wx, wy, wz = values[:13]
+    return api.EndEffectorState((px, py, pz), (w, x, y, z), (vx, vy, vz), (wx, wy, wz))
 
 
 def landed_state(domain: Domain, mode: nav.NavMode, landed_now: bool) -> api.LandedState:
