@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import operator
 import select
 import threading
 from collections.abc import Callable
@@ -82,37 +81,31 @@ def with_sequence(frame: bytes, seq: int, crc_extra: int) -> bytes:
 class _Packer:
     """One message class's MAVLink 2 framing from a message object's attributes, without pymavlink's `pack`.
 
-    The payload is the class's own struct (`wire.MessageType`) over its fields in wire order, arrays expanded and
-    char arrays as their raw bytes (pymavlink's `_<name>_raw`), exactly as the generated `pack` passes them; the
-    frame is then `wire.frame`'s, byte-identical to pymavlink's unsigned MAVLink 2 `pack`."""
+    The payload is the class's own struct (`wire.MessageType`) over its fields in wire order, array elements one by
+    one and char arrays as their raw bytes (pymavlink's `_<name>_raw`): the argument list of the class's generated
+    `pack`, compiled once per class into one function (`payload`); the frame is then `wire.frame`'s,
+    byte-identical to pymavlink's unsigned MAVLink 2 `pack`."""
 
-    __slots__ = ("kind", "values", "arrays")
+    __slots__ = ("kind", "payload")
 
     def __init__(self, cls: Any) -> None:
         self.kind = MessageType(cls)
         types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
-        names, self.arrays = [], []  # arrays: (index in `names`, length) of the non-char array fields
-        for i, (name, length) in enumerate(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)):
-            char = types[name] == "char" and length > 0
-            names.append(f"_{name}_raw" if char else name)
-            if length > 0 and not char:
-                self.arrays.append((i, length))
-        self.values = operator.attrgetter(*names) if len(names) > 1 else (lambda m, g=operator.attrgetter(*names):
-                                                                            (g(m),))
+        args = []
+        for name, length in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True):
+            if types[name] == "char" and length > 0:
+                args.append(f"m._{name}_raw")
+            elif length > 0:
+                args += [f"m.{name}[{i}]" for i in range(length)]
+            else:
+                args.append(f"m.{name}")
+        source = f"lambda m: pack({', '.join(args)})"
+        self.payload = eval(compile(source, f"<payload of {cls.msgname}>", "eval"),  # noqa: S307 - our own source
+                            {"pack": self.kind.struct.pack})
 
     def pack(self, msg: Any, seq: int, src_system: int, src_component: int) -> bytes:
         """The frame of `msg` with sequence number `seq` from (`src_system`, `src_component`)."""
-        values = self.values(msg)
-        if self.arrays:
-            flat, start = [], 0
-            for index, length in self.arrays:
-                flat += values[start:index]
-                flat += values[index][:length]  # pymavlink packs the first `length` elements
-                start = index + 1
-            flat += values[start:]
-            values = flat
-        kind = self.kind
-        return frame(kind, kind.struct.pack(*values), seq, src_system, src_component)
+        return frame(self.kind, self.payload(msg), seq, src_system, src_component)
 
 
 @functools.cache
