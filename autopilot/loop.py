@@ -35,7 +35,7 @@ from autopilot.modes.navigation import Domain
 from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
-from autopilot.snapshot import EndEffectorKinematics, battery_of, build_snapshot, ee_state_of
+from autopilot.snapshot import EndEffectorKinematics, SnapshotBuilder, battery_of, ee_state_of
 from autopilot.stack import ControlStack, StackOutput
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model
@@ -108,6 +108,7 @@ class AutopilotLoop:
                                  config.sysid, on_param_change=self._param_changed, tlog=tlog)
             self.navigator.announce = lambda text: self.gcs.statustext(SEVERITY_INFO, text)
         self._battery = battery_of(None)
+        self._snapshots = SnapshotBuilder(self.navigator, self._fk_model, self._fk_data, self.estimator.name)
 
     def step(self, frame: SensorFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One control step and its publication: (motor, bevel command, joint torque) for `frame`."""
@@ -149,8 +150,7 @@ class AutopilotLoop:
         q = est.state.q  # one compiled pass: the EE at the estimate (snapshot, recorder) and at the reference
         ee = self._ee_kinematics.evaluate(q, est.state.v, reference.q if record else q)
         if self.gcs is not None:
-            self.gcs.step(build_snapshot(est, self.navigator, out, self._battery, self._fk_model, self._fk_data,
-                                        self.estimator.name, ee_state_of(ee)))
+            self.gcs.step(self._snapshots.build(est, out, self._battery, ee_state_of(ee)))
         if record:
             self._record(est, reference, out, ee)
 

@@ -107,14 +107,74 @@ def landed_state(domain: Domain, mode: nav.NavMode, landed_now: bool) -> api.Lan
 
 def sensor_health(est: VehicleEstimate, navigator: Navigator, battery: api.Battery) -> api.SensorHealth:
     """SYS_STATUS health from the filter's status, the GPS fix, the water detector and the pre-arm check."""
+    return api.SensorHealth(**_health_fields(est, navigator, battery))
+
+
+def _health_fields(est: VehicleEstimate, navigator: Navigator, battery: api.Battery) -> dict:
+    """The `SensorHealth` fields `sensor_health` sets."""
     status = est.status
     under_water = est.submerged_fraction >= navigator.params.get("DOM_SWIM_SUBM")
-    attitude_ok = status.converged or bool(status.flags & ESTIMATOR_ATTITUDE)
     prearm = navigator.prearm_failure()
-    return api.SensorHealth(gps=bool(est.gps_fix), global_position=status.converged and bool(est.gps_fix),
-                            local_position_source=under_water, local_position=under_water and status.converged,
-                            ahrs=attitude_ok, battery=not (battery.remaining < navigator.params.get("BAT_CRIT_THR")),
-                            prearm=prearm is None, prearm_reason=prearm or "")
+    return dict(gps=bool(est.gps_fix), global_position=status.converged and bool(est.gps_fix),
+                local_position_source=under_water, local_position=under_water and status.converged,
+                ahrs=status.converged or bool(status.flags & ESTIMATOR_ATTITUDE),
+                battery=not (battery.remaining < navigator.params.get("BAT_CRIT_THR")), prearm=prearm is None,
+                prearm_reason=prearm or "")
+
+
+class SnapshotBuilder:
+    """Builds one loop's snapshots (`build_snapshot`); the health is the previous step's object while its fields are
+    the same (then the GCS side's change tests on it are identity tests), so a step builds only what changed."""
+
+    def __init__(self, navigator: Navigator, fk_model: pin.Model, fk_data: pin.Data, estimator_name: str = "truth"):
+        self.navigator = navigator
+        self.fk_model, self.fk_data = fk_model, fk_data
+        self.estimator_name = estimator_name
+        self._health_key: tuple | None = None
+        self._health: api.SensorHealth | None = None
+
+    def health(self, est: VehicleEstimate, battery: api.Battery) -> api.SensorHealth:
+        """`sensor_health`, the previous object when its fields are unchanged."""
+        fields = _health_fields(est, self.navigator, battery)
+        key = tuple(fields.values())
+        if key != self._health_key:
+            self._health_key, self._health = key, api.SensorHealth(**fields)
+        return self._health
+
+    def build(self, est: VehicleEstimate, out: StackOutput | None, battery: api.Battery,
+              ee: api.EndEffectorState | None = None) -> api.VehicleSnapshot:
+        """The snapshot of `est` (vehicle time `est.t`) and the stack's output `out`; `ee`: the end effector's state
+        at the estimate's (q, v) when the caller has it already (else computed here)."""
+        navigator = self.navigator
+        c = navigator.commander
+        q, v = est.state.q, est.state.v
+        ql, vl = q.tolist(), v.tolist()
+        rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        transition = None
+        if c.transition is not None:
+            transition = api.DomainTransition(c.transition.target, api.TransitionState.IN_PROGRESS,
+                                              c.transition.progress)
+        elif c.last_transition_state in (TransitionState.DONE, TransitionState.FAILED):
+            transition = api.DomainTransition(c.domain, api.TransitionState(int(c.last_transition_state)),
+                                              1.0 if c.last_transition_state == TransitionState.DONE else 0.0)
+        throttle = 0.0 if out is None else float(np.add.reduce(np.abs(out.motor))) / out.motor.size  # np.mean
+        thrust = (0.0,) * 6 if out is None else _vec(out.thrust_n)
+        landed_now = landed(c.domain, est.in_contact, est.submerged_fraction)
+        ex = navigator.mission
+        return api.VehicleSnapshot(
+            time_s=est.t, position_ned_m=tuple(ql[:3]), velocity_ned_m_s=_vec(rot @ v[:3]),
+            q_wxyz=(ql[6], ql[3], ql[4], ql[5]), angular_velocity_frd_rad_s=tuple(vl[3:6]),
+            armed=c.armed, domain=c.domain, nav_mode=navigator.mode,
+            landed_state=landed_state(c.domain, navigator.mode, landed_now), ground_contact=est.in_contact,
+            submerged_fraction=float(est.submerged_fraction), home=navigator.home, battery=battery,
+            health=self.health(est, battery),
+            joints=api.JointStates(tuple(ql[7:]), tuple(vl[6:]), _vec(est.joint_effort_n_m)),
+            drives=api.DriveStates(_vec(est.bevel_rad), _vec(est.motor_speed_rad_s), thrust,
+                                   tuple(map(int, est.role))),
+            ee=end_effector_state(self.fk_model, self.fk_data, q, v) if ee is None else ee,
+            transition=transition, intended_nav_mode=navigator.intended_mode(),
+            mission_current_seq=ex.current, mission_reached_seq=ex.reached, mission_state=ex.mission_state(),
+            throttle=throttle, estimator=est.status, estimator_name=self.estimator_name)
 
 
 def build_snapshot(est: VehicleEstimate, navigator: Navigator, out: StackOutput | None, battery: api.Battery,
@@ -122,34 +182,5 @@ def build_snapshot(est: VehicleEstimate, navigator: Navigator, out: StackOutput 
                    ee: api.EndEffectorState | None = None) -> api.VehicleSnapshot:
     """One step's snapshot (vehicle time `est.t`); `fk_model` is the vehicle + arm model, `fk_data` its data,
     `estimator_name` the `Estimator.name` that made `est`; `ee`: the end effector's state at the estimate's
-    (q, v) when the caller has it already (else computed here)."""
-    c = navigator.commander
-    q, v = est.state.q, est.state.v
-    ql, vl = q.tolist(), v.tolist()
-    rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-    health = sensor_health(est, navigator, battery)
-    transition = None
-    if c.transition is not None:
-        transition = api.DomainTransition(c.transition.target, api.TransitionState.IN_PROGRESS,
-                                          c.transition.progress)
-    elif c.last_transition_state in (TransitionState.DONE, TransitionState.FAILED):
-        transition = api.DomainTransition(c.domain, api.TransitionState(int(c.last_transition_state)),
-                                          1.0 if c.last_transition_state == TransitionState.DONE else 0.0)
-    throttle = 0.0 if out is None else float(np.add.reduce(np.abs(out.motor))) / out.motor.size  # np.mean
-    thrust = (0.0,) * 6 if out is None else _vec(out.thrust_n)
-    landed_now = landed(c.domain, est.in_contact, est.submerged_fraction)
-    intended = navigator.intended_mode()
-    ex = navigator.mission
-    return api.VehicleSnapshot(
-        time_s=est.t, position_ned_m=tuple(ql[:3]), velocity_ned_m_s=_vec(rot @ v[:3]),
-        q_wxyz=(ql[6], ql[3], ql[4], ql[5]), angular_velocity_frd_rad_s=tuple(vl[3:6]),
-        armed=c.armed, domain=c.domain, nav_mode=navigator.mode,
-        landed_state=landed_state(c.domain, navigator.mode, landed_now), ground_contact=est.in_contact,
-        submerged_fraction=float(est.submerged_fraction), home=navigator.home, battery=battery, health=health,
-        joints=api.JointStates(tuple(ql[7:]), tuple(vl[6:]), _vec(est.joint_effort_n_m)),
-        drives=api.DriveStates(_vec(est.bevel_rad), _vec(est.motor_speed_rad_s), thrust,
-                               tuple(map(int, est.role))),
-        ee=end_effector_state(fk_model, fk_data, q, v) if ee is None else ee,
-        transition=transition, intended_nav_mode=intended,
-        mission_current_seq=ex.current, mission_reached_seq=ex.reached, mission_state=ex.mission_state(),
-        throttle=throttle, estimator=est.status, estimator_name=estimator_name)
+    (q, v) when the caller has it already (else computed here). A loop keeps a `SnapshotBuilder` instead."""
+    return SnapshotBuilder(navigator, fk_model, fk_data, estimator_name).build(est, out, battery, ee)

@@ -140,6 +140,7 @@ class StreamService:
         self._health: dict[str, tuple] = {}
         self._key_snap: VehicleSnapshot | None = None  # the snapshot `_key` was computed for
         self._key: tuple | None = None
+        self._key_health: object | None = None  # the `SensorHealth` `_key` was computed from
         self.context = StreamContext()
         self.mission_total = 0
         self._warned: set[str] = set()
@@ -186,9 +187,11 @@ class StreamService:
         """`health_key(snap)`, once per snapshot; an unchanged key is the previous step's object (an identity
         test then suffices per link)."""
         if snap is not self._key_snap:
-            key = health_key(snap)
-            self._key = self._key if key == self._key else key
             self._key_snap = snap
+            if self._key is None or snap.health is not self._key_health or snap.estimator.converged != self._key[0]:
+                key = health_key(snap)  # else: the same health object and convergence, the same key
+                self._key = self._key if key == self._key else key
+                self._key_health = snap.health
         return self._key
 
     def due(self, link: str, snap: VehicleSnapshot, cache: dict[int, list]) -> list:
