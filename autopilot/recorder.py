@@ -61,8 +61,12 @@ class Recorder:
         """q, q_d: pinocchio configurations (13); ee, ee_d: [p (3), quat x,y,z,w (4)]; vel_body: estimated body
         linear velocity (FRD, m/s). Arrays or sequences of floats."""
         ql, qdl = _floats(q), _floats(q_d)
-        row = (ql[:7] + qdl[:7] + ql[7:] + qdl[7:] + _floats(ee) + _floats(ee_d) + _floats(wrench) + _floats(tau_q)
-               + _floats(thrust) + _floats(vel_body))
+        row = ql[:7]  # one list grown in place, in COLUMNS order
+        row += qdl[:7]
+        row += ql[7:]
+        row += qdl[7:]
+        for values in (ee, ee_d, wrench, tau_q, thrust, vel_body):
+            row += values.tolist() if isinstance(values, np.ndarray) else values
         if len(row) != N_VALUES:
             raise ValueError(f"recorder row of {len(row)} values, expected {N_VALUES}")
         self._rows.append(row)
