@@ -150,7 +150,8 @@ class AutopilotLoop:
         q = est.state.q  # one compiled pass: the EE at the estimate (snapshot, recorder) and at the reference
         ee = self._ee_kinematics.evaluate(q, est.state.v, reference.q if record else q)
         if self.gcs is not None:
-            self.gcs.step(self._snapshots.build(est, out, self._battery, ee_state_of(ee)))
+            self.gcs.step(self._snapshots.build(est, out, self._battery, ee_state_of(ee),
+                                                self._ee_kinematics.base_rotation))
         if record:
             self._record(est, reference, out, ee)
 

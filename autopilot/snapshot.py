@@ -77,14 +77,16 @@ class EndEffectorKinematics:
         n = model.njoints - 1  # bodies: the base and the arm links
         self._rot, self._pos, self._local = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
         self._out = np.empty(20)
+        self.base_rotation = np.empty((3, 3))  # body FRD -> NED at the last `evaluate`'s q
         q = pin.neutral(model)
         self.evaluate(q, np.zeros(model.nv), q)  # compile now, not in the first control step
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray) -> list[float]:
         """[p_ned (3), quat x, y, z, w (4)] and twist [linear (3), angular (3); world NED axes, at the EE origin] at
-        (q, v), then [p_ned, quat x, y, z, w] at `q_ref` (`POSE`, `TWIST`, `REF_POSE`); float64 arrays."""
+        (q, v), then [p_ned, quat x, y, z, w] at `q_ref` (`POSE`, `TWIST`, `REF_POSE`); float64 arrays. Also sets
+        `base_rotation` (the values of pinocchio's Quaternion(q).toRotationMatrix())."""
         end_effector_kinematics(q, v, q_ref, self._placement_rot, self._placement_pos, self._frame_rot,
-                                self._frame_pos, self._rot, self._pos, self._local, self._out)
+                                self._frame_pos, self._rot, self._pos, self._local, self._out, self.base_rotation)
         return self._out.tolist()
 
 
@@ -142,14 +144,15 @@ class SnapshotBuilder:
         return self._health
 
     def build(self, est: VehicleEstimate, out: StackOutput | None, battery: api.Battery,
-              ee: api.EndEffectorState | None = None) -> api.VehicleSnapshot:
+              ee: api.EndEffectorState | None = None, rotation: np.ndarray | None = None) -> api.VehicleSnapshot:
         """The snapshot of `est` (vehicle time `est.t`) and the stack's output `out`; `ee`: the end effector's state
-        at the estimate's (q, v) when the caller has it already (else computed here)."""
+        at the estimate's (q, v), `rotation`: the base's rotation (body FRD -> NED, C order, as
+        `EndEffectorKinematics.base_rotation`) at its q, when the caller has them already (else computed here)."""
         navigator = self.navigator
         c = navigator.commander
         q, v = est.state.q, est.state.v
         ql, vl = q.tolist(), v.tolist()
-        rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix() if rotation is None else rotation
         transition = None
         if c.transition is not None:
             transition = api.DomainTransition(c.transition.target, api.TransitionState.IN_PROGRESS,

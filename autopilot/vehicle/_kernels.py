@@ -125,13 +125,15 @@ def _end_effector_pose(q: np.ndarray, placement_rot: np.ndarray, placement_pos: 
 @numba.njit(cache=True)
 def end_effector_kinematics(q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, placement_rot: np.ndarray,
                             placement_pos: np.ndarray, frame_rot: np.ndarray, frame_pos: np.ndarray,
-                            rot: np.ndarray, pos: np.ndarray, local: np.ndarray, out: np.ndarray) -> None:
+                            rot: np.ndarray, pos: np.ndarray, local: np.ndarray, out: np.ndarray,
+                            base_rot: np.ndarray) -> None:
     """out (20,) = the pose [p_ned (3), quat x, y, z, w (4)] and twist [linear (3), angular (3); world NED axes, at
     the frame origin] at (q, v) of the frame fixed at (frame_rot, frame_pos) in the chain's last body, then its pose
     at configuration q_ref (7), to the bit as pinocchio's forwardKinematics, updateFramePlacement and
-    getFrameVelocity(LOCAL_WORLD_ALIGNED) compute them (docs/models.md §3). rot (n, 3, 3), pos (n, 3),
-    local (n, 3, 3): scratch."""
+    getFrameVelocity(LOCAL_WORLD_ALIGNED) compute them (docs/models.md §3); base_rot (3, 3) = the base's rotation
+    (body FRD -> NED) at q, as Eigen's toRotationMatrix. rot (n, 3, 3), pos (n, 3), local (n, 3, 3): scratch."""
     _end_effector_pose(q, placement_rot, placement_pos, frame_rot, frame_pos, rot, pos, local, out, 0)
+    base_rot[:, :] = rot[0]
     lin = np.empty(3)
     ang = np.empty(3)
     u = np.empty(3)
