@@ -242,7 +242,9 @@ class Dispatcher:
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
         self.links = [Link(s, sysid, compid, tlog) for s in specs]
-        self._sockets = [link.conn.port for link in self.links]
+        self._poller = select.poll()  # registered once: a step's check costs one call, no descriptor lists
+        for link in self.links:
+            self._poller.register(link.conn.port, select.POLLIN)
         self._handlers: dict[str, list[Handler]] = {}
         self._new_peer: list[Callable[[Link, int, int], None]] = []
 
@@ -255,13 +257,14 @@ class Dispatcher:
     def poll(self) -> int:
         """Receive everything pending on every link and dispatch it; returns the number of messages.
 
-        One `select` finds the links with pending datagrams (or errors); only those are read."""
+        One `poll` finds the links with pending datagrams (or errors); only those are read."""
         count = 0
-        ready = select.select(self._sockets, [], [], 0)[0]
-        if not ready:
+        events = self._poller.poll(0)
+        if not events:
             return 0
+        ready = {fd for fd, _event in events}
         for link in self.links:
-            if link.conn.port not in ready:
+            if link.conn.port.fileno() not in ready:
                 continue
             for msg in link.receive():
                 src = (msg.get_srcSystem(), msg.get_srcComponent())
