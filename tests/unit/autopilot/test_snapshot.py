@@ -1,4 +1,5 @@
-"""Snapshot: the end-effector twist (world NED) equals a finite difference of the EE pose along a known motion."""
+"""Snapshot: the end-effector twist (world NED) equals a finite difference of the EE pose along a known motion; the
+compiled EE kinematics of the loop are pinocchio's values."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot.modes.navigation import Domain
-from autopilot.snapshot import battery_of, build_snapshot, end_effector_state
-from autopilot.vehicle.rigid_body import build_model
+from autopilot.snapshot import EndEffectorKinematics, battery_of, build_snapshot, ee_state_of, end_effector_state
+from autopilot.vehicle.rigid_body import build_model, end_effector_pose
 from tests.unit.autopilot.navigation.harness import DESC, PointVehicle, make_estimate
 
 MODEL = build_model(DESC)
@@ -47,3 +48,24 @@ def test_the_snapshot_carries_the_ee_twist_of_the_estimate():
     expected = end_effector_state(MODEL, MODEL.createData(), vehicle.q, v)
     assert snap.ee == expected and np.linalg.norm(snap.ee.velocity_ned_m_s) > 0.1
     assert snap.landed  # SWIM: the hull carries it (the one landed rule)
+
+
+def test_the_compiled_ee_kinematics_are_pinocchios_values_to_the_bit():
+    """Random states over the joint ranges and every attitude (all branches of the quaternion extraction): pose and
+    twist at (q, v), pose at a second configuration and the base rotation equal pinocchio's bit for bit (the GCS
+    bytes and the recorder's CSV depend on them)."""
+    rng = np.random.default_rng(11)
+    kinematics = EndEffectorKinematics(MODEL)
+    data = MODEL.createData()
+    for _ in range(300):
+        q, q_ref = pin.randomConfiguration(MODEL), pin.randomConfiguration(MODEL)
+        q[:3] = rng.normal(0.0, 20.0, 3)
+        v = rng.normal(0.0, 1.0, MODEL.nv)
+        values = kinematics.evaluate(q, v, q_ref)
+        state = end_effector_state(MODEL, data, q, v)
+        assert ee_state_of(values) == state
+        assert values[EndEffectorKinematics.REF_POSE] == end_effector_pose(MODEL, data, q_ref).tolist()
+        assert values[EndEffectorKinematics.POSE] == end_effector_pose(MODEL, data, q).tolist()
+        rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        assert np.array_equal(kinematics.base_rotation, rotation)
+        assert np.array_equal(kinematics.base_rotation @ v[:3], rotation @ v[:3])
