@@ -8,8 +8,8 @@ runs the real `avvms sitl` + `avvms autopilot` through the scenario runner (its 
 autopilot's start-up). The in-process loop is configured as `avvms autopilot` runs under the scenario runner:
 the three GCS links (gcs, api, bridge with its control-rate streams; here to local sockets drained after each
 step), the time-series recorder and the tlog (`--no-gcs`: neither). "loop overhead" is the step outside
-`Estimator.update` and `Commander.step` (snapshot, GCS server, recorder, navigator, script); "gcs server" and
-"recorder" are its two largest parts.
+`Estimator.update` and `Commander.step` (EE kinematics, snapshot, GCS server, recorder, navigator, script);
+"ee kinematics", "snapshot", "gcs server" and "recorder" are its parts after the answer (`AutopilotLoop.publish`).
 
 Profile the loop (cProfile, in process): `python -m cProfile -o /tmp/ap.prof -m avvms.bench.autopilot --calls 500
 --no-scenario --max-sim-s 60`, then `python -c "import pstats; pstats.Stats('/tmp/ap.prof').sort_stats('tottime')
@@ -132,7 +132,9 @@ def _run_in_process(seed: int, n: int, step_phase: str, max_sim_s: float, links:
         timer.wrap(ctrl, "compute", "controller")
     timer.wrap(loop.stack.allocator, "allocate", "allocation")
     timer.wrap(loop.commander, "step", "commander.step")
+    timer.wrap(loop._ee_kinematics, "evaluate", "ee kinematics")
     if loop.gcs is not None:
+        timer.wrap(loop._snapshots, "build", "snapshot")
         timer.wrap(loop.gcs, "step", "gcs server")
     if loop.recorder is not None:
         timer.wrap(loop, "_record", "recorder")
@@ -177,8 +179,10 @@ def _run_in_process(seed: int, n: int, step_phase: str, max_sim_s: float, links:
              "commander.step": "Commander.step (task reference, IK, controller, allocation, stack glue)",
              "rest": "the step minus the above (commander, script, B, motor map, snapshot, GCS, recorder)",
              "loop overhead": "the step outside Estimator.update and Commander.step (snapshot, GCS, recorder, ...)",
+             "ee kinematics": "EndEffectorKinematics.evaluate (EE pose + twist, reference EE pose: one compiled pass)",
+             "snapshot": "SnapshotBuilder.build (the GCS side's VehicleSnapshot)",
              "gcs server": "GcsServer.step (3 links; the snapshot is built outside it)",
-             "recorder": "AutopilotLoop._record (row into the recorder)"}
+             "recorder": "AutopilotLoop._record (row into the recorder; its EE poses come from ee kinematics)"}
     for stage in notes:
         if stage in in_loop:
             results[f"in {step_phase}: {stage}"] = stats_us(in_loop[stage], notes[stage])
