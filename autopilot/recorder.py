@@ -54,6 +54,8 @@ class Recorder:
         self.flush_every = flush_every
         self._rows: list[list[float]] = []
         self._heads: list[str] = []  # per buffered row: "t,phase,domain,armed,"
+        self._phase: str | None = None  # the last row's phase and its CSV field
+        self._phase_field = ""
 
     def record(self, t: float, phase: str, domain: int, armed: bool, q: np.ndarray, q_d: np.ndarray,
                ee: np.ndarray, ee_d: np.ndarray, wrench: np.ndarray, tau_q: np.ndarray, thrust: np.ndarray,
@@ -70,7 +72,9 @@ class Recorder:
         if len(row) != N_VALUES:
             raise ValueError(f"recorder row of {len(row)} values, expected {N_VALUES}")
         self._rows.append(row)
-        self._heads.append(f"{t:.6f},{_csv_text(phase)},{int(domain)},{int(armed)},")
+        if phase is not self._phase:  # the phase changes a few times per run: quoted once per change
+            self._phase, self._phase_field = phase, _csv_text(phase)
+        self._heads.append(f"{t:.6f},{self._phase_field},{int(domain)},{int(armed)},")
         if len(self._rows) == self.flush_every:
             self._write()
 
