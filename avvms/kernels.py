@@ -30,11 +30,15 @@ def _plant_domains() -> None:
 
 
 def _autopilot_stages() -> None:
-    """Estimator, IK, every controller and the allocation, twice each (the benchmark's stage drivers)."""
+    """Estimator, IK, every controller and the allocation, twice each (the benchmark's stage drivers), and the
+    publish path's end-effector kinematics."""
+    from autopilot.snapshot import EndEffectorKinematics
     from autopilot.vehicle.loader import load_description
+    from autopilot.vehicle.rigid_body import build_model
     from avvms.bench import autopilot_stages as stages
 
     desc = load_description()
+    EndEffectorKinematics(build_model(desc))
     rng = np.random.default_rng(1)
     _, p_start = stages.bench_estimate(stages.sitl_stepper(1, truth_link=True)[0], desc, 2)
     _, water_refs = stages.bench_ik(desc, 2)
