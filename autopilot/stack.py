@@ -24,7 +24,7 @@ from autopilot.allocation.effectiveness import (
 )
 from autopilot.allocation.qp import QpAllocator
 from autopilot.control.base import Controller, ControlOutput, Reference
-from autopilot.control.gains import ControllerGains
+from autopilot.control.gains import CONTROLLER_KINDS, SMC_MODE_OF_MEDIUM, ControllerGains
 from autopilot.control.land_pid import LandPidController, LandPidParams
 from autopilot.control.land_smc import LandSmcController, LandSmcParams
 from autopilot.control.pid import PidController, PidParams
@@ -38,7 +38,7 @@ from autopilot.vehicle.geometry import unit_axes_frd
 
 log = logging.getLogger(__name__)
 
-CONTROLLERS = ("smc", "pid")
+CONTROLLERS = CONTROLLER_KINDS
 EFFECTIVENESS_CACHE_SIZE = 64  # B(beta) kept for the last measured bevel sets (the encoders are quantised)
 
 
@@ -96,11 +96,11 @@ class ControlStack:
                 else LandPidController(nm["land"], self.desc.drives, q0, LandPidParams(dt_s=dt_s)))
         controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
         if gains.kind == "smc":
-            controllers[Domain.FLY] = SmcController(nm["air"], q0, gains.smc_air, mode="vehicle")
-            controllers[Domain.SWIM] = SmcController(nm["water"], q0, gains.smc_water, mode="full")
+            controllers[Domain.FLY] = SmcController(nm["air"], q0, gains.smc_air, mode=SMC_MODE_OF_MEDIUM["air"])
+            controllers[Domain.SWIM] = SmcController(nm["water"], q0, gains.smc_water, mode=SMC_MODE_OF_MEDIUM["water"])
         else:
-            controllers[Domain.FLY] = PidController(nm["air"], q0, gains.pid)
-            controllers[Domain.SWIM] = PidController(nm["water"], q0, gains.pid)
+            controllers[Domain.FLY] = PidController(nm["air"], q0, gains.pid_for("air"))
+            controllers[Domain.SWIM] = PidController(nm["water"], q0, gains.pid_for("water"))
         self.controllers, self.gains, self.kind = controllers, gains, gains.kind
         self._saturated = False
 

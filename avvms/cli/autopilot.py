@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from autopilot.control.kinds import CONTROLLER_KINDS
 from avvms.cli.flags import add_flags
 from avvms.launcher import AUTOPILOT_READY
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
@@ -27,7 +28,7 @@ SCRIPTS = ("paper",)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flags(parser, "hil", "gcs", "api", "bridge-out", "mavlink-out", "sysid", "instance", "domain", "world",
               "vehicle", "params", "home", "estimator", "log-dir")
-    parser.add_argument("--controller", choices=("smc", "pid"), default=None,
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, default=None,
                         help="dynamic controller (default: the CTRL_TYPE parameter, 0 SMC)")
     parser.add_argument("--mission", default=None, metavar="FILE",
                         help="where the uploaded mission is kept (default: mission.json in --log-dir, else memory)")

@@ -138,7 +138,11 @@ def test_gain_parameter_rebuilds_the_controller_when_disarmed_and_after_disarm(f
     assert _text(gcs, "CTRL_TYPE = 1: applies at the next disarm") is not None
     assert gcs.command_ack(400, 0).result == 0
     rebuilt = _text(gcs, "Ctrl rebuilt: PID")
-    assert rebuilt is not None and "w4/8/8" in rebuilt.text
+    assert rebuilt is not None and "PID fair (SMC-matched)" in rebuilt.text, rebuilt
+    ctrl_type_pid_plain = struct.unpack("<f", struct.pack("<i", 2))[0]  # disarmed: at once
+    gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", ctrl_type_pid_plain, 6)
+    rebuilt = _text(gcs, "Ctrl rebuilt: PIDplain")
+    assert rebuilt is not None and "w4/8/8" in rebuilt.text, rebuilt
     gcs.mav.param_set_send(1, 1, b"CTRL_TYPE", 0.0, 6)  # back to SMC with the default gains
     assert _text(gcs, "Ctrl rebuilt: SMC") is not None
     assert _set_param(gcs, "SMC_AIR_KS_F", 12.0) == 12.0
