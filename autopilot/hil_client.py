@@ -4,11 +4,16 @@ The plant owns time (docs/interfaces.md §1): each `SensorFrame` it sends is ans
 AVVMS_JOINT_TORQUE_COMMAND and one HIL_ACTUATOR_CONTROLS (lockstep flag) stamped with the frame's
 `time_usec`. A frame with the same `time_usec` as the last one is a re-send (the plant has not stepped,
 e.g. after a reconnect): it is answered again with the same command, never computed twice.
+
+With `spin_s` > 0 (`avvms autopilot --lockstep-spin-us`, for a layout where the autopilot has a CPU of its own) the
+client polls the socket without blocking for up to `spin_s` before each blocking receive: the next frame is then
+read without the scheduler's wake-up latency, at the price of a CPU busy for that long.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import socket
 import struct
 import sys
@@ -18,7 +23,8 @@ from collections.abc import Callable
 import numpy as np
 
 from mav_bridge import links
-from mav_bridge.hil import ActuatorControls, HilCodec, JointTorqueCommand, SensorFrame, SensorFrameAssembler
+from mav_bridge.hil import BEVEL_CHANNELS, LOCKSTEP_FLAG, N_JOINTS, N_UNITS, HilCodec, SensorFrame, SensorFrameAssembler
+from mav_bridge.hil.wire import CRC_LEN, HEADER_LEN, MessageType, frame_into
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +47,36 @@ def set_io_timeouts(sock: socket.socket, seconds: float) -> None:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, value)
 
 
+class StepAnswerPacker:
+    """Packs the lockstep answer (`HilCodec.pack_step_answer` with joint torques: AVVMS_JOINT_TORQUE_COMMAND then
+    HIL_ACTUATOR_CONTROLS, both lockstep-flagged, the same bytes) into one preallocated buffer, on `codec`'s
+    sequence counter."""
+
+    def __init__(self, codec: HilCodec):
+        m = codec.mavlink
+        self.mav = codec.mav
+        controls = m.MAVLink_hil_actuator_controls_message
+        self._torque = MessageType(m.MAVLink_avvms_joint_torque_command_message)
+        self._controls = MessageType(controls)
+        n_channels = controls.array_lengths[controls.ordered_fieldnames.index("controls")]
+        self._unused = (0.0,) * (n_channels - BEVEL_CHANNELS.stop)  # the channels after the bevels: 0
+        self._buf = bytearray(2 * (HEADER_LEN + CRC_LEN) + self._torque.size + self._controls.size)
+
+    def pack(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque_n_m: np.ndarray) -> bytes:
+        """The answer to step `time_usec`: motor channels (6) in [-1, 1], bevel commands (6, rad, sent as
+        bevel / pi), joint torques (6, N m); advances the sequence number by two."""
+        mav, buf = self.mav, self._buf
+        seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
+        torque = np.asarray(joint_torque_n_m, dtype=float).reshape(N_JOINTS).tolist()
+        end = frame_into(buf, 0, self._torque, seq, sysid, compid, time_usec, *torque, LOCKSTEP_FLAG)
+        motor = np.asarray(motor, dtype=float).reshape(N_UNITS).tolist()
+        bevel = [b / math.pi for b in np.asarray(bevel_rad, dtype=float).reshape(N_UNITS).tolist()]
+        end = frame_into(buf, end, self._controls, (seq + 1) % 256, sysid, compid, time_usec, LOCKSTEP_FLAG, *motor,
+                         *bevel, *self._unused, 0)
+        mav.seq = (seq + 2) % 256
+        return bytes(buf[:end])
+
+
 StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """frame -> (motor (6) in [-1, 1], bevel command (6) rad, joint torque (6) N m)."""
 
@@ -48,13 +84,17 @@ StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]
 class HilClient:
     """Connects to the plant at `url` (tcp://host:port) and serves `step` for every new sensor frame."""
 
-    def __init__(self, url: str, *, sysid: int = 1, reconnect_s: float = 0.5):
+    def __init__(self, url: str, *, sysid: int = 1, reconnect_s: float = 0.5, spin_s: float = 0.0):
+        """`spin_s`: how long (s) to poll for the next frame without blocking before a blocking receive (0: block
+        at once)."""
         self.url = links.parse_url(url)
         if self.url.scheme != "tcp":
             raise ValueError(f"HIL link {url!r}: the autopilot connects over tcp://")
         self.sysid = sysid
         self.reconnect_s = reconnect_s
+        self.spin_s = spin_s
         self.codec = HilCodec(src_system=sysid, src_component=1)
+        self._answer_packer = StepAnswerPacker(self.codec)
         self._sock: socket.socket | None = None
         self._assembler = SensorFrameAssembler()
         self._last_time_usec: int | None = None
@@ -95,7 +135,7 @@ class HilClient:
             if self._sock is None and not self._connect(stop):
                 return
             try:
-                n = self._sock.recv_into(self._rx)
+                n = self._receive(self._sock)
             except (TimeoutError, BlockingIOError):  # nothing within the timeout: check `stop()` again
                 continue
             except OSError as exc:
@@ -111,6 +151,18 @@ class HilClient:
                 if frame is not None and self._answer(frame, step) and after is not None:
                     after()
 
+    def _receive(self, sock: socket.socket) -> int:
+        """`recv_into` the receive buffer (bytes read, 0: closed); first polled for up to `spin_s`."""
+        if self.spin_s > 0.0:
+            end = time.perf_counter() + self.spin_s
+            while True:
+                try:
+                    return sock.recv_into(self._rx, 0, socket.MSG_DONTWAIT)
+                except BlockingIOError:
+                    if time.perf_counter() >= end:
+                        break
+        return sock.recv_into(self._rx)
+
     def _answer(self, frame: SensorFrame, step: StepFunction) -> bool:
         """Answer `frame` (computing the answer unless it is a re-send); True if it was computed."""
         computed = frame.time_usec != self._last_time_usec
@@ -118,10 +170,7 @@ class HilClient:
             if self._last_time_usec is not None and frame.time_usec < self._last_time_usec:
                 log.warning("plant time went back (%d -> %d us): a new run", self._last_time_usec, frame.time_usec)
             motor, bevel, torque = step(frame)
-            self._last_reply = (
-                self.codec.pack_joint_torque(JointTorqueCommand(frame.time_usec, torque, True))
-                + self.codec.pack_actuator_controls(ActuatorControls(frame.time_usec, motor, bevel, True))
-            )
+            self._last_reply = self._answer_packer.pack(frame.time_usec, motor, bevel, torque)
             self._last_time_usec = frame.time_usec
             self.frames += 1
         try:

@@ -2,9 +2,10 @@
 
 `frame` builds the bytes pymavlink's `MAVLink_message.pack` builds (unsigned MAVLink 2: header, payload with its
 trailing zeros cut, CRC-16/MCRF4XX over header, payload and the message's crc_extra; mavlink-devguide
-"Serialization"). `FastParser` reads the frames of the HIL message types (`HilMessage` views with pymavlink's field
-names) after a header, length and CRC check and hands everything else to pymavlink's robust parser, so malformed
-bytes, unknown ids and other messages come back exactly as `MAVLink.parse_buffer` returns them.
+"Serialization"), `frame_into` writes them into a caller's buffer. `FastParser` reads the frames of the HIL message
+types (`HilMessage` views with pymavlink's field names) after a header, length and CRC check and hands everything
+else to pymavlink's robust parser, so malformed bytes, unknown ids and other messages come back exactly as
+`MAVLink.parse_buffer` returns them.
 """
 
 from __future__ import annotations
@@ -85,6 +86,21 @@ def frame(kind: MessageType, payload: bytes, seq: int, src_system: int, src_comp
     body = payload.rstrip(b"\x00") or payload[:1]  # MAVLink 2 payload truncation (at least one byte stays)
     data = _HEADER.pack(STX_V2, len(body), 0, 0, seq, src_system, src_component, *kind.id_bytes) + body
     return data + _CRC.pack(crc16(kind.crc_extra, crc16(data[1:])))
+
+
+def frame_into(buf: bytearray, offset: int, kind: MessageType, seq: int, src_system: int, src_component: int,
+               *wire_values: Any) -> int:
+    """Write the frame `frame` builds for `wire_values` (the payload fields in wire order, arrays flattened) into
+    `buf` at `offset`, without intermediate bytes objects; returns the offset after it. `buf` must hold
+    HEADER_LEN + kind.size + CRC_LEN bytes from `offset`."""
+    start = offset + HEADER_LEN
+    kind.struct.pack_into(buf, start, *wire_values)
+    view = memoryview(buf)
+    mlen = len(view[start:start + kind.size].tobytes().rstrip(b"\x00")) or 1  # MAVLink 2 payload truncation
+    _HEADER.pack_into(buf, offset, STX_V2, mlen, 0, 0, seq, src_system, src_component, *kind.id_bytes)
+    end = start + mlen
+    _CRC.pack_into(buf, end, crc16(kind.crc_extra, crc16(view[offset + 1:end])))
+    return end + CRC_LEN
 
 
 class FastParser:

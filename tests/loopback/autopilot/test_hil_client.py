@@ -58,3 +58,36 @@ def test_hil_client_answers_steps_and_returns_on_stop_while_the_plant_is_silent(
     assert received[3] == received[2]  # the re-send is answered with the same bytes
     assert [a[1].time_usec for a in answers] == [8000, 16000, 16000]
     np.testing.assert_allclose(answers[1][1].controls[:6], np.full(6, 0.2), rtol=1e-6)
+
+
+def test_hil_client_spins_on_the_socket_before_it_blocks():
+    """With `spin_s` the client polls (busy: its thread's CPU time grows with the plant's pauses) and answers every
+    step; a pause longer than the spin falls back to the blocking receive."""
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    plant = HilCodec()
+    pauses_s = (0.02, 0.02, 0.02, 0.02, 0.3)  # before each frame; the last is longer than the spin
+    received: list[bytes] = []
+
+    def serve() -> None:
+        conn, _ = server.accept()
+        with conn:
+            conn.settimeout(2.0)
+            conn.recv(65536)  # the client's HEARTBEAT
+            for k, pause_s in enumerate(pauses_s):
+                time.sleep(pause_s)
+                conn.sendall(plant.pack_sensor_frame(_frame(8000 * (k + 1))))
+                received.append(conn.recv(65536))
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    client = HilClient(f"tcp://127.0.0.1:{port}", spin_s=0.05)
+    zero = (np.zeros(6), np.zeros(6), np.zeros(6))
+    cpu0 = time.thread_time()
+    client.run(lambda frame: zero, lambda: client.frames == len(pauses_s))
+    cpu_s = time.thread_time() - cpu0
+    thread.join(timeout=3.0)
+    server.close()
+    assert [HilCodec().parse_hil(data)[1].time_usec for data in received] == [8000 * (k + 1) for k in range(5)]
+    spun_s = sum(min(pause_s, 0.05) for pause_s in pauses_s)  # 0.13 s of polling
+    assert cpu_s > 0.3 * spun_s  # 0.13 s measured, a blocking client ~3 ms; loaded cores can halve it
