@@ -1,7 +1,8 @@
 """`avvms autopilot`: the controller process (connects to the plant's HIL server, serves ground stations).
 
 The flags become an `autopilot.loop.AutopilotConfig` (and, with `--script paper`, the paper's script); `--estimator`
-(default ekf) picks the state estimator and `--world` tells it the world (water surface); prints
+(default ekf) picks the state estimator and `--world` tells it the world (water surface); `--lockstep-spin-us`
+sets the HIL client's spin before each blocking receive (`HilClient.spin_s`); prints
 `autopilot: connecting to URL ...` on stdout once built.
 """
 
@@ -39,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--script", choices=SCRIPTS, default=None, help="run a scripted scenario sequence")
     parser.add_argument("--record", default=None, metavar="CSV", help="write the per-step time series here")
     parser.add_argument("--exit-when-done", action="store_true", help="exit when the script has finished")
+    parser.add_argument("--lockstep-spin-us", type=float, default=0.0, metavar="US",
+                        help="poll the HIL socket this long (us) before each blocking receive (for an autopilot on a "
+                             "CPU of its own; default 0: block at once)")
 
 
 def autopilot_config(args: argparse.Namespace) -> AutopilotConfig:
@@ -66,7 +70,8 @@ def autopilot_config(args: argparse.Namespace) -> AutopilotConfig:
         control_period_s=1.0 / args.control_rate,
         home=args.home, record_path=Path(args.record) if args.record else None, exit_when_done=args.exit_when_done,
         gcs_links=links, params_path=params, mission_path=mission,
-        tlog_path=(log_dir / "autopilot.tlog") if log_dir and links else None)
+        tlog_path=(log_dir / "autopilot.tlog") if log_dir and links else None,
+        lockstep_spin_s=args.lockstep_spin_us * 1e-6)
 
 
 def _setup_logging(log_dir: str | None) -> None:
@@ -90,6 +95,9 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if not args.control_rate > 0:
         logging.error("--control-rate must be > 0")
+        return 2
+    if not args.lockstep_spin_us >= 0:
+        logging.error("--lockstep-spin-us must be >= 0")
         return 2
     config = autopilot_config(args)
     script = None
