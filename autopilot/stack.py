@@ -85,6 +85,7 @@ class ControlStack:
         self._saturated = False
         self._effectiveness: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
         self._limits: dict[tuple[str, bytes], ThrustLimits] = {}
+        self._wrapped_bevel: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(6))  # (command, wrapped)
         self.rebuild(gains)
 
     def rebuild(self, gains: ControllerGains) -> None:
@@ -113,7 +114,7 @@ class ControlStack:
              bevel_command_rad: np.ndarray) -> StackOutput:
         """One control step in `domain` (not during a transition: see `idle`)."""
         ctrl = self.controllers[domain].compute(reference, estimate.state, saturated=self._saturated)
-        bevel = wrap_angle(bevel_command_rad)
+        bevel = self.wrapped_bevel(bevel_command_rad)
         if domain == Domain.DRIVE:
             return self._wheels(ctrl, bevel)
         if reference.force_body_n is not None:  # offboard collective thrust: the force is commanded, not controlled
@@ -127,6 +128,18 @@ class ControlStack:
         motor = motor_command_from_thrust(drives, role, result.thrust_n)
         return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
                            result.unallocated, result.saturated)
+
+    def wrapped_bevel(self, bevel_command_rad: np.ndarray) -> np.ndarray:
+        """`wrap_angle` of a bevel command (rad); a read-only command array (the commander's per-domain targets) is
+        taken as constant: wrapped once while it is passed again, the result read-only too."""
+        command, wrapped = self._wrapped_bevel
+        if bevel_command_rad is command:
+            return wrapped
+        wrapped = wrap_angle(bevel_command_rad)
+        if isinstance(bevel_command_rad, np.ndarray) and not bevel_command_rad.flags.writeable:
+            wrapped.flags.writeable = False
+            self._wrapped_bevel = (bevel_command_rad, wrapped)
+        return wrapped
 
     def effectiveness(self, role: str, bevel_rad: np.ndarray) -> np.ndarray:
         """B (6, 6, read-only) of `role` at the measured bevels (rad), as `compute_effectiveness` gives it; kept for

@@ -10,6 +10,7 @@ T = k_w w|w|).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,12 @@ from autopilot.vehicle.geometry import unit_axes_frd
 Role = DriveRole | str  # ROTOR or THRUSTER, as a member or its lower-case name
 
 
+def _sign(x: float) -> float:
+    """np.sign of a finite Python float (0.0 for either zero)."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0
+
+
+@functools.cache
 def is_rotor(role: Role) -> bool:
     """True for ROTOR, False for THRUSTER; raises ValueError for the roles that make no thrust."""
     parsed = DriveRole.parse(role)
@@ -89,13 +96,14 @@ def motor_command_from_thrust(drives: DrivesDescription, role: Role, thrust_n: n
     Thruster: T = k_w w|w| with w = u w_max_water, u in [-1, 1]. Non-finite thrust maps to 0.
     """
     t = np.asarray(thrust_n, dtype=float)
-    if not np.isfinite(t).all():
-        t = np.nan_to_num(t, nan=0.0, posinf=0.0, neginf=0.0)
+    values = [x if math.isfinite(x) else 0.0 for x in t.ravel().tolist()]  # Python floats round as numpy
     if is_rotor(role):
-        u = np.sqrt(np.maximum(t, 0.0) / drives.rotor_thrust_coefficient) / drives.rotor_max_speed_rad_s
-        return np.minimum(u, 1.0)  # u >= 0 already
-    u = np.sign(t) * np.sqrt(np.abs(t) / drives.water_thrust_coefficient) / drives.water_max_speed_rad_s
-    return np.minimum(np.maximum(u, -1.0), 1.0)
+        k, w_max = drives.rotor_thrust_coefficient, drives.rotor_max_speed_rad_s
+        u = [math.sqrt((x if x > 0.0 else 0.0) / k) / w_max for x in values]
+        return np.array([x if x < 1.0 else 1.0 for x in u]).reshape(t.shape)  # u >= 0 already
+    k, w_max = drives.water_thrust_coefficient, drives.water_max_speed_rad_s
+    u = [_sign(x) * math.sqrt(abs(x) / k) / w_max for x in values]
+    return np.array([-1.0 if x < -1.0 else 1.0 if x > 1.0 else x for x in u]).reshape(t.shape)
 
 
 def thrust_from_motor_command(drives: DrivesDescription, role: Role, command: np.ndarray) -> np.ndarray:
