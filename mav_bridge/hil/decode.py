@@ -121,13 +121,14 @@ def _esc_from_parts(parts: dict[str, Any]) -> EscTelemetry | None:
     blocks = {int(name[3:]): msg for name, msg in parts.items() if name.startswith("esc")}
     if not blocks:
         return None
-    speed, voltage, current = (np.full(N_UNITS, math.nan) for _ in range(3))
+    speed, voltage, current = [math.nan] * N_UNITS, [math.nan] * N_UNITS, [math.nan] * N_UNITS
     for first, msg in blocks.items():
+        rpm, volts, amps = msg.rpm, msg.voltage, msg.current
         for k in range(ESC_PER_MESSAGE):
             if 0 <= first + k < N_UNITS:
-                speed[first + k] = msg.rpm[k] * 2.0 * math.pi / 60.0
-                voltage[first + k], current[first + k] = msg.voltage[k], msg.current[k]
-    return EscTelemetry(speed, voltage, current)
+                speed[first + k] = rpm[k] * 2.0 * math.pi / 60.0
+                voltage[first + k], current[first + k] = volts[k], amps[k]
+    return EscTelemetry(np.array(speed, dtype=float), np.array(voltage, dtype=float), np.array(current, dtype=float))
 
 
 def _dvl_from_parts(parts: dict[str, Any]) -> DvlReading | None:

@@ -41,6 +41,9 @@ crc16 = _mcrf4xx if _mcrf4xx is not None else _crc16_python
 """crc16(data, crc=0xFFFF): CRC-16/MCRF4XX (X.25) of `data` continuing from `crc`, as pymavlink's `x25crc`."""
 
 
+_new_tuple = tuple.__new__  # a view from its grouped values in one C call (the named tuple's __new__ is Python)
+
+
 class HilMessage:
     """Base of the decoded HIL messages: immutable views (named tuples) with pymavlink's field names as attributes
     (arrays as tuples) and `get_type`; one subclass per message type (`MessageType.view`)."""
@@ -143,7 +146,7 @@ class FastParser:
             payload = buf[i + HEADER_LEN:end - CRC_LEN]
             if mlen < kind.size:
                 payload = bytes(payload) + bytes(kind.size - mlen)
-            out.append(kind.view(*kind.group(kind.struct.unpack_from(payload))))
+            out.append(_new_tuple(kind.view, kind.group(kind.struct.unpack_from(payload))))
             i = end
         if i < n:
             out += self.mav.parse_buffer(buf[i:]) or []
