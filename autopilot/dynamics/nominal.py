@@ -123,14 +123,16 @@ def _sym_mass(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     return np.triu(m) + np.triu(m, 1).T
 
 
-def _body_kinematics(nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.ndarray, rates: bool) -> None:
+def _body_kinematics(nm: NominalModel, nd: NominalData, q: np.ndarray, v: np.ndarray, rates: bool, *,
+                     jacobians_computed: bool = False) -> None:
     """Fill nd.rotations, nd.positions, nd.jacobians and, with `rates` (added mass: water), nd.jacobian_rates (LOCAL)
-    of every body."""
+    of every body. `jacobians_computed`: pinocchio's data.J (and data.dJ with `rates`) already hold (q, v)."""
     model, data = nm.pin_model, nd.pin_data
-    if rates:
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-    else:
-        pin.computeJointJacobians(model, data, q)
+    if not jacobians_computed:
+        if rates:
+            pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        else:
+            pin.computeJointJacobians(model, data, q)
     body_kinematics(q, v, nm.placement_rotations, nm.placement_positions, data.J, data.dJ if rates else data.J,
                     rates, nd.rotations, nd.positions, nd.jacobians, nd.jacobian_rates)
 
@@ -166,7 +168,9 @@ def law_terms(
     tau = np.empty(model.nv)
     rigid_law(mass, coriolis, pin.computeGeneralizedGravity(model, data, q), nm.joint_friction, v_s, a_s, tau)
     if nm.bodies is not None:
-        _body_kinematics(nm, nd, q, v, nm.has_added_mass)
+        # computeCoriolisMatrix leaves data.J and data.dJ at (q, v) as computeJointJacobians(TimeVariation) computes
+        # them (CoriolisMatrixForwardStep; gravity leaves them): no second pass (equal to the bit, tested)
+        _body_kinematics(nm, nd, q, v, nm.has_added_mass, jacobians_computed=True)
         _add_medium_forces(nm, nd, v, v_s, a_s, current_world, tau, added=nm.has_added_mass)
     return tau
 

@@ -58,6 +58,25 @@ def test_kernel_kinematics_match_pinocchio(desc):
 
 
 @pytest.mark.parametrize("medium", MEDIA)
+def test_the_coriolis_pass_leaves_the_jacobians_law_terms_reads(desc, medium):
+    """`law_terms` reads data.J (and data.dJ) as computeCoriolisMatrix and computeGeneralizedGravity leave them: the
+    values computeJointJacobians(TimeVariation) gives, to the bit (a pinocchio upgrade that breaks it fails here)."""
+    nm = build_nominal_model(desc, medium)
+    model, data = nm.pin_model, nm.pin_model.createData()
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q, v, _ = _random_state(model, rng)
+        pin.crba(model, data, q)
+        pin.computeCoriolisMatrix(model, data, q, v)
+        pin.computeGeneralizedGravity(model, data, q)
+        jac, jac_rate = data.J.copy(), data.dJ.copy()
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        assert jac.tobytes() == data.J.tobytes() and jac_rate.tobytes() == data.dJ.tobytes()
+        pin.computeJointJacobians(model, data, q)
+        assert jac.tobytes() == data.J.tobytes()
+
+
+@pytest.mark.parametrize("medium", MEDIA)
 def test_law_terms_with_reference_equal_to_state_is_inverse_dynamics(desc, medium):
     """docs/control.md (2.5): for ζ_s = ζ, ζ̇_s = ζ̇ the law's model part is the inverse dynamics."""
     nm = build_nominal_model(desc, medium)
