@@ -74,6 +74,7 @@ class AutopilotConfig:
     params_path: Path | None = None
     mission_path: Path | None = None
     tlog_path: Path | None = None
+    lockstep_spin_s: float = 0.0  # HilClient.spin_s: poll the HIL socket this long (s) before a blocking receive
     extra: dict = field(default_factory=dict)
 
 
@@ -199,7 +200,7 @@ class AutopilotLoop:
         return bool(self.config.exit_when_done and self.script is not None and self.script.finished)
 
     def run(self, stop) -> None:
-        client = HilClient(self.config.hil_url, sysid=self.config.sysid)
+        client = HilClient(self.config.hil_url, sysid=self.config.sysid, spin_s=self.config.lockstep_spin_s)
         try:
             client.run(self.control, lambda: stop() or self.finished(), after=self.publish)
         finally:

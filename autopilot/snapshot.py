@@ -18,7 +18,6 @@ import numpy as np
 import pinocchio as pin
 
 from autopilot import vehicle_api as api
-from autopilot.dynamics.nominal import _chain_placements
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes import navigation as nav
 from autopilot.modes.domain import landed
@@ -27,7 +26,7 @@ from autopilot.modes.transition import TransitionState
 from autopilot.navigation.navigator import Navigator
 from autopilot.stack import StackOutput
 from autopilot.vehicle._kernels import end_effector_kinematics
-from autopilot.vehicle.rigid_body import EE_FRAME
+from autopilot.vehicle.rigid_body import EE_FRAME, chain_joint_placements
 from mav_bridge.hil import BatteryStatus
 
 ESTIMATOR_ATTITUDE = 1  # ESTIMATOR_STATUS_FLAGS: the attitude estimate is good
@@ -68,7 +67,7 @@ class EndEffectorKinematics:
     POSE, TWIST, REF_POSE = slice(0, 7), slice(7, 13), slice(13, 20)  # of `evaluate`'s list
 
     def __init__(self, model: pin.Model) -> None:
-        self._placement_rot, self._placement_pos = _chain_placements(model)
+        self._placement_rot, self._placement_pos = chain_joint_placements(model)
         frame = model.frames[model.getFrameId(EE_FRAME)]
         if frame.parentJoint != model.njoints - 1:
             raise ValueError(f"the EE frame must be on the last joint, got joint {frame.parentJoint}")

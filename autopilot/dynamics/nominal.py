@@ -22,7 +22,7 @@ import pinocchio as pin
 from autopilot.dynamics._kernels import body_kinematics, medium_forces, rigid_law
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.hydrodynamics import HydroBodies, build_hydro_bodies, joint_space_mass
-from autopilot.vehicle.rigid_body import build_model
+from autopilot.vehicle.rigid_body import build_model, chain_joint_placements
 
 Medium = Literal["air", "water", "land"]
 MEDIA: tuple[str, ...] = ("air", "water", "land")
@@ -68,17 +68,6 @@ class NominalData:
     positions: np.ndarray  # (7, 3) joint origins, NED (m)
 
 
-def _chain_placements(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-    """(rotations (n, 3, 3), origins (n, 3)) of the arm joints' placements; checks the chain layout the kernels assume
-    (joint 1 a free flyer, then revolute-z joints each the child of the previous one)."""
-    shapes = [model.joints[j].shortname() for j in range(1, model.njoints)]
-    if shapes[0] != "JointModelFreeFlyer" or any(s != "JointModelRZ" for s in shapes[1:]) or any(
-            model.parents[j] != j - 1 for j in range(2, model.njoints)):
-        raise ValueError(f"the nominal model needs a free flyer and a serial chain of revolute-z joints, got {shapes}")
-    placements = [model.jointPlacements[j] for j in range(2, model.njoints)]
-    return np.array([m.rotation for m in placements]), np.array([m.translation for m in placements])
-
-
 def build_nominal_model(
     desc: VehicleDescription,
     medium: str,
@@ -101,7 +90,7 @@ def build_nominal_model(
             model.inertias[j] = pin.Inertia(inertia.mass * mass_scale, inertia.lever, inertia.inertia * mass_scale)
         model.armature = model.armature * mass_scale
     friction = damping_scale * np.array([lk.viscous_friction_n_m_s for lk in desc.arm.links])
-    chain = _chain_placements(model)
+    chain = chain_joint_placements(model)
     if medium == "land":
         empty = np.zeros((0, 6))
         return NominalModel(model, medium, None, friction, np.zeros(0), empty, empty, *chain)

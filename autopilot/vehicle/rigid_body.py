@@ -73,3 +73,14 @@ def end_effector_pose(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.nda
     pin.forwardKinematics(model, data, q)
     placement = pin.updateFramePlacement(model, data, frame)
     return np.concatenate((placement.translation, pin.Quaternion(placement.rotation).coeffs()))
+
+
+def chain_joint_placements(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    """(rotations (n, 3, 3), origins (n, 3)) of the arm joints' placements; checks the chain layout the kernels assume
+    (joint 1 a free flyer, then revolute-z joints each the child of the previous one)."""
+    shapes = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    if shapes[0] != "JointModelFreeFlyer" or any(s != "JointModelRZ" for s in shapes[1:]) or any(
+            model.parents[j] != j - 1 for j in range(2, model.njoints)):
+        raise ValueError(f"the compiled kinematics need a free flyer, then a chain of revolute-z joints: {shapes}")
+    placements = [model.jointPlacements[j] for j in range(2, model.njoints)]
+    return np.array([m.rotation for m in placements]), np.array([m.translation for m in placements])
