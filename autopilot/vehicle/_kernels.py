@@ -11,14 +11,8 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def chain_placements(q: np.ndarray, placement_rot: np.ndarray, placement_pos: np.ndarray, rot: np.ndarray,
-                     pos: np.ndarray, local: np.ndarray) -> None:
-    """Fill rot (n, 3, 3) body -> world, pos (n, 3) NED (m) and local (n, 3, 3) parent -> body rotation of every
-    joint k > 0 (local[0] is not written), for the n = 1 + len(placement_rot) bodies at configuration q.
-
-    oM_0 = (R(quat), p) with R as Eigen's toRotationMatrix; oM_k = oM_{k-1} · (placement_k · R_z(q_{6+k})), the
-    placement (R_k, p_k) of joint k in its parent (pinocchio's forwardKinematics).
-    """
+def _base_placement(q: np.ndarray, rot: np.ndarray, pos: np.ndarray) -> None:
+    """rot[0], pos[0] = oM_0 = (R(quat), p) of the free flyer at q, R as Eigen's toRotationMatrix computes it."""
     x, y, z, w = q[3], q[4], q[5], q[6]
     tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
     twx, twy, twz = tx * w, ty * w, tz * w
@@ -27,6 +21,18 @@ def chain_placements(q: np.ndarray, placement_rot: np.ndarray, placement_pos: np
     rot[0, 1, 0], rot[0, 1, 1], rot[0, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
     rot[0, 2, 0], rot[0, 2, 1], rot[0, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
     pos[0, 0], pos[0, 1], pos[0, 2] = q[0], q[1], q[2]
+
+
+@numba.njit(cache=True)
+def chain_placements(q: np.ndarray, placement_rot: np.ndarray, placement_pos: np.ndarray, rot: np.ndarray,
+                     pos: np.ndarray, local: np.ndarray) -> None:
+    """Fill rot (n, 3, 3) body -> world, pos (n, 3) NED (m) and local (n, 3, 3) parent -> body rotation of every
+    joint k > 0 (local[0] is not written), for the n = 1 + len(placement_rot) bodies at configuration q.
+
+    oM_0 = (R(quat), p) with R as Eigen's toRotationMatrix; oM_k = oM_{k-1} · (placement_k · R_z(q_{6+k})), the
+    placement (R_k, p_k) of joint k in its parent (pinocchio's forwardKinematics).
+    """
+    _base_placement(q, rot, pos)
     for k in range(1, rot.shape[0]):
         c, s = math.cos(q[6 + k]), math.sin(q[6 + k])
         pr = placement_rot[k - 1]
@@ -98,14 +104,7 @@ def _end_effector_pose(q: np.ndarray, placement_rot: np.ndarray, placement_pos: 
     chain's last body at configuration q; rot, pos, local as `chain_placements` fills them, but rounded exactly as
     pinocchio's forwardKinematics and updateFramePlacement (oM_k = oM_{k-1} · (placement_k · R_z(q_k)), the
     frame at oM_n · placement), so that the values are pinocchio's to the bit."""
-    x, y, z, w = q[3], q[4], q[5], q[6]
-    tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
-    twx, twy, twz = tx * w, ty * w, tz * w
-    txx, txy, txz, tyy, tyz, tzz = tx * x, ty * x, tz * x, ty * y, tz * y, tz * z
-    rot[0, 0, 0], rot[0, 0, 1], rot[0, 0, 2] = 1.0 - (tyy + tzz), txy - twz, txz + twy
-    rot[0, 1, 0], rot[0, 1, 1], rot[0, 1, 2] = txy + twz, 1.0 - (txx + tzz), tyz - twx
-    rot[0, 2, 0], rot[0, 2, 1], rot[0, 2, 2] = txz - twy, tyz + twx, 1.0 - (txx + tyy)
-    pos[0, 0], pos[0, 1], pos[0, 2] = q[0], q[1], q[2]
+    _base_placement(q, rot, pos)
     n = rot.shape[0] - 1
     for k in range(1, n + 1):
         c, s = math.cos(q[6 + k]), math.sin(q[6 + k])

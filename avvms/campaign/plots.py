@@ -25,6 +25,14 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: Path) -> Path:
+    """Write `fig` to `path` (PNG) and release it."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    _pyplot().close(fig)
+    return path
+
+
 def _tracking_figures(results: list[dict], phase: str) -> list[str]:
     names = {n.split(".", 1)[1] for r in results for n in r["figures"] if n.startswith(f"{phase}.")}
     return sorted(n for n in names if n.startswith(TRACKING_PREFIXES) and ("_max_" in n or "_rms_" in n))
@@ -50,11 +58,7 @@ def error_boxplots(results: list[dict], controllers: list[str], out_dir: Path) -
             ax.set_title(name, fontsize=8)
             ax.tick_params(labelsize=7)
         fig.suptitle(f"{phase}: tracking errors against the plant's truth, {len(ok)} runs")
-        fig.tight_layout()
-        path = out_dir / f"errors_{phase}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out_dir / f"errors_{phase}.png"))
     return paths
 
 
@@ -97,11 +101,7 @@ def factor_scatter(results: list[dict], controllers: list[str], out_dir: Path) -
         axes[0][0].set_ylabel(figure, fontsize=7)
         axes[0][0].legend(fontsize=7)
         fig.suptitle(f"{phase}: error against the drawn factors most correlated with it")
-        fig.tight_layout()
-        path = out_dir / f"factors_{phase}.png"
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out_dir / f"factors_{phase}.png"))
     return paths
 
 
