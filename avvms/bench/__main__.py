@@ -56,15 +56,26 @@ def autopilot_stages(calls: int, seed: int, phase: str, max_sim_s: float) -> dic
 
 
 def paper_real_time_factors(seed: int) -> dict[str, float]:
-    """report.json `real_time_factor` of the paper mission over the HIL link, each controller alone."""
+    """report.json `real_time_factor` of the paper mission over the HIL link, each controller alone, in each CPU
+    layout that fits this machine (`avvms.launcher.place_vehicle`); keys "<controller> <layout>"."""
+    from autopilot.control.kinds import CONTROLLER_KINDS
+    from avvms.launcher import place_vehicle
     from avvms.scenarios.runner import run_scenario
     from avvms.scenarios.specs import PAPER
 
+    layouts = ["shared"]
+    try:
+        place_vehicle(0, "split")
+        layouts.append("split")
+    except ValueError:  # one CPU: no split layout here
+        pass
     rtf = {}
-    for controller in ("smc", "pid"):
-        with tempfile.TemporaryDirectory(prefix="avvms-bench-") as tmp:
-            report = run_scenario(PAPER, [controller], Path(tmp), seed=seed, progress=lambda _m: None)
-        rtf[controller] = float(report["controllers"][controller]["real_time_factor"])
+    for layout in layouts:
+        for controller in CONTROLLER_KINDS:
+            with tempfile.TemporaryDirectory(prefix="avvms-bench-") as tmp:
+                report = run_scenario(PAPER, [controller], Path(tmp), seed=seed, progress=lambda _m: None,
+                                      cpu_layout=layout, plots=False)
+            rtf[f"{controller} {layout}"] = float(report["controllers"][controller]["real_time_factor"])
     return rtf
 
 
@@ -114,8 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_scenario:
         rtf = paper_real_time_factors(args.seed)
         figures["paper_real_time_factor"] = rtf
-        print("paper mission over the HIL link, each controller alone (report.json real_time_factor): "
-              + ", ".join(f"{c.upper()} {v:.2f}" for c, v in rtf.items()))
+        print("paper mission over the HIL link, each controller alone (report.json real_time_factor, controller "
+              "and CPU layout): " + ", ".join(f"{k} {v:.2f}" for k, v in rtf.items()))
     if args.fleet:
         from avvms.bench.fleet import main as fleet_main
 
