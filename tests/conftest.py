@@ -76,6 +76,7 @@ def kind_of(path: Path) -> str | None:
 
 LONGEST_FIRST = (  # the modules of longest wall time, measured, longest first (`pytest --durations`)
     "loopback/avvms/scenarios/test_paper.py",
+    "loopback/avvms/campaign/test_campaign.py",
     "e2e/test_mavsdk_mission_e2e.py",
     "e2e/test_mission_scenario.py",
     "e2e/test_offboard_attitude_e2e.py",
