@@ -9,7 +9,9 @@ Tracking errors per phase (docs/interfaces.md §2 report keys, truth vs referenc
 (x, y) and heading error (the ground holds z, roll and pitch); air — 3-D vehicle position and the rotation angle
 of R^T R_d; water — end-effector position and rotation angle, the largest joint error and the vehicle position
 error. Estimation errors per phase (estimate vs truth): position, NED velocity, attitude; in water also joints and
-end effector. Max and RMS of each, plus control effort (RMS of the commanded force, moment and joint torques).
+end effector. Max and RMS of each, plus control effort: RMS and peak of the commanded force, moment and joint
+torques, the fraction of the phase's steps with a unit at its thrust bound (air and water), and chattering as the
+total variation per second of the unit thrusts and the joint torques (`actuator_metrics`).
 
 A shortened run (`duration_s`: both logs cut at that vehicle time) scores only the phases it flew to their end
 (`completed_phases`) and names the others under `phases_not_scored`. `PAPER_BOUNDS` are the paper's reported
@@ -26,8 +28,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from autopilot.allocation.effectiveness import thrust_limits
 from autopilot.recorder import COLUMNS
 from autopilot.vehicle.angles import euler_of
+from autopilot.vehicle.domains import Domain
+from autopilot.vehicle.loader import load_description
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +43,8 @@ PAPER_BOUNDS: dict[str, dict[str, float]] = {
     "air": {"vehicle_pos_err_max_m": 0.05, "vehicle_att_err_max_deg": 2.0},
     "water": {"ee_pos_err_max_m": 0.15, "ee_att_err_max_deg": 3.0, "joint_err_max_deg": 2.0},
 }
+SATURATION_TOL = 1e-6  # a unit's thrust within this fraction of its range of a bound counts as saturated
+ROLE_OF_DOMAIN = {int(Domain.FLY): "rotor", int(Domain.SWIM): "thruster"}  # units with a thrust bound (not wheels)
 DRAWN_FACTORS_KEY = "drawn_factors"  # report.json: the plant's seeded draw (name -> value), when the plant reports it
 TRUTH_COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
                  "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
@@ -213,10 +220,42 @@ def phase_metrics(series: dict[str, np.ndarray], phase: str) -> dict[str, float]
     if "est_p0" in series:
         out |= estimation_metrics(series, phase, mask)
         out |= control_metrics(series, phase, mask)
+    return out | actuator_metrics(series, mask)
+
+
+def actuator_metrics(series: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, float]:
+    """Effort of the rows in `mask` (one phase): RMS and peak of |F|, |M| (commanded body wrench) and of the joint
+    torques (|tau| RMS over the vector, peak over any joint); `saturation_frac`: the fraction of the steps with a
+    unit's thrust at either bound of its role (rotors in FLY, thrusters in SWIM; the packaged vehicle's bounds,
+    the allocator's `thrust_limits`), absent when no step of the phase has bounded units; `chatter_thrust_n_s`
+    and `chatter_joint_n_m_s`: the total variation of the unit thrusts and joint torques per second of the phase
+    (sum over steps and units of |change|, divided by the phase's duration)."""
     wrench, tau = _block(series, "wrench", 6, mask), _block(series, "tau_q", 6, mask)
-    out["effort_force_rms_n"] = float(np.sqrt(np.mean(np.sum(wrench[:, :3] ** 2, axis=1))))
-    out["effort_moment_rms_n_m"] = float(np.sqrt(np.mean(np.sum(wrench[:, 3:] ** 2, axis=1))))
-    out["effort_joint_rms_n_m"] = float(np.sqrt(np.mean(np.sum(tau**2, axis=1))))
+    thrust = _block(series, "thrust", 6, mask)
+    force, moment = np.linalg.norm(wrench[:, :3], axis=1), np.linalg.norm(wrench[:, 3:], axis=1)
+    out = {"effort_force_rms_n": float(np.sqrt(np.mean(force**2))),
+           "effort_moment_rms_n_m": float(np.sqrt(np.mean(moment**2))),
+           "effort_joint_rms_n_m": float(np.sqrt(np.mean(np.sum(tau**2, axis=1)))),
+           "effort_force_peak_n": float(np.max(force)), "effort_moment_peak_n_m": float(np.max(moment)),
+           "effort_joint_peak_n_m": float(np.max(np.abs(tau)))}
+    t = series["t"][mask]
+    duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    if duration > 0.0:
+        out["chatter_thrust_n_s"] = float(np.sum(np.abs(np.diff(thrust, axis=0))) / duration)
+        out["chatter_joint_n_m_s"] = float(np.sum(np.abs(np.diff(tau, axis=0))) / duration)
+    domain = series["domain"][mask].astype(int)
+    bounded = np.isin(domain, list(ROLE_OF_DOMAIN))
+    if np.any(bounded):
+        drives = load_description().drives
+        at_bound = np.zeros(len(domain), dtype=bool)
+        for value, role in ROLE_OF_DOMAIN.items():
+            rows = domain == value
+            if np.any(rows):
+                limits = thrust_limits(drives, role)
+                tol = SATURATION_TOL * (limits.max_n - limits.min_n)
+                at_bound[rows] = np.any((thrust[rows] <= limits.min_n + tol) | (thrust[rows] >= limits.max_n - tol),
+                                        axis=1)
+        out["saturation_frac"] = float(np.mean(at_bound[bounded]))
     return out
 
 

@@ -131,3 +131,40 @@ def test_errors_against_truth_and_of_the_estimate(tmp_path):
 
 def quat_rotate(yaw_deg: float, v) -> np.ndarray:
     return Rotation.from_euler("z", yaw_deg, degrees=True).apply(np.asarray(v, dtype=float))
+
+
+def test_actuator_metrics_of_known_commands(tmp_path):
+    """Peak and RMS effort, time at a thrust bound and chattering (total variation per second) of a SWIM phase
+    whose commands are known: thrusters alternating between +-5 N, unit 0 at the bound every fourth step, a joint
+    torque ramp."""
+    from autopilot.allocation.effectiveness import thrust_limits
+    from autopilot.vehicle.loader import load_description
+    from avvms.scenarios.report import actuator_metrics
+
+    t_max = thrust_limits(load_description().drives, "thruster").max_n[0]
+    path = tmp_path / "timeseries.csv"
+    rec = Recorder(path)
+    n, q = 101, config([0.0, 0.0, 1.0])
+    for k in range(n):
+        thrust = np.full(6, 5.0 if k % 2 == 0 else -5.0)
+        if k % 4 == 0:
+            thrust[0] = t_max
+        wrench = np.array([3.0, 4.0, 0.0, 0.0, 0.0, 2.0 * (k == 50)])
+        tau = np.array([0.01 * k, 0.0, 0.0, 0.0, 0.0, -0.02 * k])
+        rec.record(k * DT_US * 1e-6, "water", 3, True, q, q, np.r_[q[:3], IDENTITY], np.r_[q[:3], IDENTITY], wrench,
+                   tau, thrust, np.zeros(3))
+    rec.close()
+    series = load_series(path)
+    m = actuator_metrics(series, series["phase"] == "water")
+    duration = (n - 1) * DT_US * 1e-6
+    assert m["effort_force_peak_n"] == pytest.approx(5.0) and m["effort_force_rms_n"] == pytest.approx(5.0)
+    assert m["effort_moment_peak_n_m"] == pytest.approx(2.0)
+    assert m["effort_moment_rms_n_m"] == pytest.approx(2.0 / math.sqrt(n))
+    assert m["effort_joint_peak_n_m"] == pytest.approx(0.02 * (n - 1))
+    assert m["saturation_frac"] == pytest.approx(26 / n)  # steps 0, 4, ..., 100
+    # units 1-5 swing by 10 N every step; unit 0 by t_max + 5, 10, 10, t_max + 5 in every 4 steps
+    total_variation = 5 * 10.0 * (n - 1) + (n - 1) // 4 * (2 * (t_max + 5.0) + 20.0)
+    assert m["chatter_thrust_n_s"] == pytest.approx(total_variation / duration)
+    assert m["chatter_joint_n_m_s"] == pytest.approx(0.03 * (n - 1) / duration)
+    land = {**series, "domain": np.ones_like(series["domain"])}  # wheels: no thrust bound, no saturation figure
+    assert "saturation_frac" not in actuator_metrics(land, series["phase"] == "water")
