@@ -22,6 +22,7 @@ from autopilot.vehicle.rigid_body import build_model
 RIGID_SPREAD = 0.2
 HYDRO_SPREAD = 0.3
 BUOYANCY_CENTRE_SPREAD_M = 0.005
+DRAW_LOG_NAME = "plant_draw.json"  # `avvms sitl --log-dir DIR` writes `draw_record` to DIR/plant_draw.json
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,16 @@ class PlantModel:
         if not switches.gravity:
             pin_model.gravity = pin.Motion.Zero()
         return cls(true_desc, desc, pin_model, hydro, switches, contact or ContactParameters(), factors)
+
+
+def draw_record(model: PlantModel, seed: int, current_ned_m_s, wind_ned_m_s) -> dict:
+    """What the plant drew and the disturbances it applies, for report.json (`drawn_factors`): the seed, whether the
+    parameters were perturbed, the spreads (docs/parameters.md §5), every drawn factor as a list (multiplicative,
+    except `buoyancy_centre_offset_m` in m), the water current and the wind (m/s, world NED)."""
+    return {"seed": seed, "perturbed": bool(model.perturbation),
+            "spreads": {"rigid": RIGID_SPREAD, "hydro": HYDRO_SPREAD, "buoyancy_centre_m": BUOYANCY_CENTRE_SPREAD_M},
+            "factors": {k: [float(x) for x in v] for k, v in model.perturbation.items()},
+            "current_ned_m_s": [float(x) for x in current_ned_m_s], "wind_ned_m_s": [float(x) for x in wind_ned_m_s]}
 
 
 def _perturb(desc: VehicleDescription, rng: np.random.Generator):

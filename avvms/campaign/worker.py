@@ -23,11 +23,15 @@ REASON_CHARS = 4000  # a failure reason keeps the last this many characters (the
 
 
 def flatten(tree: dict, prefix: str = "") -> dict[str, float]:
-    """The numbers of a nested dict under dotted keys ("land.vehicle_pos_err_max_m"); other leaves are dropped."""
+    """The numbers of a nested dict under dotted keys ("land.vehicle_pos_err_max_m"); a list's items under their
+    index, a one-item list under its own name ("body_mass", "link_mass.0"); other leaves are dropped."""
     out: dict[str, float] = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict):
+        if isinstance(value, list):
+            value = {"": value[0]} if len(value) == 1 else dict(enumerate(value))
+            out |= {k.rstrip("."): v for k, v in flatten(value, f"{name}.").items()}
+        elif isinstance(value, dict):
             out |= flatten(value, f"{name}.")
         elif isinstance(value, int | float) and not isinstance(value, bool):
             out[name] = float(value)

@@ -9,6 +9,7 @@ a `sitl.stepper.PlantConfig`; the plant and the HIL server (`sitl.hil_server`) a
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 import signal
@@ -119,6 +120,7 @@ def _setup_logging(level: str, log_dir: str | None) -> None:
 def main(args: argparse.Namespace) -> int:
     from mav_bridge.links import instance_url
     from sitl.hil_server import HilServer, ServerConfig
+    from sitl.model import DRAW_LOG_NAME, draw_record
     from sitl.stepper import build_stepper
 
     _setup_logging(args.log_level, args.log_dir)
@@ -128,6 +130,9 @@ def main(args: argparse.Namespace) -> int:
         if url.scheme not in ("tcp", "tcpin"):
             raise ValueError(f"--hil {args.hil}: the plant is a TCP server (tcp://HOST:PORT)")
         stepper, desc = build_stepper(config)
+        if args.log_dir:
+            record = draw_record(stepper.plant.model, config.seed, config.current_ned_m_s, config.wind_ned_m_s)
+            (Path(args.log_dir) / DRAW_LOG_NAME).write_text(json.dumps(record, indent=1))
     except (ValueError, KeyError, OSError) as exc:
         log.error("cannot start: %s", exc.args[0] if isinstance(exc, KeyError) else exc)
         return 2

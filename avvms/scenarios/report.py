@@ -21,6 +21,7 @@ error bounds (docs/paper.md §2), the one definition of a successful run.
 from __future__ import annotations
 
 import csv
+import json
 import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -45,7 +46,8 @@ PAPER_BOUNDS: dict[str, dict[str, float]] = {
 }
 SATURATION_TOL = 1e-6  # a unit's thrust within this fraction of its range of a bound counts as saturated
 ROLE_OF_DOMAIN = {int(Domain.FLY): "rotor", int(Domain.SWIM): "thruster"}  # units with a thrust bound (not wheels)
-DRAWN_FACTORS_KEY = "drawn_factors"  # report.json: the plant's seeded draw (name -> value), when the plant reports it
+DRAWN_FACTORS_KEY = "drawn_factors"  # report.json: the plant's seeded draw (name -> values), when the plant reports it
+PLANT_SETTINGS_KEY = "plant_draw"  # report.json: the draw's seed, spreads and the disturbances (current, wind)
 TRUTH_COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
                  "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
                  "contact_mask", "submerged_fraction")
@@ -302,3 +304,14 @@ def controller_report(series: dict[str, np.ndarray], counts: JoinCounts, wall_s:
     if duration_s is not None:
         out |= {"run_duration_s": duration_s, "phases_not_scored": [ph for ph in SCORED_PHASES if ph not in phases]}
     return out
+
+
+def plant_draw(run_dir: Path) -> dict | None:
+    """What the plant of `run_dir` drew (`avvms sitl --log-dir` writes `sitl.model.DRAW_LOG_NAME`): its record
+    (`sitl.model.draw_record`), or None when the plant wrote none."""
+    from sitl.model import DRAW_LOG_NAME
+
+    try:
+        return json.loads((Path(run_dir) / DRAW_LOG_NAME).read_text())
+    except (OSError, ValueError):
+        return None

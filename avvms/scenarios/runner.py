@@ -24,7 +24,13 @@ from pathlib import Path
 
 from avvms.launcher import Child, ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
 from avvms.scenarios.plots import write_plots
-from avvms.scenarios.report import controller_report, scored_series
+from avvms.scenarios.report import (
+    DRAWN_FACTORS_KEY,
+    PLANT_SETTINGS_KEY,
+    controller_report,
+    plant_draw,
+    scored_series,
+)
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +163,10 @@ def run_scenario(spec: ScenarioSpec, controllers: list[str], out_dir: str | Path
     if duration_s is not None:
         report["run_duration_s"] = duration_s
     walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, cpu_layout, duration_s)
+    draw = plant_draw(out / controllers[0])  # one seed: every controller's plant drew the same
+    if draw is not None:
+        report[DRAWN_FACTORS_KEY] = draw.pop("factors")
+        report[PLANT_SETTINGS_KEY] = draw
     for controller in controllers:
         report["controllers"][controller] = score_controller(out, controller, walls[controller], duration_s, plots)
         (out / "report.json").write_text(json.dumps(report, indent=2))

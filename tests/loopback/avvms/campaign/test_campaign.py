@@ -97,6 +97,11 @@ def test_resume_reruns_only_the_failed_run(killed_then_resumed):
     assert all(r["status"] == "ok" for r in resumed["campaign"]["runs"])
 
 
+def report_factors(result: dict) -> dict:
+    """The drawn factors in the run's own report.json."""
+    return json.loads((Path(result["run_dir"]) / "report.json").read_text())["drawn_factors"]
+
+
 def test_campaign_json_and_csv_are_complete(killed_then_resumed):
     campaign = killed_then_resumed["resumed"]["campaign"]
     assert campaign["executor"] == "local" and campaign["scenario"] == "paper"
@@ -109,7 +114,8 @@ def test_campaign_json_and_csv_are_complete(killed_then_resumed):
         assert 13.5 < r["sim_s"] <= 14.0 and r["wall_s"] > 0 and r["host"]
         assert r["figures"]["land.duration_s"] == pytest.approx(12.0, abs=0.02)
         assert 0 < r["figures"]["land.vehicle_pos_err_max_m"] < 0.05
-        assert r["factors"] is None  # report.json records no drawn factors yet
+        assert 0.8 <= r["factors"]["body_mass"] <= 1.2 and len(r["factors"]) == 53  # the plant's draw, flattened
+        assert r["factors"]["link_mass.5"] == report_factors(r)["link_mass"][5]
         worker_pids.add(r["worker_pid"])
         report = json.loads((Path(r["run_dir"]) / "report.json").read_text())
         assert report["controllers"][r["controller"]]["phases_not_scored"] == ["air", "water"]
@@ -123,6 +129,7 @@ def test_campaign_json_and_csv_are_complete(killed_then_resumed):
         for name, value in figures.items():
             assert float(row[name]) == value
     assert (killed_then_resumed["out"] / "errors_land.png").stat().st_size > 5000
+    assert (killed_then_resumed["out"] / "factors_land.png").stat().st_size > 5000
 
 
 def test_statistics_are_those_of_the_runs(killed_then_resumed):

@@ -79,3 +79,20 @@ def test_scored_against_plant_truth_with_the_ekf(report):
         for phase in ("land", "air", "water"):
             assert c["phases"][phase]["est_pos_err_max_m"] < 0.04, (ctrl, phase)
             assert c["phases"][phase]["est_att_err_max_deg"] < 1.0, (ctrl, phase)
+
+
+def test_the_drawn_factors_reach_the_plant_and_the_report(report):
+    """report.json's `drawn_factors` are what the scenario's plant drew (`avvms sitl --log-dir` records them): the
+    same factors as the plant built in process from the same seed, whose true parameters they scale."""
+    from mav_bridge.defaults import DEFAULT_HOME
+    from sitl.stepper import PlantConfig, build_stepper
+
+    stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=report["seed"]))
+    model = stepper.plant.model
+    drawn = report["drawn_factors"]
+    assert drawn == {name: list(values) for name, values in model.perturbation.items()}
+    assert model.description.body.mass_kg == nominal.body.mass_kg * drawn["body_mass"][0]
+    assert 0.8 <= drawn["body_mass"][0] <= 1.2 and drawn["body_mass"][0] != 1.0
+    settings = report["plant_draw"]
+    assert settings["seed"] == 1 and settings["perturbed"] and settings["spreads"]["rigid"] == 0.2
+    assert settings["current_ned_m_s"] == [0.35, 0.1, 0.0] and settings["wind_ned_m_s"] == [0.0, 0.0, 0.0]
