@@ -13,7 +13,6 @@ read without the scheduler's wake-up latency, at the price of a CPU busy for tha
 from __future__ import annotations
 
 import logging
-import math
 import socket
 import struct
 import sys
@@ -23,8 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from mav_bridge import links
-from mav_bridge.hil import BEVEL_CHANNELS, LOCKSTEP_FLAG, N_JOINTS, N_UNITS, HilCodec, SensorFrame, SensorFrameAssembler
-from mav_bridge.hil.wire import CRC_LEN, HEADER_LEN, MessageType, frame_into
+from mav_bridge.hil import HilCodec, SensorFrame, SensorFrameAssembler
 
 log = logging.getLogger(__name__)
 
@@ -47,36 +45,6 @@ def set_io_timeouts(sock: socket.socket, seconds: float) -> None:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDTIMEO, value)
 
 
-class StepAnswerPacker:
-    """Packs the lockstep answer (`HilCodec.pack_step_answer` with joint torques: AVVMS_JOINT_TORQUE_COMMAND then
-    HIL_ACTUATOR_CONTROLS, both lockstep-flagged, the same bytes) into one preallocated buffer, on `codec`'s
-    sequence counter."""
-
-    def __init__(self, codec: HilCodec):
-        m = codec.mavlink
-        self.mav = codec.mav
-        controls = m.MAVLink_hil_actuator_controls_message
-        self._torque = MessageType(m.MAVLink_avvms_joint_torque_command_message)
-        self._controls = MessageType(controls)
-        n_channels = controls.array_lengths[controls.ordered_fieldnames.index("controls")]
-        self._unused = (0.0,) * (n_channels - BEVEL_CHANNELS.stop)  # the channels after the bevels: 0
-        self._buf = bytearray(2 * (HEADER_LEN + CRC_LEN) + self._torque.size + self._controls.size)
-
-    def pack(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray, joint_torque_n_m: np.ndarray) -> bytes:
-        """The answer to step `time_usec`: motor channels (6) in [-1, 1], bevel commands (6, rad, sent as
-        bevel / pi), joint torques (6, N m); advances the sequence number by two."""
-        mav, buf = self.mav, self._buf
-        seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
-        torque = np.asarray(joint_torque_n_m, dtype=float).reshape(N_JOINTS).tolist()
-        end = frame_into(buf, 0, self._torque, seq, sysid, compid, time_usec, *torque, LOCKSTEP_FLAG)
-        motor = np.asarray(motor, dtype=float).reshape(N_UNITS).tolist()
-        bevel = [b / math.pi for b in np.asarray(bevel_rad, dtype=float).reshape(N_UNITS).tolist()]
-        end = frame_into(buf, end, self._controls, (seq + 1) % 256, sysid, compid, time_usec, LOCKSTEP_FLAG, *motor,
-                         *bevel, *self._unused, 0)
-        mav.seq = (seq + 2) % 256
-        return bytes(buf[:end])
-
-
 StepFunction = Callable[[SensorFrame], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """frame -> (motor (6) in [-1, 1], bevel command (6) rad, joint torque (6) N m)."""
 
@@ -94,7 +62,6 @@ class HilClient:
         self.reconnect_s = reconnect_s
         self.spin_s = spin_s
         self.codec = HilCodec(src_system=sysid, src_component=1)
-        self._answer_packer = StepAnswerPacker(self.codec)
         self._sock: socket.socket | None = None
         self._assembler = SensorFrameAssembler()
         self._last_time_usec: int | None = None
@@ -170,7 +137,7 @@ class HilClient:
             if self._last_time_usec is not None and frame.time_usec < self._last_time_usec:
                 log.warning("plant time went back (%d -> %d us): a new run", self._last_time_usec, frame.time_usec)
             motor, bevel, torque = step(frame)
-            self._last_reply = self._answer_packer.pack(frame.time_usec, motor, bevel, torque)
+            self._last_reply = self.codec.pack_step_answer(frame.time_usec, motor, bevel, torque)
             self._last_time_usec = frame.time_usec
             self.frames += 1
         try:

@@ -33,7 +33,7 @@ from mav_bridge.hil.messages import (
     JointTorqueCommand,
     SensorFrame,
 )
-from mav_bridge.hil.wire import FastParser, MessageType, frame
+from mav_bridge.hil.wire import CRC_LEN, HEADER_LEN, FastParser, MessageType, frame, frame_into
 
 HIL_MESSAGES = frozenset({
     "HIL_STATE_QUATERNION", "ODOMETRY", "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE", "AVVMS_CONTACT_STATE",
@@ -70,6 +70,18 @@ def _floats(values: Any, n: int) -> list[float]:
     return np.asarray(values, dtype=float).reshape(n).tolist()
 
 
+def _controls_values(time_usec: int, motor: Any, bevel_rad: Any, lockstep: bool, mode: int) -> tuple:
+    """HIL_ACTUATOR_CONTROLS in wire order: time, flags (bit 0 lockstep), channels 0-5 motors, 6-11 bevel / pi,
+    12-15 unused, mode."""
+    bevel = [b / math.pi for b in _floats(bevel_rad, N_UNITS)]
+    return (time_usec, LOCKSTEP_FLAG if lockstep else 0, *_floats(motor, N_UNITS), *bevel, 0.0, 0.0, 0.0, 0.0, mode)
+
+
+def _torque_values(time_usec: int, torque_n_m: Any, lockstep: bool) -> tuple:
+    """AVVMS_JOINT_TORQUE_COMMAND in wire order: time, torques (N m), flags (bit 0 lockstep)."""
+    return (time_usec, *_floats(torque_n_m, N_JOINTS), LOCKSTEP_FLAG if lockstep else 0)
+
+
 _I32 = (-2**31, 2**31 - 1)
 _NO_COVARIANCE = (math.nan,) + (0.0,) * 20  # ODOMETRY covariances not provided (MAVLink: NaN in the first element)
 
@@ -96,6 +108,7 @@ class HilCodec:
         self._distance, self._gps_input, self._sensor = t["DISTANCE_SENSOR"], t["GPS_INPUT"], t["HIL_SENSOR"]
         self._controls, self._torque = t["HIL_ACTUATOR_CONTROLS"], t["AVVMS_JOINT_TORQUE_COMMAND"]
         self._parser = FastParser(self.mav, self._types)
+        self._answer = bytearray(2 * (HEADER_LEN + CRC_LEN) + self._torque.size + self._controls.size)  # reused
         m = self.mavlink
         self._odometry_frames = (m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_FRD)
         self._battery_kind = (m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO)
@@ -243,23 +256,26 @@ class HilCodec:
 
     def pack_actuator_controls(self, ctrl: ActuatorControls) -> bytes:
         """HIL_ACTUATOR_CONTROLS: channels 0-5 motors, 6-11 bevel / pi, flags bit 0 = lockstep."""
-        return self._frame(self._controls, ctrl.time_usec, LOCKSTEP_FLAG if ctrl.lockstep else 0,
-                           *_floats(ctrl.motor, N_UNITS), *[b / math.pi for b in _floats(ctrl.bevel_rad, N_UNITS)],
-                           0.0, 0.0, 0.0, 0.0, ctrl.mode)
+        return self._frame(self._controls, *_controls_values(ctrl.time_usec, ctrl.motor, ctrl.bevel_rad,
+                                                             ctrl.lockstep, ctrl.mode))
 
     def pack_joint_torque(self, cmd: JointTorqueCommand) -> bytes:
-        return self._frame(self._torque, cmd.time_usec, *_floats(cmd.torque_n_m, N_JOINTS),
-                           LOCKSTEP_FLAG if cmd.lockstep else 0)
+        return self._frame(self._torque, *_torque_values(cmd.time_usec, cmd.torque_n_m, cmd.lockstep))
 
     def pack_step_answer(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray,
                          joint_torque_n_m: np.ndarray | None = None) -> bytes:
         """The autopilot's lockstep answer to the sensor step `time_usec`: AVVMS_JOINT_TORQUE_COMMAND (if torques
-        are given; once sent, the plant waits for one every step) then HIL_ACTUATOR_CONTROLS, both flagged."""
-        data = b""
+        are given; once sent, the plant waits for one every step) then HIL_ACTUATOR_CONTROLS, both flagged; the
+        bytes of `pack_joint_torque` + `pack_actuator_controls`, framed in one reused buffer (it runs every step)."""
+        mav, buf, end = self.mav, self._answer, 0
         if joint_torque_n_m is not None:
-            data = self.pack_joint_torque(JointTorqueCommand(time_usec, np.asarray(joint_torque_n_m, float), True))
-        return data + self.pack_actuator_controls(ActuatorControls(time_usec, np.asarray(motor, float),
-                                                                   np.asarray(bevel_rad, float), True))
+            end = frame_into(buf, end, self._torque, mav.seq, mav.srcSystem, mav.srcComponent,
+                             *_torque_values(time_usec, joint_torque_n_m, True))
+            mav.seq = (mav.seq + 1) % 256
+        end = frame_into(buf, end, self._controls, mav.seq, mav.srcSystem, mav.srcComponent,
+                         *_controls_values(time_usec, motor, bevel_rad, True, 0))
+        mav.seq = (mav.seq + 1) % 256
+        return bytes(buf[:end])
 
     def pack_statustext(self, text: str, severity: int = MAV_SEVERITY_ERROR) -> bytes:
         """STATUSTEXT (default MAV_SEVERITY_ERROR), text cut to 50 characters."""
