@@ -4,7 +4,9 @@ processes (`--workers N`, default the CPU count) or as Ray tasks (`--ray auto|HO
 campaign.json, campaign.csv and plots into `--out` (docs/campaign.md). Exit code 0 when every run finished, 1 when
 a run failed (recorded with its reason), 2 on a usage error or no Ray cluster at `--ray`.
 
-`avvms campaign run-one TASK_JSON RESULT_JSON` is one run as the local pool's worker process runs it.
+`avvms campaign table DIR` prints the comparison table of a finished campaign (DIR/campaign.json) as Markdown,
+the README's table. `avvms campaign run-one TASK_JSON RESULT_JSON` is one run as the local pool's worker process
+runs it.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="fly only the first S s of vehicle time; score the phases completed by then")
     run.add_argument("--timeout", type=float, default=900.0, metavar="S", help="wall-time bound of one flight")
     run.add_argument("--run-plots", action="store_true", help="also write each run's own plots")
+    table = sub.add_parser("table", help="print a campaign's comparison table (Markdown)")
+    table.add_argument("campaign", type=Path, metavar="DIR", help="a campaign's --out directory (or its campaign.json)")
     one = sub.add_parser("run-one", help="one run (the local pool's worker process)")
     one.add_argument("task", type=Path, help="the RunTask as JSON")
     one.add_argument("result", type=Path, help="where the result JSON goes (written atomically)")
@@ -55,10 +59,25 @@ def _run_one(args: argparse.Namespace) -> int:
     return 0
 
 
+def _table(args: argparse.Namespace) -> int:
+    from avvms.campaign.table import markdown_table
+
+    path = args.campaign / "campaign.json" if args.campaign.is_dir() else args.campaign
+    try:
+        campaign = json.loads(path.read_text())
+        print(markdown_table(campaign), end="")
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"campaign: {path}: not a campaign.json ({exc.__class__.__name__}: {exc})", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s campaign %(levelname)s: %(message)s")
     if args.action == "run-one":
         return _run_one(args)
+    if args.action == "table":
+        return _table(args)
     from autopilot.control.gains import CONTROLLER_KINDS
     from avvms.campaign.executors import LocalPool, RayExecutor
     from avvms.campaign.runner import CampaignConfig, run_campaign

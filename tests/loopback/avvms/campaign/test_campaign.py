@@ -153,6 +153,23 @@ def test_statistics_are_those_of_the_runs(killed_then_resumed):
         assert [r["success"] for r in runs] == ok
 
 
+def test_the_table_command_prints_the_campaigns_medians_and_p95(killed_then_resumed):
+    out = killed_then_resumed["out"]
+    campaign = killed_then_resumed["resumed"]["campaign"]
+    proc = subprocess.run([sys.executable, "-m", "avvms", "campaign", "table", str(out)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].split("|")[3:-2] == [f" {c} " for c in CONTROLLERS]
+    row = next(line for line in lines if line.startswith("| land | vehicle position, max |"))
+    for controller, cell in zip(CONTROLLERS, row.split("|")[3:-2]):
+        stats = campaign["summary"][controller]["figures"]["land.vehicle_pos_err_max_m"]
+        assert cell.strip() == f"{stats['median'] * 1e3:.3g} mm / {stats['p95'] * 1e3:.3g} mm"
+    assert row.split("|")[-2].strip() == f"{PAPER_BOUNDS['land']['vehicle_pos_err_max_m'] * 1e3:.3g} mm"
+    assert not any(line.startswith("| air |") for line in lines)  # --duration: the land phase only
+    assert lines[-1].startswith("| — | runs within every bound | ")
+
+
 @pytest.fixture(scope="module")
 def ray_cluster():
     """A one-node Ray cluster on 127.0.0.1 (2 CPUs), its processes stopped and checked gone afterwards."""

@@ -127,3 +127,29 @@ def test_usage_errors_exit_2_before_any_run(capsys):
     assert main(["campaign", "run", "mission"]) == 2
     assert main(["campaign", "run", "paper", "--duration", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+def test_table_values_have_three_digits_in_their_unit():
+    from avvms.campaign.table import format_value
+
+    assert format_value(0.02376, "m") == "23.8 mm"
+    assert format_value(2.712, "m") == "2.71 m"
+    assert format_value(1.2312, "deg") == "1.23°"
+    assert format_value(0.0123, "%") == "1.23 %"
+    assert format_value(46.82, "N") == "46.8 N"
+    assert format_value(float("nan"), "m") == "nan"
+
+
+def test_table_rows_follow_the_summary_and_skip_figures_no_run_has():
+    from avvms.campaign.table import markdown_table
+
+    results = [{"key": f"{c}-seed{s}", "seed": s, "controller": c, "status": "ok", "phases_scored": ["land"],
+                "figures": {"land.vehicle_pos_err_max_m": 0.01 * s, "land.vehicle_att_err_max_deg": 0.5 * s}}
+               for c in ("smc", "pid") for s in (1, 2, 3, 4, 5)]
+    campaign = {"controllers": ["smc", "pid"], "summary": campaign_summary(results, ["smc", "pid"]),
+                "bounds": {"land": {"vehicle_pos_err_max_m": 0.05, "vehicle_att_err_max_deg": 2.0}}}
+    lines = markdown_table(campaign).splitlines()
+    assert lines[2] == "| land | vehicle position, max | 30 mm / 48 mm | 30 mm / 48 mm | 50 mm |"
+    assert lines[3] == "| land | vehicle heading, max | 1.5° / 2.4° | 1.5° / 2.4° | 2° |"
+    assert lines[-1] == "| — | runs within every bound | 4 / 5 (80%) | 4 / 5 (80%) | |"
+    assert len(lines) == 5
