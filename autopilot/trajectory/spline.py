@@ -7,6 +7,8 @@ Two shapes:
   zero velocity at the two ends, continuous acceleration, the waypoints passed without stopping.
 - "stop": a cubic Hermite segment per interval with zero velocity at every waypoint, so a repeated
   waypoint is an exact hold (the paper's hover windows) and no segment overshoots.
+- "rest": one interpolating quintic spline (`scipy.interpolate.make_interp_spline(k=5)`) with zero velocity
+  and acceleration at the two ends: C2 into and out of the hold before and after it (docs/trajectory.md (1.2)).
 """
 
 from __future__ import annotations
@@ -17,9 +19,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
+from scipy.interpolate import BSpline, CubicHermiteSpline, CubicSpline, PPoly, make_interp_spline
 
-Shape = Literal["clamped", "stop"]
+Shape = Literal["clamped", "stop", "rest"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,7 @@ class TrajectorySample:
 
 
 class SplineTrajectory:
-    """Cubic spline through (times_s[i], points[i]); immutable after construction."""
+    """Cubic (or, shape "rest", quintic) spline through (times_s[i], points[i]); immutable after construction."""
 
     def __init__(self, times_s: np.ndarray, points: np.ndarray, shape: Shape = "clamped") -> None:
         t = np.asarray(times_s, dtype=float)
@@ -49,13 +51,16 @@ class SplineTrajectory:
             pos: PPoly = CubicSpline(t, y, bc_type="clamped", axis=0)
         elif shape == "stop":
             pos = CubicHermiteSpline(t, y, np.zeros_like(y), axis=0)
+        elif shape == "rest":
+            pos = _quintic_at_rest(t, y)
         else:
             raise ValueError(f"unknown spline shape {shape!r}")
         # per piece, the coefficients of p, v, a side by side (v, a padded with zero high orders) as Python floats,
         # highest order first: one evaluation of all 3 d values in plain floats (see `_cubic_piece`)
         pad = [np.concatenate((np.zeros((k,) + poly.c.shape[1:]), poly.c))
                for k, poly in ((1, pos.derivative(1)), (2, pos.derivative(2)))]
-        coef = np.concatenate((pos.c, *pad), axis=-1)  # (4, pieces, 3 d)
+        coef = np.concatenate((pos.c, *pad), axis=-1)  # (order + 1, pieces, 3 d)
+        self._piece = _cubic_piece if coef.shape[0] == 4 else _quintic_piece
         self._pieces: list[tuple[list[float], ...]] = [tuple(coef[k, i].tolist() for k in range(coef.shape[0]))
                                                        for i in range(coef.shape[1])]
         self._times: list[float] = t.tolist()
@@ -84,9 +89,25 @@ class SplineTrajectory:
             zero = np.zeros_like(end)
             return end.copy(), zero, zero.copy()
         i = min(bisect_right(times, t_s) - 1, len(times) - 2)
-        pva = np.array(_cubic_piece(self._pieces[i], t_s - times[i]))
+        pva = np.array(self._piece(self._pieces[i], t_s - times[i]))
         d = self.points.shape[1]
         return pva[:d], pva[d:2 * d], pva[2 * d:]
+
+
+def _quintic_at_rest(t: np.ndarray, y: np.ndarray) -> PPoly:
+    """The interpolating quintic spline through (t, y) with zero first and second derivatives at both ends, as a
+    PPoly with one piece per waypoint interval (scipy's B-spline form has zero-length pieces at the end knots)."""
+    at_rest = [(1, np.zeros(y.shape[1])), (2, np.zeros(y.shape[1]))]  # zero velocity and acceleration at an end
+    spline = make_interp_spline(t, y, k=5, bc_type=(at_rest, at_rest), axis=0)
+    cols = [PPoly.from_spline(BSpline(spline.t, spline.c[:, j], spline.k)) for j in range(y.shape[1])]
+    x = cols[0].x
+    keep = np.flatnonzero(np.diff(x) > 0.0)
+    return PPoly(np.stack([p.c[:, keep] for p in cols], axis=-1), np.r_[x[keep], x[keep[-1] + 1]])
+
+
+def _quintic_piece(c: tuple[list[float], ...], u: float) -> list[float]:
+    """Value of one quintic piece at u = t - x_i from its coefficients c[k] (u^(5-k)), by Horner's rule."""
+    return [((((c0 * u + c1) * u + c2) * u + c3) * u + c4) * u + c5 for c0, c1, c2, c3, c4, c5 in zip(*c)]
 
 
 def _cubic_piece(c: tuple[list[float], ...], u: float) -> list[float]:

@@ -9,7 +9,7 @@ TIMES = np.array([0.0, 4.0, 9.0, 12.0])
 POINTS = np.array([[-6.0, 0.0, 1.0], [-4.5, 0.5, 1.0], [-3.0, -0.2, 1.2], [-2.0, 0.0, 1.0]])
 
 
-@pytest.mark.parametrize("shape", ["clamped", "stop"])
+@pytest.mark.parametrize("shape", ["clamped", "stop", "rest"])
 def test_passes_waypoints_and_derivatives_consistent(shape):
     traj = SplineTrajectory(TIMES, POINTS, shape)
     for t, p in zip(TIMES, POINTS):
@@ -41,6 +41,27 @@ def test_two_point_clamped_is_the_cubic_blend():
         u = t / 30.0
         np.testing.assert_allclose(traj.sample(t).position, p0 + (p1 - p0) * (3 * u**2 - 2 * u**3), atol=1e-12)
     np.testing.assert_allclose(traj.sample(15.0).velocity, (p1 - p0) * 1.5 / 30.0, atol=1e-12)
+
+
+def test_rest_shape_is_c2_into_and_out_of_its_holds():
+    traj = SplineTrajectory(TIMES, POINTS, "rest")
+    for t_end in (TIMES[0], TIMES[-1]):  # v = a = 0 at the ends: continuous with the holds outside
+        s = traj.sample(t_end)
+        np.testing.assert_allclose(s.velocity, 0.0, atol=1e-12)
+        np.testing.assert_allclose(s.acceleration, 0.0, atol=1e-10)
+    for t_knot in TIMES[1:-1]:  # the acceleration is continuous across the interior waypoints (quintic: C4)
+        before, after = traj.sample(t_knot - 1e-9), traj.sample(t_knot + 1e-9)
+        np.testing.assert_allclose(before.acceleration, after.acceleration, atol=1e-6)
+
+
+def test_two_point_rest_is_the_minimum_jerk_step():
+    p0, p1, duration = np.array([1.0, -2.0, 0.5]), np.array([3.0, 1.0, 0.5]), 4.0
+    traj = SplineTrajectory(np.array([0.0, duration]), np.vstack([p0, p1]), "rest")
+    for u in np.linspace(0.0, 1.0, 11):
+        s = traj.sample(u * duration)
+        blend = 10 * u**3 - 15 * u**4 + 6 * u**5
+        np.testing.assert_allclose(s.position, p0 + (p1 - p0) * blend, atol=1e-12)
+        np.testing.assert_allclose(s.velocity, (p1 - p0) * (30 * u**2 - 60 * u**3 + 30 * u**4) / duration, atol=1e-12)
 
 
 def test_stop_shape_holds_repeated_waypoint_exactly():
