@@ -18,6 +18,34 @@ from autopilot.trajectory.orientation import PoseSample, PoseTrajectory, SlerpTr
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.rigid_body import end_effector_pose
 
+HOVER_BLEND_S = 1.0  # s: the vehicle's share of the end-effector motion ramps over this long, centred on a window edge
+
+
+def quintic_step(u: float) -> float:
+    """S(u) = 10u^3 - 15u^4 + 6u^5 on [0, 1], 0 before and 1 after: S' = S'' = 0 at both ends (docs/trajectory.md
+    (4.1))."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u * u * u * (10.0 + u * (6.0 * u - 15.0))
+
+
+def vehicle_share(tau_s: float, hover_windows_s: tuple[tuple[float, float], ...], blend_s: float) -> float:
+    """The vehicle's share sigma in [0, 1] of the end-effector motion at task time `tau_s` (s; docs/trajectory.md
+    (4.2)): 0 in each hover window [a, b] but the half blend time T/2 at its edges, 1 away from them, and a quintic
+    step over T = `blend_s` (s) centred on each edge, so sigma is C2 in time; a window opening at the task's start
+    (a <= 0) has no entry ramp. Windows are at least T long (`EndEffectorTask` checks)."""
+    share = 1.0
+    for a, b in hover_windows_s:
+        if tau_s >= 0.5 * (a + b):
+            share *= quintic_step((tau_s - b) / blend_s + 0.5)
+        elif a > 0.0:
+            share *= quintic_step((a - tau_s) / blend_s + 0.5)
+        else:
+            return 0.0
+    return share
+
 
 class Task(Protocol):
     name: str
@@ -106,22 +134,25 @@ class EndEffectorTask:
     docs/ik.md).
 
     `reference(t)` advances the IK by one control period, so it must be called once per step (the
-    commander does). In the `hover_windows_s` (task time) the vehicle is held and only the arm moves.
+    commander does). In the `hover_windows_s` (task time) the vehicle is held and only the arm moves; the
+    vehicle's share of the motion ramps from and to them over `blend_s` (s) centred on each edge (`vehicle_share`).
     """
 
     def __init__(self, trajectory: PoseTrajectory, solver: IkSolver, t0_s: float, dt_s: float,
-                 hover_windows_s: tuple[tuple[float, float], ...] = (), name: str = "end_effector"):
+                 hover_windows_s: tuple[tuple[float, float], ...] = (), name: str = "end_effector",
+                 blend_s: float = HOVER_BLEND_S):
         self.trajectory = trajectory
         self.solver = solver
         self.t0_s = t0_s
         self.dt_s = dt_s
         self.hover_windows_s = hover_windows_s
         self.name = name
+        self.blend_s = blend_s
+        for a, b in hover_windows_s:
+            if b - a < blend_s:
+                raise ValueError(f"hover window {(a, b)} s is shorter than the blend time {blend_s} s")
         self._last: Reference | None = None
         self._last_t: float | None = None
-
-    def hovering(self, tau_s: float) -> bool:
-        return any(a <= tau_s < b for a, b in self.hover_windows_s)
 
     def target(self, t_s: float) -> PoseSample:
         return self.trajectory.sample(t_s - self.t0_s)
@@ -131,7 +162,7 @@ class EndEffectorTask:
             return self._last
         tau = t_s - self.t0_s
         out = self.solver.step(self.trajectory.sample(tau), self.trajectory.sample(tau + self.dt_s),
-                               vehicle_free=not self.hovering(tau))
+                               vehicle_free=vehicle_share(tau, self.hover_windows_s, self.blend_s))
         self._last, self._last_t = Reference(out.xi_d, out.zeta_d, out.zeta_dot_d), t_s
         return self._last
 

@@ -77,9 +77,22 @@ class IkSolver:
         # stage 1 reads the target pose only for its CLIK term
         self._clik = (self._qp.clik_gain if self._qp is not None else ik.clik_gain) > 0.0
 
-    def stage1_velocity(self, q: np.ndarray, twist: np.ndarray, vehicle_free: bool,
+    def stage1_velocity(self, q: np.ndarray, twist: np.ndarray, vehicle_free: float,
                         target: pin.SE3 | None) -> np.ndarray:
-        """Stage 1's zeta (12); `target` (the pose at t_k) is needed only with a CLIK gain."""
+        """Stage 1's zeta (12); `target` (the pose at t_k) is needed only with a CLIK gain.
+
+        `vehicle_free` is the vehicle's share sigma of the end-effector motion: 1 (True) free, 0 (False) locked;
+        in between, the convex blend of the two solutions (docs/ik.md (2.3)), with the same joint-limit weights."""
+        if vehicle_free >= 1.0 or vehicle_free <= 0.0:
+            return self._stage1(q, twist, vehicle_free >= 1.0, target)
+        grad_prev = self.data.grad_prev.copy()
+        free = self._stage1(q, twist, True, target)
+        self.data.grad_prev[:] = grad_prev  # the locked solution sees the same weights (3.3) as the free one
+        locked = self._stage1(q, twist, False, target)
+        return locked + vehicle_free * (free - locked)
+
+    def _stage1(self, q: np.ndarray, twist: np.ndarray, vehicle_free: bool, target: pin.SE3 | None) -> np.ndarray:
+        """Stage 1's zeta (12) with the vehicle free or locked: the QP (5.1) or the WPI (2.1)."""
         if self._qp is not None:
             return self._qp.velocity(self.data, q, twist, vehicle_free=vehicle_free, target=target)
         return wpi_velocity(self.ik, self.data, q, twist, vehicle_free=vehicle_free, target=target)
@@ -97,8 +110,9 @@ class IkSolver:
         rates = pin.difference(self.ik.model, q_k, q_next)[6:] / self.ik.dt_s
         return bool((np.abs(rates) <= self.ik.qdot_max * (1.0 + 1e-9)).all())
 
-    def step(self, target_now: PoseSample, target_next: PoseSample, *, vehicle_free: bool = True) -> IkOutput:
-        """Advance one period: targets are the end-effector poses (world NED) at t_k and t_k+1."""
+    def step(self, target_now: PoseSample, target_next: PoseSample, *, vehicle_free: float = 1.0) -> IkOutput:
+        """Advance one period: targets are the end-effector poses (world NED) at t_k and t_k+1; `vehicle_free`: the
+        vehicle's share of the motion in [0, 1] (True = 1: free, False = 0: locked; `stage1_velocity`)."""
         ik, ikd = self.ik, self.data
         q_k = ikd.q
         twist = target_now.twist()
