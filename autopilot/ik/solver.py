@@ -7,6 +7,7 @@ stage 1 integrates zeta(V_ed(t_k)) from xi_d(t_k); stage 2 puts the end effector
 pose at t_k+1 with the vehicle pose of stage 1 frozen. The outputs are differenced consistently:
 zeta_d(t_k) = difference(xi_d(t_k), xi_d(t_k+1)) / dt (integrating it reproduces xi_d exactly) and
 zeta_dot_d(t_k) = (zeta_d(t_k) - zeta_d(t_k-1)) / dt (zero before the first step: start at rest).
+Between a locked and a free vehicle, stage 1 blends the two solutions by the vehicle's share (docs/ik.md (2.3)).
 """
 
 from __future__ import annotations

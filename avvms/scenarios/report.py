@@ -9,9 +9,9 @@ Tracking errors per phase (docs/interfaces.md §2 report keys, truth vs referenc
 (x, y) and heading error (the ground holds z, roll and pitch); air — 3-D vehicle position and the rotation angle
 of R^T R_d; water — end-effector position and rotation angle, the largest joint error and the vehicle position
 error. Estimation errors per phase (estimate vs truth): position, NED velocity, attitude; in water also joints and
-end effector. Max and RMS of each, plus control effort: RMS and peak of the commanded force, moment and joint
-torques, the fraction of the phase's steps with a unit at its thrust bound (air and water), and chattering as the
-total variation per second of the unit thrusts and the joint torques (`actuator_metrics`).
+end effector. Max and RMS of each, plus control effort: RMS, peak and 99th percentile of the commanded force,
+moment and joint torques, the fraction of the phase's steps with a unit at its thrust bound (air and water), and
+chattering as the total variation per second of the unit thrusts and the joint torques (`actuator_metrics`).
 
 A shortened run (`duration_s`: both logs cut at that vehicle time) scores only the phases it flew to their end
 (`completed_phases`) and names the others under `phases_not_scored`. `PAPER_BOUNDS` are the paper's reported
@@ -226,20 +226,25 @@ def phase_metrics(series: dict[str, np.ndarray], phase: str) -> dict[str, float]
 
 
 def actuator_metrics(series: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, float]:
-    """Effort of the rows in `mask` (one phase): RMS and peak of |F|, |M| (commanded body wrench) and of the joint
-    torques (|tau| RMS over the vector, peak over any joint); `saturation_frac`: the fraction of the steps with a
-    unit's thrust at either bound of its role (rotors in FLY, thrusters in SWIM; the packaged vehicle's bounds,
+    """Effort of the rows in `mask` (one phase): RMS, peak and 99th percentile over the steps of |F|, |M|
+    (commanded body wrench) and of the joint torques (|tau| RMS over the vector; peak and p99 of the step's largest
+    |tau_i|), so a single-step spike shows as a peak far above the p99; `saturation_frac`: the fraction of the steps
+    with a unit's thrust at either bound of its role (rotors in FLY, thrusters in SWIM; the packaged vehicle's bounds,
     the allocator's `thrust_limits`), absent when no step of the phase has bounded units; `chatter_thrust_n_s`
     and `chatter_joint_n_m_s`: the total variation of the unit thrusts and joint torques per second of the phase
     (sum over steps and units of |change|, divided by the phase's duration)."""
     wrench, tau = _block(series, "wrench", 6, mask), _block(series, "tau_q", 6, mask)
     thrust = _block(series, "thrust", 6, mask)
     force, moment = np.linalg.norm(wrench[:, :3], axis=1), np.linalg.norm(wrench[:, 3:], axis=1)
+    joint = np.max(np.abs(tau), axis=1)
     out = {"effort_force_rms_n": float(np.sqrt(np.mean(force**2))),
            "effort_moment_rms_n_m": float(np.sqrt(np.mean(moment**2))),
            "effort_joint_rms_n_m": float(np.sqrt(np.mean(np.sum(tau**2, axis=1)))),
            "effort_force_peak_n": float(np.max(force)), "effort_moment_peak_n_m": float(np.max(moment)),
-           "effort_joint_peak_n_m": float(np.max(np.abs(tau)))}
+           "effort_joint_peak_n_m": float(np.max(joint)),
+           "effort_force_p99_n": float(np.percentile(force, 99)),
+           "effort_moment_p99_n_m": float(np.percentile(moment, 99)),
+           "effort_joint_p99_n_m": float(np.percentile(joint, 99))}
     t = series["t"][mask]
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     if duration > 0.0:

@@ -96,3 +96,15 @@ def test_the_drawn_factors_reach_the_plant_and_the_report(report):
     settings = report["plant_draw"]
     assert settings["seed"] == 1 and settings["perturbed"] and settings["spreads"]["rigid"] == 0.2
     assert settings["current_ned_m_s"] == [0.35, 0.1, 0.0] and settings["wind_ned_m_s"] == [0.0, 0.0, 0.0]
+
+
+def test_no_single_step_effort_spike(report):
+    """Issue 11 items 5 and 7: no commanded effort peaks above 3x its phase's 99th percentile, for every controller and
+    phase, on the body force, the body moment and the joint torques. Seed 1 measured the largest peak / p99 at 1.43
+    (smc air moment, pid-plain land moment); before the hover-window blend (docs/trajectory.md (4.2)) the SMC's water
+    force peaked at 201.7 N, 14.6x its p99, and the joint torque at 6.6 N m, 15x."""
+    for ctrl, c in report["controllers"].items():
+        for phase, figures in c["phases"].items():
+            for quantity in ("force_{}_n", "moment_{}_n_m", "joint_{}_n_m"):
+                peak, p99 = (figures["effort_" + quantity.format(stat)] for stat in ("peak", "p99"))
+                assert 0.0 < p99 and peak <= 3.0 * p99, (ctrl, phase, quantity, peak, p99)
