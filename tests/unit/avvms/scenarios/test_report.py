@@ -161,6 +161,11 @@ def test_actuator_metrics_of_known_commands(tmp_path):
     assert m["effort_moment_peak_n_m"] == pytest.approx(2.0)
     assert m["effort_moment_rms_n_m"] == pytest.approx(2.0 / math.sqrt(n))
     assert m["effort_joint_peak_n_m"] == pytest.approx(0.02 * (n - 1))
+    assert m["effort_force_p99_n"] == pytest.approx(5.0)
+    moments = np.zeros(n)
+    moments[50] = 2.0
+    assert m["effort_moment_p99_n_m"] == pytest.approx(np.percentile(moments, 99))
+    assert m["effort_joint_p99_n_m"] == pytest.approx(np.percentile(0.02 * np.arange(n), 99))  # largest |tau| per step
     assert m["saturation_frac"] == pytest.approx(26 / n)  # steps 0, 4, ..., 100
     # units 1-5 swing by 10 N every step; unit 0 by t_max + 5, 10, 10, t_max + 5 in every 4 steps
     total_variation = 5 * 10.0 * (n - 1) + (n - 1) // 4 * (2 * (t_max + 5.0) + 20.0)
