@@ -1,7 +1,7 @@
 """Drive (land) mode: planar (x, y, ψ) errors, the skid-steer wheel realisation and the kinematic law
 (docs/control.md §5).
 
-Shared by the land SMC (`land_smc`) and the land PID (`land_pid`):
+Shared by the land SMC (`land_smc`) and the land PIDs (`land_pid`, `land_pid_fair`):
 - `planar_errors`: the Kanayama errors (e_x, e_y, e_ψ) in the current body frame (Kanayama et al. 1990) plus the
   reference's forward speed/acceleration along its heading and its yaw rate;
 - `kanayama_velocity`: the tracking law's body forward speed and yaw rate and their analytic time derivatives

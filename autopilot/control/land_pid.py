@@ -1,4 +1,5 @@
-"""Drive (land) mode PID baseline on the planar body-frame errors (docs/control.md §4, the paper's eq. 21; §5).
+"""Drive (land) mode `pid-plain`: the paper's PID on the planar body-frame errors (docs/control.md (5.4), its eq. 21;
+§4). The fair land PID (`pid`) is `land_pid_fair.FairLandPidController`.
 
 e = [e_x, e_h] with e_x the along-track error in the current body frame and e_h = e_ψ + k_lat e_y the heading
 error plus the body-frame cross-track error (the skid-steer cannot push sideways, so the lateral row of eq. 21 is
