@@ -19,6 +19,7 @@ wheels saturate, restarted at zero on `reset` (domain entry).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,7 +96,7 @@ class FairLandPidController:
         rates, accel = kanayama_velocity(e, 0.0, 0.0, 0.0)  # ζ_d, ζ̇_d
         (v_d, r_d), (a_v, a_r) = rates.tolist(), accel.tolist()
         fold, fold_dot = self._fold * e.v_ref, self._fold * e.a_ref
-        de_y = e.v_ref * np.sin(e.e_psi) - e.r * e.e_x
+        de_y = e.v_ref * math.sin(e.e_psi) - e.r * e.e_x
         err = (e.e_x, e.e_psi + fold * e.e_y)
         err_dot = (v_d - e.v, r_d - e.r + fold * de_y + fold_dot * e.e_y)
         dt = elapsed_s(self._last_t, estimate.t, self.params.smc.dt_s)
