@@ -26,6 +26,7 @@ from autopilot.allocation.qp import QpAllocator
 from autopilot.control.base import Controller, ControlOutput, Reference
 from autopilot.control.gains import CONTROLLER_KINDS, SMC_MODE_OF_MEDIUM, ControllerGains
 from autopilot.control.land_pid import LandPidController, LandPidParams
+from autopilot.control.land_pid_fair import FairLandPidController, FairLandPidParams
 from autopilot.control.land_smc import LandSmcController, LandSmcParams
 from autopilot.control.pid import PidController, PidParams
 from autopilot.control.smc import SmcController
@@ -93,8 +94,14 @@ class ControlStack:
         if gains.kind not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {gains.kind!r}")
         q0, nm, dt_s = self._q0, self._nominal, self.dt_s
-        land = (LandSmcController(nm["land"], self.desc.drives, q0, LandSmcParams(dt_s=dt_s)) if gains.kind == "smc"
-                else LandPidController(nm["land"], self.desc.drives, q0, LandPidParams(dt_s=dt_s)))
+        land: Controller
+        if gains.kind == "smc":
+            land = LandSmcController(nm["land"], self.desc.drives, q0, LandSmcParams(dt_s=dt_s))
+        elif gains.kind == "pid":  # the fair PID, matched to the land SMC (docs/control.md (5.5)-(5.7))
+            land = FairLandPidController(nm["land"], self.desc.drives, q0,
+                                         FairLandPidParams(LandSmcParams(dt_s=dt_s), gains.pid_fair_integral_ratio))
+        else:  # "pid-plain": the paper's planar PID (5.4)
+            land = LandPidController(nm["land"], self.desc.drives, q0, LandPidParams(dt_s=dt_s))
         controllers: dict[Domain, Controller] = {Domain.DRIVE: land}
         if gains.kind == "smc":
             controllers[Domain.FLY] = SmcController(nm["air"], q0, gains.smc_air, mode=SMC_MODE_OF_MEDIUM["air"])

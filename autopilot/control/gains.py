@@ -59,7 +59,8 @@ GAIN_PARAMETER_DEFAULTS: dict[str, float] = _parameter_defaults()
 
 @dataclass(frozen=True)
 class ControllerGains:
-    """What the control stack builds its FLY/SWIM controllers from (the DRIVE law keeps its own defaults)."""
+    """What the control stack builds its FLY/SWIM controllers from (the DRIVE laws keep their own defaults; the
+    fair land PID takes PID_FAIR_KI)."""
 
     kind: str  # one of CONTROLLER_KINDS
     smc_air: SmcParams
