@@ -14,7 +14,9 @@ Packed constant arrays (built once by the plant, `sitl.plant.Plant`):
 - damping (3, 7, 6): water linear, water quadratic, air quadratic (hydro frames);
 - contact_params (11,): stiffness, damping, μ_x, μ_l, f_r, ε_lat, ε_slip, ε_foot, τ_max / r_w, r_w, clearance;
 - joint_params (3, 6): viscous friction, q_min, q_max (rad); joint_gains (2,): end-stop k, c (`JointMotors`);
-- drive_params (12,): the `DrivesDescription` coefficients in the order of `DRIVE_PARAMS`;
+- drive_params (6,): the `DrivesDescription` coefficients shared by the units, in the order of `DRIVE_PARAMS`;
+- unit_params (6, 6): the per-unit coefficients (`sitl.drives.unit.UnitCoefficients.packed`), rows in the order
+  of `UNIT_PARAMS`, column i = unit i;
 - switches (int64, 6): buoyancy, damping, added mass, contact, joint limits, joint friction (1 = on).
 """
 
@@ -28,10 +30,11 @@ import numpy as np
 from autopilot.vehicle._kernels import chain_placements
 
 # the DrivesDescription fields packed into drive_params, in this order
-DRIVE_PARAMS = ("rotor_thrust_coefficient", "water_thrust_coefficient", "rotor_moment_constant_m",
-                "water_moment_constant_m", "rotor_drag_coefficient", "rotor_max_speed_rad_s", "water_max_speed_rad_s",
-                "wheel_max_speed_rad_s", "servo_rate_rad_s", "motor_time_constant_s", "wheel_radius_m",
-                "bevel_inclination_rad")
+DRIVE_PARAMS = ("rotor_drag_coefficient", "rotor_max_speed_rad_s", "water_max_speed_rad_s", "wheel_max_speed_rad_s",
+                "wheel_radius_m", "bevel_inclination_rad")
+# the UnitCoefficients rows of unit_params, in this order
+UNIT_PARAMS = ("rotor_thrust_coefficient", "water_thrust_coefficient", "rotor_moment_constant_m",
+               "water_moment_constant_m", "servo_rate_rad_s", "motor_time_constant_s")
 TRANSITION, ROTOR, WHEEL, THRUSTER = 0, 1, 2, 3  # DriveRole values (checked in sitl.plant)
 
 
@@ -425,8 +428,8 @@ def contact_frames(rot, base_pos, unit_axes, roles, unit_positions, contact_para
 
 @numba.njit(cache=True)
 def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, role, unit_sub, thrust, shaft, wrench,
-                  unit_axes, unit_positions, spin, azimuth_trig, drive_params, role_tolerances, unit_extent,
-                  surface_z, want_frames, contact_params, xs, zs, slopes, force_map, cos_slope, wheel):
+                  unit_axes, unit_positions, spin, azimuth_trig, drive_params, unit_params, role_tolerances,
+                  unit_extent, surface_z, want_frames, contact_params, xs, zs, slopes, force_map, cos_slope, wheel):
     """One physics step of the drives at time `t` (s) after the period start (q, v), the base twist and the hubs
     predicted to first order with the mean acceleration `v_dot` (t = 0: the state itself; sitl.plant.Plant):
     unit submersion, servos (sitl.drives.servo), roles, setpoints and limits (sitl.drives.unit.DriveUnits.targets),
@@ -434,10 +437,7 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
     arrays (beta, speed, role, unit_sub, thrust, shaft, wrench (6,), unit_axes (6, 3)). `wind` is NED (m/s).
     With `want_frames`, then the contact frames at (q, the new axes and roles) as `contact_frames`, whose
     result it returns (False otherwise)."""
-    k_air, k_water, q_air, q_water, rotor_drag = drive_params[0], drive_params[1], drive_params[2], \
-        drive_params[3], drive_params[4]
-    rotor_max, water_max, wheel_max, servo_rate, tau_m = drive_params[5], drive_params[6], drive_params[7], \
-        drive_params[8], drive_params[9]
+    rotor_drag, rotor_max, water_max, wheel_max = drive_params[0], drive_params[1], drive_params[2], drive_params[3]
     x, y, z, w = q[3], q[4], q[5], q[6]  # base rotation, as _kinematics
     tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
     twx, twy, twz = tx * w, ty * w, tz * w
@@ -470,11 +470,10 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
     for i in range(n):
         settled = settled and beta[i] == beta_cmd[i]
     if not settled:  # rate-limited servo, the shortest way round
-        max_step = servo_rate * dt
         for i in range(n):
+            max_step = unit_params[4, i] * dt
             beta[i] = _wrap(beta[i] + min(max(_wrap(beta_cmd[i] - beta[i]), -max_step), max_step))
-    decay = math.exp(-dt / tau_m)
-    cg, sg = math.cos(drive_params[11]), math.sin(drive_params[11])
+    cg, sg = math.cos(drive_params[5]), math.sin(drive_params[5])
     forces = np.zeros(21)
     for i in range(n):
         sub, u = unit_sub[i], motor_cmd[i]
@@ -493,6 +492,7 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
         limit = wheel_max if role[i] == WHEEL else (1.0 - sub) * rotor_max + sub * water_max
         low = -limit
         target = min(max(setpoint, low), limit)
+        decay = math.exp(-dt / unit_params[5, i])
         omega = min(max(target + (speed[i] - target) * decay, low), limit)
         speed[i] = omega
         cb, sb = math.cos(beta[i]), math.sin(beta[i])  # unit axis, docs/drives.md §1 (DriveUnits.axes_frd)
@@ -505,8 +505,9 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
             continue
         dry = 1.0 - sub
         w2 = omega * abs(omega)
+        k_air, k_water = unit_params[0, i], unit_params[1, i]
         th = (dry * k_air + sub * k_water) * w2  # thrust and drag torque, docs/drives.md (3.1)
-        qm = (dry * k_air * q_air + sub * k_water * q_water) * w2
+        qm = (dry * k_air * unit_params[2, i] + sub * k_water * unit_params[3, i]) * w2
         thrust[i], shaft[i] = th, abs(qm * omega)
         f_x, f_y, f_z = a_x * th, a_y * th, a_z * th
         drag = rotor_drag * dry * abs(omega)

@@ -4,7 +4,11 @@ The true parameters differ from the description the autopilot uses (docs/paramet
 inertias by a factor 1 + δ, δ ~ U[-0.2, 0.2] (one δ per body mass, one per body inertia), added mass and
 damping by δ ~ U[-0.3, 0.3] (one per hull coefficient, one per link for its added mass and one for its
 drag), centre of buoyancy of the hull shifted by U[-5, 5] mm per axis. The volumes stay nominal, so the
-true vehicle is not exactly neutrally buoyant.
+true vehicle is not exactly neutrally buoyant. Drawn after those, in this order: per drive unit its thrust
+coefficients and moment constants (air, water: ±10 %), motor time constant (±20 %) and servo rate (±10 %); the
+body's centre of mass (U[-5, 5] mm per axis from the body frame's origin); the tyre and ground (friction,
+rolling resistance, contact stiffness and damping: ±20 %); the sensor biases (`SensorBiases`); the direction and
+the fraction of `--wind-steady-max` of the steady wind (`sitl.disturbance`).
 """
 
 from __future__ import annotations
@@ -17,11 +21,19 @@ import pinocchio as pin
 
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.hydrodynamics import N_BODIES, HydroBodies, build_hydro_bodies
-from autopilot.vehicle.rigid_body import build_model
+from autopilot.vehicle.rigid_body import BASE_JOINT, build_model
+from sitl.drives.unit import UnitCoefficients
 
 RIGID_SPREAD = 0.2
 HYDRO_SPREAD = 0.3
 BUOYANCY_CENTRE_SPREAD_M = 0.005
+UNIT_SPREADS = {"rotor_thrust_coefficient": 0.1, "water_thrust_coefficient": 0.1, "rotor_moment_constant_m": 0.1,
+                "water_moment_constant_m": 0.1, "motor_time_constant_s": 0.2, "servo_rate_rad_s": 0.1}  # per unit
+CENTRE_OF_MASS_SPREAD_M = 0.005
+GROUND_SPREAD = 0.2  # tyre friction, rolling resistance, contact stiffness and damping
+MAG_HARD_IRON_SPREAD_GAUSS = 0.01  # residual after calibration, ~2 % of the 0.48 G field (docs/parameters.md §5)
+DVL_SCALE_SPREAD = 0.01  # DVL velocity scale factor (docs/parameters.md §5)
+JOINT_ENCODER_OFFSET_SPREAD_RAD = float(np.deg2rad(0.03))  # zero offset after calibration (docs/parameters.md §5)
 DRAW_LOG_NAME = "plant_draw.json"  # `avvms sitl --log-dir DIR` writes `draw_record` to DIR/plant_draw.json
 
 
@@ -51,6 +63,16 @@ class ContactParameters:
 
 
 @dataclass(frozen=True)
+class SensorBiases:
+    """Calibration residuals of the plant's sensors, drawn per seed (docs/parameters.md §5); zero / unit scale in
+    an unperturbed plant. The autopilot knows none of them."""
+
+    mag_hard_iron_gauss: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to the body-frame field
+    dvl_velocity_scale: float = 1.0  # multiplies the measured velocity
+    joint_encoder_offset_rad: tuple[float, ...] = (0.0,) * 6  # added to the measured joint angles
+
+
+@dataclass(frozen=True)
 class PlantModel:
     """True vehicle parameters (frozen), the pinocchio model built from them and the switches."""
 
@@ -60,6 +82,9 @@ class PlantModel:
     hydro: HydroBodies
     switches: PhysicsSwitches
     contact: ContactParameters
+    units: UnitCoefficients  # true per-unit drive coefficients
+    sensor_biases: SensorBiases = SensorBiases()
+    wind_draw: tuple[float, float] | None = None  # steady wind: (direction rad from north, fraction of the max speed)
     perturbation: dict[str, np.ndarray] = field(default_factory=dict)  # the drawn factors, for logs/tests
 
     @classmethod
@@ -67,19 +92,42 @@ class PlantModel:
                          switches: PhysicsSwitches | None = None,
                          contact: ContactParameters | None = None) -> PlantModel:
         """Draw the true parameters from `rng` (docs/parameters.md §5) unless `perturb` is False."""
-        switches = switches or PhysicsSwitches()
-        if perturb:
-            if rng is None:
-                raise ValueError("a perturbed plant needs an explicit numpy Generator")
-            true_desc, hydro_factors, factors = _perturb(desc, rng)
-        else:
-            true_desc, factors = desc, {}
-            hydro_factors = (np.ones(N_BODIES), np.ones(N_BODIES), np.ones(N_BODIES))
-        hydro = build_hydro_bodies(true_desc).scaled(*hydro_factors)
-        pin_model = build_model(true_desc)
-        if not switches.gravity:
-            pin_model.gravity = pin.Motion.Zero()
-        return cls(true_desc, desc, pin_model, hydro, switches, contact or ContactParameters(), factors)
+        switches, contact = switches or PhysicsSwitches(), contact or ContactParameters()
+        if not perturb:
+            ones = np.ones(N_BODIES)
+            return cls(desc, desc, _pin_model(desc, np.zeros(3), switches), build_hydro_bodies(desc).scaled(
+                ones, ones, ones), switches, contact, UnitCoefficients.scaled(desc.drives))
+        if rng is None:
+            raise ValueError("a perturbed plant needs an explicit numpy Generator")
+        true_desc, hydro_factors, f = _perturb(desc, rng)
+        f |= _draw_after_the_parameters(desc, rng)
+        contact = dataclasses.replace(contact, stiffness_n_m=contact.stiffness_n_m * f["contact_stiffness"],
+                                      damping_n_s_m=contact.damping_n_s_m * f["contact_damping"])
+        drives = true_desc.drives
+        true_desc = dataclasses.replace(true_desc, drives=dataclasses.replace(
+            drives, longitudinal_friction=drives.longitudinal_friction * f["tyre_longitudinal_friction"],
+            lateral_friction=drives.lateral_friction * f["tyre_lateral_friction"],
+            rolling_resistance=drives.rolling_resistance * f["tyre_rolling_resistance"]))
+        units = UnitCoefficients.scaled(drives, {name: f["unit_" + name] for name in UNIT_SPREADS})
+        biases = SensorBiases(tuple(map(float, f["mag_hard_iron_gauss"])), float(f["dvl_velocity_scale"]),
+                              tuple(map(float, f["joint_encoder_offset_rad"])))
+        factors = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
+        return cls(true_desc, desc, _pin_model(true_desc, factors["body_com_offset_m"], switches),
+                   build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact, units, biases,
+                   (float(f["wind_steady_direction_rad"]), float(f["wind_steady_speed_fraction"])), factors)
+
+
+def _pin_model(desc: VehicleDescription, com_offset_m: np.ndarray, switches: PhysicsSwitches) -> pin.Model:
+    """The pinocchio model of `desc` with the body's centre of mass at `com_offset_m` (FRD, m) from the body frame's
+    origin (its inertia about the centre of mass unchanged: pinocchio adds the lever)."""
+    model = build_model(desc)
+    if np.any(com_offset_m):
+        body = desc.body
+        model.inertias[model.getJointId(BASE_JOINT)] = pin.Inertia(
+            body.mass_kg, np.asarray(com_offset_m, dtype=float), np.diag(body.inertia_kg_m2))
+    if not switches.gravity:
+        model.gravity = pin.Motion.Zero()
+    return model
 
 
 def draw_record(model: PlantModel, seed: int, current_ned_m_s, wind_ned_m_s) -> dict:
@@ -131,7 +179,27 @@ def _perturb(desc: VehicleDescription, rng: np.random.Generator):
     true_desc = dataclasses.replace(desc, body=new_body, arm=dataclasses.replace(arm, links=links))
     ones = np.ones(1)
     hydro = (np.r_[ones, f["link_added_mass"]], np.r_[ones, f["link_damping"]], np.r_[ones, f["link_damping"]])
-    return true_desc, hydro, {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
+    return true_desc, hydro, f
+
+
+def _draw_after_the_parameters(desc: VehicleDescription, rng: np.random.Generator) -> dict[str, np.ndarray | float]:
+    """The draws after `_perturb`'s (fixed order, docs/parameters.md §5): per-unit drive factors, the body's
+    centre of mass offset (m), tyre and ground factors, sensor biases (G, scale, rad) and the steady wind's
+    direction (rad from north) and fraction of its maximum speed."""
+    n_units = len(desc.drives.units)
+    f: dict[str, np.ndarray | float] = {
+        "unit_" + name: 1 + rng.uniform(-spread, spread, n_units) for name, spread in UNIT_SPREADS.items()}
+    f["body_com_offset_m"] = rng.uniform(-CENTRE_OF_MASS_SPREAD_M, CENTRE_OF_MASS_SPREAD_M, 3)
+    for name in ("tyre_longitudinal_friction", "tyre_lateral_friction", "tyre_rolling_resistance",
+                 "contact_stiffness", "contact_damping"):
+        f[name] = 1 + rng.uniform(-GROUND_SPREAD, GROUND_SPREAD)
+    f["mag_hard_iron_gauss"] = rng.uniform(-MAG_HARD_IRON_SPREAD_GAUSS, MAG_HARD_IRON_SPREAD_GAUSS, 3)
+    f["dvl_velocity_scale"] = 1 + rng.uniform(-DVL_SCALE_SPREAD, DVL_SCALE_SPREAD)
+    f["joint_encoder_offset_rad"] = rng.uniform(-JOINT_ENCODER_OFFSET_SPREAD_RAD, JOINT_ENCODER_OFFSET_SPREAD_RAD,
+                                                len(desc.arm.links))
+    f["wind_steady_direction_rad"] = rng.uniform(0.0, 2.0 * np.pi)
+    f["wind_steady_speed_fraction"] = rng.uniform(0.0, 1.0)
+    return f
 
 
 @dataclass

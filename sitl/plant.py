@@ -18,6 +18,7 @@ perturbation).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -33,7 +34,7 @@ from autopilot.vehicle.worlds import NO_GROUND_Z
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import _kernels
 from sitl.contact import GroundContact
-from sitl.drives import DriveUnits, JointMotors
+from sitl.drives import DriveUnits, JointMotors, UnitCoefficients
 from sitl.drives.unit import MOTOR_EFFICIENCY, THRUSTER_FRACTION, TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD
 from sitl.dynamics import RigidBodyDynamics
 from sitl.integrator import METHODS
@@ -78,7 +79,7 @@ class Plant:
         desc, sw = model.description, model.switches
         env = desc.environment
         self.dynamics = RigidBodyDynamics(model.pin_model)
-        self.units = DriveUnits.from_description(desc.drives)
+        self.units = DriveUnits.from_description(desc.drives, model.units)
         q_min, q_max = desc.arm.limits()
         friction = np.array([lk.viscous_friction_n_m_s for lk in desc.arm.links])
         stops = model.contact
@@ -106,6 +107,8 @@ class Plant:
         describes their packing)."""
         if [int(r) for r in DriveRole] != [_kernels.TRANSITION, _kernels.ROTOR, _kernels.WHEEL, _kernels.THRUSTER]:
             raise AssertionError("sitl._kernels role values out of date with DriveRole")
+        if tuple(f.name for f in dataclasses.fields(UnitCoefficients)) != _kernels.UNIT_PARAMS:
+            raise AssertionError("sitl._kernels.UNIT_PARAMS out of date with UnitCoefficients")
         sw, nb, nv = self.model.switches, len(self.model.hydro.volume_m3), self.model.pin_model.nv
         joints, units = self.joints, self.units
         switches = np.array([sw.buoyancy, sw.damping, sw.added_mass, sw.contact, joints.limits_on,
@@ -127,6 +130,7 @@ class Plant:
         azimuth = units.bevel_azimuth_rad
         self._drive_constants = (units.positions_m, units.spin, np.stack([np.cos(azimuth), np.sin(azimuth)]),
                                  np.array([float(getattr(drives, name)) for name in _kernels.DRIVE_PARAMS]),
+                                 units.coefficients.packed(),
                                  np.array([TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD, THRUSTER_FRACTION]),
                                  self._unit_extent_m)
         self._drive_wrench, self._shaft = np.zeros(6), np.zeros(6)

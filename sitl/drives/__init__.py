@@ -2,6 +2,6 @@
 
 from sitl.drives.motor import JointMotors, MotorLag
 from sitl.drives.servo import BevelServo
-from sitl.drives.unit import DriveUnits, UnitLoads
+from sitl.drives.unit import DriveUnits, UnitCoefficients, UnitLoads
 
-__all__ = ["BevelServo", "DriveUnits", "JointMotors", "MotorLag", "UnitLoads"]
+__all__ = ["BevelServo", "DriveUnits", "JointMotors", "MotorLag", "UnitCoefficients", "UnitLoads"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -11,13 +10,14 @@ import numpy as np
 
 @dataclass(frozen=True)
 class MotorLag:
-    """tau dw/dt = w_cmd - w, discretised exactly for a setpoint held over the step."""
+    """tau dw/dt = w_cmd - w, discretised exactly for a setpoint held over the step; `time_constant_s` (s) is one
+    for all units or one per unit (6,)."""
 
-    time_constant_s: float
+    time_constant_s: float | np.ndarray
 
     def step(self, speed: np.ndarray, speed_cmd: np.ndarray, speed_limit: np.ndarray, dt_s: float) -> np.ndarray:
         """Motor speeds (rad/s) after dt, clipped to +-speed_limit."""
-        decay = math.exp(-dt_s / self.time_constant_s)
+        decay = np.exp(-dt_s / np.asarray(self.time_constant_s))
         low = -speed_limit
         target = np.minimum(np.maximum(speed_cmd, low), speed_limit)
         return np.minimum(np.maximum(target + (speed - target) * decay, low), speed_limit)

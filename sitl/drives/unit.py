@@ -11,6 +11,7 @@ limits the motor). The wrench of unit i on the body is [a_i T_i ; r_i x a_i T_i 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -42,6 +43,30 @@ def wrench_map(points_m: np.ndarray, moment_scale: float = 1.0) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class UnitCoefficients:
+    """Per-unit constants of the six drive units (each (6,)): the description's shared value times a drawn factor
+    in a perturbed plant (docs/parameters.md §5), the shared value itself otherwise."""
+
+    rotor_thrust_coefficient: np.ndarray  # k_f (N s²)
+    water_thrust_coefficient: np.ndarray  # k_w (N s²)
+    rotor_moment_constant_m: np.ndarray  # κ_air (m)
+    water_moment_constant_m: np.ndarray  # κ_water (m)
+    servo_rate_rad_s: np.ndarray
+    motor_time_constant_s: np.ndarray
+
+    @classmethod
+    def scaled(cls, drives: DrivesDescription, factors: dict[str, np.ndarray] | None = None) -> UnitCoefficients:
+        """The description's values, each field times `factors[field]` (6,) where given."""
+        factors = factors or {}
+        return cls(*(float(getattr(drives, f.name)) * np.asarray(factors.get(f.name, np.ones(6)), dtype=float)
+                     for f in dataclasses.fields(cls)))
+
+    def packed(self) -> np.ndarray:
+        """(6, 6) rows in field order, the kernels' `unit_params` (the field names are sitl._kernels.UNIT_PARAMS)."""
+        return np.stack([getattr(self, f.name) for f in dataclasses.fields(self)]).astype(float)
+
+
+@dataclass(frozen=True)
 class UnitLoads:
     thrust_n: np.ndarray  # (6,) along each unit axis
     wrench_body: np.ndarray  # (6,) total [force; moment] on the body (FRD, about the base origin)
@@ -50,9 +75,11 @@ class UnitLoads:
 
 @dataclass(frozen=True)
 class DriveUnits:
-    """Constants of the six units, built from the drives description; the state lives in PlantData."""
+    """Constants of the six units, built from the drives description and the per-unit coefficients; the state
+    lives in PlantData."""
 
     drives: DrivesDescription
+    coefficients: UnitCoefficients
     positions_m: np.ndarray  # (6, 3) FRD unit centres
     spin: np.ndarray  # (6,)
     bevel_azimuth_rad: np.ndarray  # (6,)
@@ -70,10 +97,13 @@ class DriveUnits:
                                                  np.sin(self.bevel_azimuth_rad)))
 
     @classmethod
-    def from_description(cls, drives: DrivesDescription) -> DriveUnits:
-        return cls(drives, drives.unit_positions_m(), np.array([u.spin for u in drives.units], dtype=float),
-                   np.array([u.bevel_azimuth_rad for u in drives.units]), BevelServo(drives.servo_rate_rad_s),
-                   MotorLag(drives.motor_time_constant_s))
+    def from_description(cls, drives: DrivesDescription,
+                         coefficients: UnitCoefficients | None = None) -> DriveUnits:
+        """The units of `drives` with `coefficients` per unit (None: the description's shared values)."""
+        c = coefficients or UnitCoefficients.scaled(drives)
+        return cls(drives, c, drives.unit_positions_m(), np.array([u.spin for u in drives.units], dtype=float),
+                   np.array([u.bevel_azimuth_rad for u in drives.units]), BevelServo(c.servo_rate_rad_s),
+                   MotorLag(c.motor_time_constant_s))
 
     def axes_frd(self, beta_rad: np.ndarray) -> np.ndarray:
         """(6, 3) unit thrust axes (FRD): geometry.bevel_axis_frd vectorised (docs/drives.md §1)."""
@@ -127,16 +157,16 @@ class DriveUnits:
         role_list = roles.tolist()
         if role_list.count(_WHEEL) == 6:
             return UnitLoads(np.zeros(6), np.zeros(6), np.zeros(6))
-        d = self.drives
-        k_air, k_water = d.rotor_thrust_coefficient, d.water_thrust_coefficient
-        q_air, q_water = d.rotor_moment_constant_m, d.water_moment_constant_m
+        d, c = self.drives, self.coefficients
         v, w = twist_body[:3].tolist(), twist_body[3:6].tolist()
         air = air_velocity_body.tolist()
         thrust, shaft = [0.0] * 6, [0.0] * 6
         forces = [0.0] * 21  # force of unit i (FRD) at its centre, then the sum of the reaction torques s_i Q_i a_i
-        for i, (role, omega, sub, (a_x, a_y, a_z), (r_x, r_y, r_z), spin) in enumerate(zip(
-                role_list, speed.tolist(), submerged.tolist(), axes.tolist(), self.positions_m.tolist(),
-                self.spin.tolist())):
+        for i, (role, omega, sub, (a_x, a_y, a_z), (r_x, r_y, r_z), spin, k_air, k_water, q_air, q_water) in \
+                enumerate(zip(role_list, speed.tolist(), submerged.tolist(), axes.tolist(), self.positions_m.tolist(),
+                              self.spin.tolist(), c.rotor_thrust_coefficient.tolist(),
+                              c.water_thrust_coefficient.tolist(), c.rotor_moment_constant_m.tolist(),
+                              c.water_moment_constant_m.tolist())):
             if role == _WHEEL:
                 continue
             dry = 1.0 - sub
