@@ -130,14 +130,20 @@ def _pin_model(desc: VehicleDescription, com_offset_m: np.ndarray, switches: Phy
     return model
 
 
-def draw_record(model: PlantModel, seed: int, current_ned_m_s, wind_ned_m_s) -> dict:
+def draw_record(model: PlantModel, seed: int, current_ned_m_s, wind_ned_m_s, disturbance: dict | None = None) -> dict:
     """What the plant drew and the disturbances it applies, for report.json (`drawn_factors`): the seed, whether the
     parameters were perturbed, the spreads (docs/parameters.md §5), every drawn factor as a list (multiplicative,
-    except `buoyancy_centre_offset_m` in m), the water current and the wind (m/s, world NED)."""
+    except the offsets and biases in m, gauss and rad and the steady wind's direction (rad) and speed fraction), the
+    water current and the wind set (m/s, world NED) and the disturbance's settings and derived values
+    (`sitl.disturbance.Disturbance.record`; None: no disturbance)."""
     return {"seed": seed, "perturbed": bool(model.perturbation),
-            "spreads": {"rigid": RIGID_SPREAD, "hydro": HYDRO_SPREAD, "buoyancy_centre_m": BUOYANCY_CENTRE_SPREAD_M},
+            "spreads": {"rigid": RIGID_SPREAD, "hydro": HYDRO_SPREAD, "buoyancy_centre_m": BUOYANCY_CENTRE_SPREAD_M,
+                        "units": UNIT_SPREADS, "centre_of_mass_m": CENTRE_OF_MASS_SPREAD_M, "ground": GROUND_SPREAD,
+                        "mag_hard_iron_gauss": MAG_HARD_IRON_SPREAD_GAUSS, "dvl_velocity_scale": DVL_SCALE_SPREAD,
+                        "joint_encoder_offset_rad": JOINT_ENCODER_OFFSET_SPREAD_RAD},
             "factors": {k: [float(x) for x in v] for k, v in model.perturbation.items()},
-            "current_ned_m_s": [float(x) for x in current_ned_m_s], "wind_ned_m_s": [float(x) for x in wind_ned_m_s]}
+            "current_ned_m_s": [float(x) for x in current_ned_m_s], "wind_ned_m_s": [float(x) for x in wind_ned_m_s],
+            "disturbance": disturbance}
 
 
 def _perturb(desc: VehicleDescription, rng: np.random.Generator):

@@ -39,7 +39,10 @@ class PlantConfig:
     battery_start: float = 1.0  # state of charge at start, 0..1
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    perturb: bool = True  # seeded perturbation of the true parameters (False: true = description)
+    perturb: bool = True  # seeded perturbation of the true parameters and disturbance (False: none of it)
+    wind_gusts: str = "light"  # Dryden gust level (sitl.disturbance.GUST_W20_M_S)
+    wind_steady_max_m_s: float = 2.0  # the drawn steady wind's speed is U[0, max] (added to wind_ned_m_s)
+    current_variation: float = 0.15  # σ of the current's Gauss-Markov variation / the steady current's speed
     truth_link: bool = False  # also send ground truth (HIL_STATE_QUATERNION, ODOMETRY, AVVMS_CONTACT_STATE)
     truth_log_path: str | None = None  # the plant's truth log (sitl.truth_log), written every step taken
 
@@ -51,7 +54,7 @@ class PlantStepper:
     for `finish_step`, so that a server can send the frame first."""
 
     def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
-                 battery_start: float = 1.0, truth_log: Any = None):
+                 battery_start: float = 1.0, truth_log: Any = None, disturbance: Any = None):
         from sitl.model import ActuatorCommand  # here, not at import: `PlantConfig` users need no plant
 
         self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
@@ -59,6 +62,9 @@ class PlantStepper:
         self.battery = battery  # BatteryModel | None
         self.battery_data = battery.initial(battery_start) if battery is not None else None
         self.truth_log = truth_log  # sitl.truth_log.TruthLog | None: a row per step taken and the initial state
+        self.disturbance = disturbance  # sitl.disturbance.Disturbance | None: the world's wind and current per step
+        if disturbance is not None:
+            disturbance.apply(plant.world)
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
         self._battery_due = False  # the last step's battery integration is still to run (`finish_step`)
@@ -89,6 +95,8 @@ class PlantStepper:
                          f"failed ({exc!r})", data, before)
             return False
         self.step_index += 1
+        if self.disturbance is not None:
+            self.disturbance.advance(self.plant.world)
         self._battery_due = self.battery is not None
         if self._battery_due and self.suite.uses_battery(self.step_index):
             self._step_battery()  # this frame reports the battery: integrate it first
@@ -144,6 +152,7 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
     from autopilot.vehicle.loader import load_description
     from mav_bridge.hil import GeodeticOrigin, HilCodec
     from sitl.battery import BatteryModel
+    from sitl.disturbance import Disturbance, DisturbanceSettings
     from sitl.model import PlantModel
     from sitl.plant import Plant
     from sitl.sensors import SensorParams, SensorSuite
@@ -151,8 +160,9 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
     from sitl.world import make_world
 
     desc = load_description(config.vehicle_path)
-    plant_rng, sensor_rng = np.random.default_rng(config.seed).spawn(2)
+    plant_rng, sensor_rng, disturbance_rng = np.random.default_rng(config.seed).spawn(3)
     model = PlantModel.from_description(desc, plant_rng, perturb=config.perturb)
+    settings = DisturbanceSettings(config.wind_gusts, config.wind_steady_max_m_s, config.current_variation)
     world = make_world(config.world)
     world.set_current(np.array(config.current_ned_m_s, dtype=float))
     world.set_wind(np.array(config.wind_ned_m_s, dtype=float))
@@ -172,8 +182,17 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
                                     acoustic_period_steps=period_steps(config.acoustic_rate_hz),
                                     esc_period_steps=period_steps(config.esc_rate_hz),
                                     battery_period_steps=period_steps(config.battery_rate_hz),
-                                    truth_link=config.truth_link)
+                                    truth_link=config.truth_link).with_biases(model.sensor_biases)
     suite = SensorSuite(params, world, sensor_rng)
+    disturbance = None
+    if model.wind_draw is not None:  # a perturbed plant: its steady wind drawn, the gusts and current variation on
+        direction_rad, fraction = model.wind_draw
+        speed = fraction * settings.wind_steady_max_m_s
+        steady_wind = np.array(config.wind_ned_m_s) + speed * np.array([np.cos(direction_rad), np.sin(direction_rad),
+                                                                        0.0])
+        disturbance = Disturbance(settings, steady_wind, np.array(config.current_ned_m_s), period_us / 1e6,
+                                  disturbance_rng)
     battery = BatteryModel(capacity_mah=config.battery_capacity_mah)
     truth_log = TruthLog(config.truth_log_path, model.pin_model) if config.truth_log_path else None
-    return PlantStepper(plant, suite, HilCodec(), period_us, battery, config.battery_start, truth_log), desc
+    return PlantStepper(plant, suite, HilCodec(), period_us, battery, config.battery_start, truth_log,
+                        disturbance), desc

@@ -19,6 +19,7 @@ from typing import Any
 
 from avvms.cli.flags import add_flags
 from avvms.launcher import SITL_READY
+from sitl.disturbance import GUST_W20_M_S
 from sitl.stepper import PlantConfig
 
 log = logging.getLogger(__name__)
@@ -88,8 +89,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="uniform water current (m/s, world NED; default 0,0,0; =-0.2,0,0 for a leading minus)")
     parser.add_argument("--wind", type=_vector3, default=PlantConfig.wind_ned_m_s, metavar="N,E,D",
                         help="uniform wind (m/s, world NED; default 0,0,0; =-2,0,0 for a leading minus)")
+    parser.add_argument("--wind-gusts", choices=tuple(GUST_W20_M_S), default=PlantConfig.wind_gusts,
+                        help="Dryden gusts on the wind (MIL-HDBK-1797 low-altitude level; docs/models.md §6; "
+                             f"default {PlantConfig.wind_gusts})")
+    parser.add_argument("--wind-steady-max", type=_non_negative, default=PlantConfig.wind_steady_max_m_s,
+                        metavar="M_S", help="the seeded steady wind's speed is U[0, M_S] in a drawn direction, added "
+                                            f"to --wind (default {PlantConfig.wind_steady_max_m_s:g} m/s)")
+    parser.add_argument("--current-variation", type=_non_negative, default=PlantConfig.current_variation,
+                        metavar="SIGMA", help="σ of the current's slow Gauss-Markov variation per horizontal axis, as "
+                                              "a fraction of the steady current's speed "
+                                              f"(default {PlantConfig.current_variation:g})")
     parser.add_argument("--no-perturb", action="store_true",
-                        help="true parameters = the description (no seeded perturbation)")
+                        help="true parameters = the description, no sensor biases, no drawn wind, gusts or current "
+                             "variation (no seeded perturbation)")
     parser.add_argument("--lockstep-spin-us", type=_non_negative, default=0.0, metavar="US",
                         help="once a frame is sent, poll for the autopilot's answer without blocking for up to US "
                              "microseconds before blocking (a bounded busy wait: for a plant with a CPU of its own; "
@@ -104,7 +116,9 @@ def plant_config(args: argparse.Namespace) -> PlantConfig:
                        physics_rate_hz=args.physics_rate, gps_rate_hz=args.gps_rate,
                        battery_rate_hz=args.battery_rate, battery_capacity_mah=args.battery_capacity_mah,
                        battery_start=args.battery_start, current_ned_m_s=tuple(args.current),
-                       wind_ned_m_s=tuple(args.wind), perturb=not args.no_perturb, truth_link=args.truth_link,
+                       wind_ned_m_s=tuple(args.wind), perturb=not args.no_perturb, wind_gusts=args.wind_gusts,
+                       wind_steady_max_m_s=args.wind_steady_max, current_variation=args.current_variation,
+                       truth_link=args.truth_link,
                        truth_log_path=str(Path(args.log_dir) / TRUTH_LOG_NAME) if args.log_dir else None)
 
 
@@ -131,7 +145,9 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--hil {args.hil}: the plant is a TCP server (tcp://HOST:PORT)")
         stepper, desc = build_stepper(config)
         if args.log_dir:
-            record = draw_record(stepper.plant.model, config.seed, config.current_ned_m_s, config.wind_ned_m_s)
+            disturbance = stepper.disturbance.record() if stepper.disturbance is not None else None
+            record = draw_record(stepper.plant.model, config.seed, config.current_ned_m_s, config.wind_ned_m_s,
+                                 disturbance)
             (Path(args.log_dir) / DRAW_LOG_NAME).write_text(json.dumps(record, indent=1))
     except (ValueError, KeyError, OSError) as exc:
         log.error("cannot start: %s", exc.args[0] if isinstance(exc, KeyError) else exc)

@@ -11,6 +11,7 @@ the rates or the fix states.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -93,6 +94,15 @@ class SensorParams:
                    gps_period_steps=steps(gps_period_steps), dvl_period_steps=steps(dvl_period_steps),
                    acoustic_period_steps=steps(acoustic_period_steps), esc_period_steps=steps(esc_period_steps),
                    battery_period_steps=steps(battery_period_steps), truth_link=bool(truth_link))
+
+
+    def with_biases(self, biases: Any) -> SensorParams:
+        """These parameters with the plant's drawn calibration residuals (`sitl.model.SensorBiases`): the
+        magnetometer's hard iron, the DVL's velocity scale factor and the joint encoders' zero offsets."""
+        return dataclasses.replace(
+            self, mag=dataclasses.replace(self.mag, hard_iron_gauss=tuple(biases.mag_hard_iron_gauss)),
+            dvl=dataclasses.replace(self.dvl, velocity_scale=float(biases.dvl_velocity_scale)),
+            encoders=dataclasses.replace(self.encoders, joint_offset_rad=tuple(biases.joint_encoder_offset_rad)))
 
 
 def ground_truth(data: Any, origin: GeodeticOrigin, wind_ned: np.ndarray, gravity_m_s2: float,

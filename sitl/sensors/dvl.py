@@ -1,7 +1,8 @@
 """DVL (Water Linked A50 class): bottom-lock velocity of the transducer and its range to the bottom.
 
 Velocity of the transducer relative to the (fixed) ground in body FRD, v_t = v + w x r (docs/hil.md §4.3, r the
-transducer lever arm), plus white noise. Altitude: the range along body +z from the transducer to the ground,
+transducer lever arm), times a scale factor, plus white noise. Altitude: the range along body +z from the
+transducer to the ground,
 the ray p_t + t R e_z cut with the ground's local plane z = g(x_t) + s (x - x_t) below the transducer (the world's
 ground is uniform in y), t = (g(x_t) - z_t) / (d_z - s d_x), plus white noise. The DVL needs water: no bottom lock
 with the transducer less than `min_depth_m` below the surface, nor with the range outside [min, max]; a seeded
@@ -26,7 +27,8 @@ DVL_NOISE_DRAWS = 5  # 3 velocity, 1 range, 1 dropout
 @dataclass(frozen=True)
 class DvlParams:
     """Transducer lever arm (body FRD, m), water surface (NED z), noise sigmas (m/s, m), range limits (m), the
-    depth below the surface needed for bottom lock (m) and the dropout probability per ping."""
+    depth below the surface needed for bottom lock (m), the dropout probability per ping and the velocity scale
+    factor (the plant draws it, docs/parameters.md §5)."""
 
     transducer_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     water_surface_z: float = 1.0e9
@@ -36,6 +38,7 @@ class DvlParams:
     max_range_m: float = 50.0
     min_depth_m: float = 0.02
     dropout_probability: float = 0.02
+    velocity_scale: float = 1.0
 
 
 def range_to_ground_m(p_ned: np.ndarray, beam_ned: np.ndarray, ground: Any) -> float:
@@ -66,5 +69,5 @@ def read_dvl(data: Any, params: DvlParams, ground: Any, time_delta_usec: int, rn
     if dropped or not wet or not in_range:
         return DvlReading(int(time_delta_usec), np.full(3, math.nan), math.nan, 0.0)
     v_t = np.asarray(data.v[0:3], dtype=float) + cross3(data.v[3:6], lever)
-    return DvlReading(int(time_delta_usec), v_t + params.velocity_sigma_m_s * noise[:3],
+    return DvlReading(int(time_delta_usec), params.velocity_scale * v_t + params.velocity_sigma_m_s * noise[:3],
                       distance + params.altitude_sigma_m * noise[3], 1.0)

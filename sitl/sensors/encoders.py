@@ -15,7 +15,8 @@ from mav_bridge.hil import N_UNITS, DriveState, JointState
 
 @dataclass(frozen=True)
 class EncoderParams:
-    """Resolutions (rad per count) and noise sigmas (rad, rad/s, N m)."""
+    """Resolutions (rad per count), noise sigmas (rad, rad/s, N m) and the joint encoders' zero offsets (rad; the
+    plant draws them, docs/parameters.md §5)."""
 
     joint_resolution_rad: float = 2.0 * np.pi / 2**14  # 14-bit absolute encoder
     joint_noise_sigma_rad: float = 1.0e-4
@@ -23,6 +24,7 @@ class EncoderParams:
     effort_noise_sigma_n_m: float = 0.0
     bevel_resolution_rad: float = 2.0 * np.pi / 2**12  # 12-bit servo encoder
     bevel_noise_sigma_rad: float = 5.0e-4
+    joint_offset_rad: tuple[float, ...] = (0.0,) * 6
 
 
 def quantise(angle_rad: np.ndarray, resolution_rad: float) -> np.ndarray:
@@ -47,12 +49,12 @@ _NO_THRUST.flags.writeable = False
 def read_joints(data: Any, params: EncoderParams, rng: np.random.Generator,
                 noise: Sequence[float] | None = None) -> JointState:
     """Arm joint encoders of the plant snapshot (q[7:13], v[6:12], joint_effort): the three rows plus their noise
-    (JOINT_NOISE_DRAWS standard normals, row by row; drawn from `rng` unless `noise` holds them), the angles
-    quantised. Per-joint arithmetic in Python floats."""
+    (JOINT_NOISE_DRAWS standard normals, row by row; drawn from `rng` unless `noise` holds them), the angles with
+    their zero offsets, quantised. Per-joint arithmetic in Python floats."""
     if noise is None:
         noise = rng.standard_normal(JOINT_NOISE_DRAWS).tolist()
     s_q, s_v, s_e = params.joint_noise_sigma_rad, params.joint_rate_noise_sigma_rad_s, params.effort_noise_sigma_n_m
-    angle = [x + s_q * w for x, w in zip(data.q[7:13].tolist(), noise[0:6])]
+    angle = [x + b + s_q * w for x, b, w in zip(data.q[7:13].tolist(), params.joint_offset_rad, noise[0:6])]
     rate = [x + s_v * w for x, w in zip(data.v[6:12].tolist(), noise[6:12])]
     effort = [x + s_e * w for x, w in zip(np.asarray(data.joint_effort, dtype=float).tolist(), noise[12:18])]
     return JointState(np.array(_quantise(angle, params.joint_resolution_rad)), np.array(rate), np.array(effort))
