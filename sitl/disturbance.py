@@ -30,11 +30,13 @@ CURRENT_TIME_CONSTANT_S = 15.0
 @dataclass(frozen=True)
 class DisturbanceSettings:
     """What the plant's disturbance is drawn with: the gust level (`GUST_W20_M_S` key), the steady wind's maximum
-    speed (m/s; the drawn speed is U[0, max]) and the current variation (σ as a fraction of the steady speed)."""
+    speed (m/s; the drawn speed is U[0, max]) and the current variation (σ as a fraction of the steady speed). The
+    defaults are off (`avvms sitl`'s); the paper scenario flies with light gusts, 2 m/s and 0.15
+    (avvms/scenarios/specs.py)."""
 
-    wind_gusts: str = "light"
-    wind_steady_max_m_s: float = 2.0
-    current_variation: float = 0.15
+    wind_gusts: str = "none"
+    wind_steady_max_m_s: float = 0.0
+    current_variation: float = 0.0
 
     def __post_init__(self) -> None:
         if self.wind_gusts not in GUST_W20_M_S:

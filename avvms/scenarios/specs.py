@@ -10,10 +10,14 @@ from autopilot.scenarios.paper import CURRENT_NED_M_S, WORLD
 from autopilot.vehicle.domains import Domain
 from avvms.scenarios.runner import ScenarioSpec
 
+# the plant's disturbance the paper scenario flies with (docs/models.md §6): a steady wind drawn up to 2 m/s, light
+# Dryden gusts, the current varying by 15 % of its speed
+PAPER_DISTURBANCE = ("--wind-gusts", "light", "--wind-steady-max", "2.0", "--current-variation", "0.15")
+
 PAPER = ScenarioSpec(
     name="paper",
     sitl_args=("--world", WORLD.name, "--domain", Domain.DRIVE.key,
-               "--current=" + ",".join(map(str, CURRENT_NED_M_S))),
+               "--current=" + ",".join(map(str, CURRENT_NED_M_S)), *PAPER_DISTURBANCE),
     autopilot_args=("--world", WORLD.name, "--domain", Domain.DRIVE.key, "--script", "paper"),
     notes={"frame": "p_world = p_paper + (x0 + 6, y0, z_rest - 1); water phase relative to the EE start pose",
            "current_ned_m_s": CURRENT_NED_M_S},

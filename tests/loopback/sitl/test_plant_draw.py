@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 
+from avvms.scenarios.specs import PAPER_DISTURBANCE
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from sitl.model import DRAW_LOG_NAME, UNIT_SPREADS, ContactParameters
 from sitl.stepper import PlantConfig, build_stepper
@@ -23,15 +24,16 @@ CURRENT = (0.35, 0.1, 0.0)
 
 def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_path):
     log_dir = tmp_path / "plant"
-    proc = sitl("--truth-link", "--seed", str(SEED), "--current", ",".join(map(str, CURRENT)), "--log-dir",
-                str(log_dir))
+    proc = sitl("--truth-link", "--seed", str(SEED), "--current", ",".join(map(str, CURRENT)), *PAPER_DISTURBANCE,
+                "--log-dir", str(log_dir))
     client = LockstepClient(proc.port)
     drive = DRIVES.bevel_for_domain("drive")
     client.run(250, lambda f: (np.zeros(6), drive, hold_arm(f)))  # 2 s at rest on the plateau
     client.close()
     record = json.loads((log_dir / DRAW_LOG_NAME).read_text())
 
-    stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=SEED, current_ned_m_s=CURRENT))
+    stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=SEED, current_ned_m_s=CURRENT,
+                                                 wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15))
     model, plant = stepper.plant.model, stepper.plant
     factors = record["factors"]
     assert factors == {name: list(values) for name, values in model.perturbation.items()}

@@ -104,7 +104,8 @@ def test_one_seed_draws_the_same_plant_and_disturbance_and_keeps_todays_factors(
     for name, values in today.items():
         np.testing.assert_array_equal(a.perturbation[name], np.atleast_1d(values))
 
-    config = PlantConfig(home=DEFAULT_HOME, seed=5, current_ned_m_s=(0.35, 0.1, 0.0))
+    config = PlantConfig(home=DEFAULT_HOME, seed=5, current_ned_m_s=(0.35, 0.1, 0.0), wind_gusts="light",
+                         wind_steady_max_m_s=2.0, current_variation=0.15)
     runs = []
     for _ in range(2):
         stepper, _ = build_stepper(config)
