@@ -1,7 +1,8 @@
 """Wind gusts and current variation of the plant: seeded shaping filters, sampled once per control period.
 
 Wind (docs/models.md §6): the steady wind (`--wind` plus the plant's drawn steady wind, `PlantModel.wind_draw`)
-plus Dryden gusts, MIL-F-8785C / MIL-HDBK-1797 low-altitude form at the reference height GUST_HEIGHT_M:
+plus Dryden gusts, MIL-F-8785C / MIL-HDBK-1797 low-altitude form at the reference height GUST_HEIGHT_M, with the
+wind at 20 ft W20 of the handbook's light or moderate turbulence or (`mean-wind`) the steady wind's own speed:
 longitudinal u along the steady wind's horizontal direction, lateral v across it (horizontal), vertical w (NED
 down), with σ_w = 0.1 W20, σ_u = σ_v = σ_w / (0.177 + 0.000823 h)^0.4, L_w = h, L_u = L_v = h / (0.177 + 0.000823
 h)^1.2 (h in ft) and the frozen-field speed V = max(|steady wind|, GUST_MIN_SPEED_M_S). Current: the steady
@@ -22,6 +23,8 @@ import numpy as np
 FT_M = 0.3048
 KNOT_M_S = 0.514444
 GUST_W20_M_S = {"none": 0.0, "light": 15.0 * KNOT_M_S, "moderate": 30.0 * KNOT_M_S}  # MIL-HDBK-1797 W20
+MEAN_WIND_GUSTS = "mean-wind"  # the gust level whose W20 is the steady wind's speed (σ_w = 0.1 |steady wind|)
+GUST_LEVELS = ("none", MEAN_WIND_GUSTS, "light", "moderate")
 GUST_HEIGHT_M = 10.0 * FT_M  # the low-altitude model's lowest height (10 ft): the vehicle flies below it
 GUST_MIN_SPEED_M_S = 1.0  # frozen-field speed floor: a hovering vehicle in a near calm still sees the gusts change
 CURRENT_TIME_CONSTANT_S = 15.0
@@ -29,9 +32,9 @@ CURRENT_TIME_CONSTANT_S = 15.0
 
 @dataclass(frozen=True)
 class DisturbanceSettings:
-    """What the plant's disturbance is drawn with: the gust level (`GUST_W20_M_S` key), the steady wind's maximum
+    """What the plant's disturbance is drawn with: the gust level (`GUST_LEVELS`), the steady wind's maximum
     speed (m/s; the drawn speed is U[0, max]) and the current variation (σ as a fraction of the steady speed). The
-    defaults are off (`avvms sitl`'s); the paper scenario flies with light gusts, 2 m/s and 0.15
+    defaults are off (`avvms sitl`'s); the paper scenario flies with mean-wind gusts, 2 m/s and 0.15
     (avvms/scenarios/specs.py)."""
 
     wind_gusts: str = "none"
@@ -39,8 +42,8 @@ class DisturbanceSettings:
     current_variation: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.wind_gusts not in GUST_W20_M_S:
-            raise ValueError(f"unknown gust level {self.wind_gusts!r}; known: {', '.join(GUST_W20_M_S)}")
+        if self.wind_gusts not in GUST_LEVELS:
+            raise ValueError(f"unknown gust level {self.wind_gusts!r}; known: {', '.join(GUST_LEVELS)}")
         if not (self.wind_steady_max_m_s >= 0.0 and self.current_variation >= 0.0):
             raise ValueError("the steady wind's maximum and the current variation must be >= 0")
 
@@ -106,7 +109,8 @@ class Disturbance:
         horizontal = float(np.hypot(*self.steady_wind[:2]))
         self.gust_heading_rad = math.atan2(self.steady_wind[1], self.steady_wind[0]) if horizontal > 0.0 else 0.0
         self.gust_speed_m_s = max(horizontal, GUST_MIN_SPEED_M_S)
-        self.gust_sigma_m_s, self.gust_length_m = dryden_scales(GUST_W20_M_S[settings.wind_gusts])
+        self.gust_w20_m_s = horizontal if settings.wind_gusts == MEAN_WIND_GUSTS else GUST_W20_M_S[settings.wind_gusts]
+        self.gust_sigma_m_s, self.gust_length_m = dryden_scales(self.gust_w20_m_s)
         self.current_sigma_m_s = settings.current_variation * float(np.hypot(*self.steady_current[:2]))
         t_u, t_v, t_w = self.gust_length_m / self.gust_speed_m_s
         s_u, s_v, s_w = self.gust_sigma_m_s
@@ -142,7 +146,7 @@ class Disturbance:
         s = self.settings
         return {"wind_gusts": s.wind_gusts, "wind_steady_max_m_s": s.wind_steady_max_m_s,
                 "current_variation": s.current_variation, "steady_wind_ned_m_s": self.steady_wind.tolist(),
-                "gust_w20_m_s": GUST_W20_M_S[s.wind_gusts], "gust_height_m": GUST_HEIGHT_M,
+                "gust_w20_m_s": self.gust_w20_m_s, "gust_height_m": GUST_HEIGHT_M,
                 "gust_heading_rad": self.gust_heading_rad, "gust_speed_m_s": self.gust_speed_m_s,
                 "gust_sigma_uvw_m_s": self.gust_sigma_m_s.tolist(), "gust_length_uvw_m": self.gust_length_m.tolist(),
                 "current_sigma_m_s": self.current_sigma_m_s, "current_time_constant_s": CURRENT_TIME_CONSTANT_S}

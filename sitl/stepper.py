@@ -40,7 +40,7 @@ class PlantConfig:
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     perturb: bool = True  # seeded perturbation of the true parameters and disturbance (False: none of it)
-    wind_gusts: str = "none"  # Dryden gust level (sitl.disturbance.GUST_W20_M_S)
+    wind_gusts: str = "none"  # Dryden gust level (sitl.disturbance.GUST_LEVELS)
     wind_steady_max_m_s: float = 0.0  # the drawn steady wind's speed is U[0, max] (added to wind_ned_m_s)
     current_variation: float = 0.0  # σ of the current's Gauss-Markov variation / the steady current's speed
     truth_link: bool = False  # also send ground truth (HIL_STATE_QUATERNION, ODOMETRY, AVVMS_CONTACT_STATE)

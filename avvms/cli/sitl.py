@@ -19,7 +19,7 @@ from typing import Any
 
 from avvms.cli.flags import add_flags
 from avvms.launcher import SITL_READY
-from sitl.disturbance import GUST_W20_M_S
+from sitl.disturbance import GUST_LEVELS
 from sitl.stepper import PlantConfig
 
 log = logging.getLogger(__name__)
@@ -89,9 +89,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="uniform water current (m/s, world NED; default 0,0,0; =-0.2,0,0 for a leading minus)")
     parser.add_argument("--wind", type=_vector3, default=PlantConfig.wind_ned_m_s, metavar="N,E,D",
                         help="uniform wind (m/s, world NED; default 0,0,0; =-2,0,0 for a leading minus)")
-    parser.add_argument("--wind-gusts", choices=tuple(GUST_W20_M_S), default=PlantConfig.wind_gusts,
-                        help="Dryden gusts on the wind (MIL-HDBK-1797 low-altitude level; docs/models.md §6; "
-                             f"default {PlantConfig.wind_gusts})")
+    parser.add_argument("--wind-gusts", choices=GUST_LEVELS, default=PlantConfig.wind_gusts,
+                        help="Dryden gusts on the wind (MIL-HDBK-1797 low altitude, docs/models.md §6): mean-wind = "
+                             "the intensity of the steady wind's own speed (σ_w = 0.1 |wind|), light / moderate = the "
+                             f"handbook's (15 / 30 kt at 20 ft); default {PlantConfig.wind_gusts}")
     parser.add_argument("--wind-steady-max", type=_non_negative, default=PlantConfig.wind_steady_max_m_s,
                         metavar="M_S", help="the seeded steady wind's speed is U[0, M_S] in a drawn direction, added "
                                             f"to --wind (default {PlantConfig.wind_steady_max_m_s:g} m/s)")

@@ -10,9 +10,9 @@ from autopilot.scenarios.paper import CURRENT_NED_M_S, WORLD
 from autopilot.vehicle.domains import Domain
 from avvms.scenarios.runner import ScenarioSpec
 
-# the plant's disturbance the paper scenario flies with (docs/models.md §6): a steady wind drawn up to 2 m/s, light
-# Dryden gusts, the current varying by 15 % of its speed
-PAPER_DISTURBANCE = ("--wind-gusts", "light", "--wind-steady-max", "2.0", "--current-variation", "0.15")
+# the plant's disturbance the paper scenario flies with (docs/models.md §6): a steady wind drawn up to 2 m/s, Dryden
+# gusts of that wind's intensity (σ_w = 0.1 |wind|), the current varying by 15 % of its speed
+PAPER_DISTURBANCE = ("--wind-gusts", "mean-wind", "--wind-steady-max", "2.0", "--current-variation", "0.15")
 
 PAPER = ScenarioSpec(
     name="paper",

@@ -33,7 +33,8 @@ def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_pat
     record = json.loads((log_dir / DRAW_LOG_NAME).read_text())
 
     stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=SEED, current_ned_m_s=CURRENT,
-                                                 wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15))
+                                                 wind_gusts="mean-wind", wind_steady_max_m_s=2.0,
+                                                 current_variation=0.15))
     model, plant = stepper.plant.model, stepper.plant
     factors = record["factors"]
     assert factors == {name: list(values) for name, values in model.perturbation.items()}
@@ -60,7 +61,7 @@ def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_pat
 
     disturbance = record["disturbance"]
     assert disturbance == json.loads(json.dumps(stepper.disturbance.record()))
-    assert disturbance["wind_gusts"] == "light" and disturbance["wind_steady_max_m_s"] == 2.0
+    assert disturbance["wind_gusts"] == "mean-wind" and disturbance["wind_steady_max_m_s"] == 2.0
     direction, fraction = factors["wind_steady_direction_rad"][0], factors["wind_steady_speed_fraction"][0]
     np.testing.assert_allclose(disturbance["steady_wind_ned_m_s"],
                                2.0 * fraction * np.array([np.cos(direction), np.sin(direction), 0.0]), atol=1e-15)
