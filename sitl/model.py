@@ -31,7 +31,7 @@ UNIT_SPREADS = {"rotor_thrust_coefficient": 0.1, "water_thrust_coefficient": 0.1
                 "water_moment_constant_m": 0.1, "motor_time_constant_s": 0.2, "servo_rate_rad_s": 0.1}  # per unit
 CENTRE_OF_MASS_SPREAD_M = 0.005
 GROUND_SPREAD = 0.2  # tyre friction, rolling resistance, contact stiffness and damping
-MAG_HARD_IRON_SPREAD_GAUSS = 0.01  # residual after calibration, ~2 % of the 0.48 G field (docs/parameters.md §5)
+MAG_HARD_IRON_SPREAD_GAUSS = 0.005  # residual after calibration, ~1 % of the 0.48 G field (docs/parameters.md §5)
 DVL_SCALE_SPREAD = 0.01  # DVL velocity scale factor (docs/parameters.md §5)
 JOINT_ENCODER_OFFSET_SPREAD_RAD = float(np.deg2rad(0.03))  # zero offset after calibration (docs/parameters.md §5)
 DRAW_LOG_NAME = "plant_draw.json"  # `avvms sitl --log-dir DIR` writes `draw_record` to DIR/plant_draw.json

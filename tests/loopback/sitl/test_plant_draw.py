@@ -11,7 +11,6 @@ import json
 
 import numpy as np
 
-from avvms.scenarios.specs import PAPER_DISTURBANCE
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from sitl.model import DRAW_LOG_NAME, UNIT_SPREADS, ContactParameters
 from sitl.stepper import PlantConfig, build_stepper
@@ -20,11 +19,12 @@ from tests.support.processes import LockstepClient
 
 SEED = 4
 CURRENT = (0.35, 0.1, 0.0)
+DISTURBANCE = ("--wind-gusts", "light", "--wind-steady-max", "2", "--current-variation", "0.15")
 
 
 def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_path):
     log_dir = tmp_path / "plant"
-    proc = sitl("--truth-link", "--seed", str(SEED), "--current", ",".join(map(str, CURRENT)), *PAPER_DISTURBANCE,
+    proc = sitl("--truth-link", "--seed", str(SEED), "--current", ",".join(map(str, CURRENT)), *DISTURBANCE,
                 "--log-dir", str(log_dir))
     client = LockstepClient(proc.port)
     drive = DRIVES.bevel_for_domain("drive")
@@ -33,8 +33,7 @@ def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_pat
     record = json.loads((log_dir / DRAW_LOG_NAME).read_text())
 
     stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=SEED, current_ned_m_s=CURRENT,
-                                                 wind_gusts="mean-wind", wind_steady_max_m_s=2.0,
-                                                 current_variation=0.15))
+                                                 wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15))
     model, plant = stepper.plant.model, stepper.plant
     factors = record["factors"]
     assert factors == {name: list(values) for name, values in model.perturbation.items()}
@@ -61,7 +60,7 @@ def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_pat
 
     disturbance = record["disturbance"]
     assert disturbance == json.loads(json.dumps(stepper.disturbance.record()))
-    assert disturbance["wind_gusts"] == "mean-wind" and disturbance["wind_steady_max_m_s"] == 2.0
+    assert disturbance["wind_gusts"] == "light" and disturbance["wind_steady_max_m_s"] == 2.0
     direction, fraction = factors["wind_steady_direction_rad"][0], factors["wind_steady_speed_fraction"][0]
     np.testing.assert_allclose(disturbance["steady_wind_ned_m_s"],
                                2.0 * fraction * np.array([np.cos(direction), np.sin(direction), 0.0]), atol=1e-15)

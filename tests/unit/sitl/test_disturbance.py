@@ -127,3 +127,11 @@ def test_no_perturb_draws_nothing():
     np.testing.assert_array_equal(model.units.rotor_thrust_coefficient, desc.drives.rotor_thrust_coefficient)
     np.testing.assert_array_equal(model.pin_model.inertias[1].lever, np.zeros(3))
     np.testing.assert_array_equal(stepper.plant.world.current_velocity_ned, [0.35, 0.1, 0.0])
+
+
+def test_mean_wind_gusts_take_the_steady_winds_intensity():
+    """`mean-wind`: W20 = |steady wind| (2.5 m/s here), so σ_w = 0.25 m/s and σ_u = σ_v = σ_w / 0.185^0.4."""
+    dist = Disturbance(DisturbanceSettings("mean-wind", 0.0, 0.0), np.array([1.5, 2.0, 0.0]), np.zeros(3), DT_S,
+                       np.random.default_rng(1))
+    np.testing.assert_allclose(dist.gust_sigma_m_s, [0.25 / 0.18523**0.4, 0.25 / 0.18523**0.4, 0.25], rtol=1e-4)
+    assert dist.gust_speed_m_s == 2.5 and np.isclose(dist.gust_heading_rad, np.arctan2(2.0, 1.5))
