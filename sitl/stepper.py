@@ -63,8 +63,9 @@ class PlantStepper:
         self.battery_data = battery.initial(battery_start) if battery is not None else None
         self.truth_log = truth_log  # sitl.truth_log.TruthLog | None: a row per step taken and the initial state
         self.disturbance = disturbance  # sitl.disturbance.Disturbance | None: the world's wind and current per step
+        self._world = plant.world if disturbance is not None else None  # the world it sets (the plant's, at start)
         if disturbance is not None:
-            disturbance.apply(plant.world)
+            disturbance.apply(self._world)
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
         self._battery_due = False  # the last step's battery integration is still to run (`finish_step`)
@@ -96,7 +97,7 @@ class PlantStepper:
             return False
         self.step_index += 1
         if self.disturbance is not None:
-            self.disturbance.advance(self.plant.world)
+            self.disturbance.advance(self._world)
         self._battery_due = self.battery is not None
         if self._battery_due and self.suite.uses_battery(self.step_index):
             self._step_battery()  # this frame reports the battery: integrate it first
