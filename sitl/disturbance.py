@@ -120,21 +120,24 @@ class Disturbance:
         a, b, c = (block_diag(*(blk[k] for blk in blocks)) for k in range(3))
         self.filter = ShapingFilter(a, b, c, control_period_s, rng)
         ch, sh = math.cos(self.gust_heading_rad), math.sin(self.gust_heading_rad)
-        self._gust_to_ned = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])  # [u, v, w] -> NED
+        gust_to_ned = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])  # [u, v, w] -> NED
+        # filter state -> [wind; current] offsets from the steady fields (NED), one product per period
+        self._to_fields = np.vstack([gust_to_ned @ c[:3], c[3:5], np.zeros((1, c.shape[1]))])
+        self._steady = np.r_[self.steady_wind, self.steady_current]
 
-    def wind_ned(self) -> np.ndarray:
-        """Steady wind plus the gusts of this period (m/s, NED)."""
-        return self.steady_wind + self._gust_to_ned @ self.filter.output()[:3]
+    @property
+    def varies(self) -> bool:
+        """Whether the fields change from period to period (gusts or current variation on)."""
+        return bool(self._to_fields.any())
 
-    def current_ned(self) -> np.ndarray:
-        """Steady current plus the variation of this period (m/s, NED; horizontal variation only)."""
-        y = self.filter.output()
-        return self.steady_current + np.array([y[3], y[4], 0.0])
+    def fields_ned(self) -> np.ndarray:
+        """(6,) this period's [wind; current] (m/s, NED): steady plus gusts, steady plus the horizontal variation."""
+        return self._steady + self._to_fields @ self.filter.state
 
     def apply(self, world) -> None:
-        """Set this period's wind and current on `world` (`sitl.world.World`)."""
-        world.set_wind(self.wind_ned())
-        world.set_current(self.current_ned())
+        """Set this period's wind and current on `world` (`sitl.world.World`; finite by construction)."""
+        fields = self.fields_ned()
+        world.wind_velocity_ned, world.current_velocity_ned = fields[:3], fields[3:]
 
     def advance(self, world) -> None:
         """The next period's sample, applied to `world`."""

@@ -65,7 +65,8 @@ class PlantStepper:
         self.disturbance = disturbance  # sitl.disturbance.Disturbance | None: the world's wind and current per step
         self._world = plant.world if disturbance is not None else None  # the world it sets (the plant's, at start)
         if disturbance is not None:
-            disturbance.apply(self._world)
+            disturbance.apply(self._world)  # the steady fields; then a new sample per step if they vary
+        self._varying = disturbance if disturbance is not None and disturbance.varies else None
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
         self._battery_due = False  # the last step's battery integration is still to run (`finish_step`)
@@ -96,8 +97,8 @@ class PlantStepper:
                          f"failed ({exc!r})", data, before)
             return False
         self.step_index += 1
-        if self.disturbance is not None:
-            self.disturbance.advance(self._world)
+        if self._varying is not None:
+            self._varying.advance(self._world)
         self._battery_due = self.battery is not None
         if self._battery_due and self.suite.uses_battery(self.step_index):
             self._step_battery()  # this frame reports the battery: integrate it first
