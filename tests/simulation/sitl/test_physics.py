@@ -118,11 +118,12 @@ def test_hover_thrust_equal_to_weight_keeps_vertical_acceleration_zero(desc):
     static = pin.computeGeneralizedGravity(model.pin_model, model.pin_model.createData(), q)
     axes = unit_axes_frd(drives, np.zeros(6))
     spin = np.array([u.spin for u in drives.units])
-    moments = np.cross(drives.unit_positions_m(), axes) + (spin * drives.rotor_moment_constant_m)[:, None] * axes
+    units = model.units  # the true per-unit constants
+    moments = np.cross(drives.unit_positions_m(), axes) + (spin * units.rotor_moment_constant_m)[:, None] * axes
     effectiveness = np.vstack([axes.T, moments.T])  # wrench per newton of thrust
     thrust = np.linalg.lstsq(effectiveness[2:], static[2:6], rcond=None)[0]
     assert np.all(thrust > 0) and thrust.sum() == pytest.approx(true.total_mass_kg * G, rel=1e-9)
-    speed = np.sqrt(thrust / drives.rotor_thrust_coefficient)
+    speed = np.sqrt(thrust / units.rotor_thrust_coefficient)
     plant.data.motor_speed[:] = speed
     cmd = ActuatorCommand(speed / drives.rotor_max_speed_rad_s, np.zeros(6), static[6:])
     run(plant, cmd, 1.0)
