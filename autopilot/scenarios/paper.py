@@ -29,6 +29,7 @@ from autopilot.commander import Commander
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.guidance.tasks import (
     EndEffectorTask,
+    HoldTask,
     JointTrajectoryTask,
     VehicleTrajectoryTask,
     end_effector_path,
@@ -40,6 +41,7 @@ from autopilot.ik.wpi import build_ik_model
 from autopilot.modes.transition import TransitionState
 from autopilot.trajectory.orientation import PoseSample, PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
+from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.worlds import world_geometry
@@ -74,6 +76,15 @@ class PaperPlan:
     q_work: tuple = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)  # wrist under the hull, 0.43 rad from every limit
     posture_gain: float = 0.5  # IK null-space pull towards q_work (1/s)
     swim_submerged_fraction: float = 0.6
+    # water entry (docs/paper.md §2.1): hover with the drive units clear of the water, level, then motors off
+    entry_depth_m: float = 0.25  # CG depth held while the bevels turn and the vehicle levels: every unit hub
+    # more than one wheel radius under water at up to 30 deg of tilt (a wet unit is a thruster, docs/drives.md §2)
+    entry_hover_height_m: float = 0.13  # CG above the surface: unit hubs > one wheel radius above it (dry)
+    entry_settle_s: float = 1.0  # least hover time before the touchdown
+    entry_speed_m_s: float = 0.05  # sink rate of the touchdown, from the hover until the hull touches the water
+    entry_timeout_s: float = 6.0  # longest wait for the hover (or, in the water, the re-levelling) to settle
+    level_tolerance_rad: float = 0.035  # roll and pitch within 2 deg ...
+    level_rate_rad_s: float = 0.1  # ... and body rates below this to count as level and still
 
 
 class RecentSamplesTrajectory(PoseTrajectory):
@@ -157,15 +168,32 @@ class PaperScript:
             self._enter("transfer", t)
         elif self.phase == "transfer" and cmd.task.done(t):
             x, y = plan.water_xy
-            down = [[x, y, p[2]], [x, y, plan.water_surface_z + 0.25]]
+            down = [[x, y, p[2]], [x, y, plan.water_surface_z - plan.entry_hover_height_m]]
             cmd.start_task(self._vehicle_path(t, down, plan.descend_s, "descend"))
             self._enter("descend", t)
-        elif self.phase == "descend" and est.submerged_fraction >= plan.swim_submerged_fraction:
-            if cmd.request_domain(Domain.SWIM).allowed:
+        elif self.phase == "descend" and cmd.task.done(t):
+            self._enter("hover", t)
+        elif self.phase == "hover" and elapsed >= plan.entry_settle_s and (self._still(est)
+                                                                           or elapsed >= plan.entry_timeout_s):
+            touch = [p[0], p[1], plan.water_surface_z]  # CG at the surface: the hull is half in
+            duration = (touch[2] - p[2]) / plan.entry_speed_m_s
+            cmd.start_task(self._vehicle_path(t, [list(p), touch, touch], duration, "touchdown"))
+            self._enter("touchdown", t)
+        elif self.phase == "touchdown" and (est.submerged_fraction > 0.0 or cmd.task.done(t)):
+            cmd.disarm()  # motors off as the hull touches: it settles in level, the rotors never run in the water
+            self._enter("drop", t)
+        elif self.phase == "drop" and est.submerged_fraction >= plan.swim_submerged_fraction:
+            if cmd.request_domain(Domain.SWIM).allowed:  # a controlled transition: re-armed, the SWIM law holds
+                cmd.arm()  # the vehicle under water, level, on the units whose bevels have arrived
+                q = cmd.task.reference(t).q.copy()
+                q[2] = max(p[2], plan.water_surface_z + plan.entry_depth_m)
+                cmd.start_task(HoldTask(q))
                 self._enter("to_swim", t)
         elif self.phase == "to_swim" and cmd.transition is None:
             if cmd.domain != Domain.SWIM:
                 return self._fail("FLY -> SWIM transition failed")
+            self._enter("level", t)  # the hold at entry depth goes on until the vehicle is level and still
+        elif self.phase == "level" and (self._still(est) or elapsed >= plan.entry_timeout_s):
             x, y = plan.water_xy
             dive = [[p[0], p[1], p[2]], [x, y, plan.water_surface_z + plan.work_depth_m]]
             cmd.start_task(self._vehicle_path(t, dive, plan.submerge_s, "submerge"))
@@ -183,6 +211,13 @@ class PaperScript:
             self.finished = True
         if cmd.last_transition_state == TransitionState.FAILED and self.phase.startswith("to_"):
             self._fail("domain transition failed")
+
+    def _still(self, est: VehicleEstimate) -> bool:
+        """Roll and pitch within `level_tolerance_rad` and body rates below `level_rate_rad_s`."""
+        roll, pitch, _ = euler_of(est.state.q[3:7])
+        plan = self.plan
+        return (max(abs(roll), abs(pitch)) < plan.level_tolerance_rad
+                and float(np.max(np.abs(est.state.v[3:6]))) < plan.level_rate_rad_s)
 
     def _start_water(self, t: float, q0: np.ndarray, cmd: Commander) -> None:
         plan = self.plan
