@@ -3,7 +3,7 @@
 A small state machine in vehicle time. The motors stop for `settle_s`, then the bevels are commanded to the
 target domain's angles; it completes when every measured bevel angle is within `tolerance_rad` of its
 target, or fails after `timeout_s`. On the ground (to DRIVE or FLY) the units give no thrust throughout.
-Into SWIM the transition is *controlled* (docs/paper.md §2.1): a unit whose bevel has arrived is a
+Into SWIM the transition is *controlled* (docs/paper.md §3.1): a unit whose bevel has arrived is a
 thruster in the water, so the SWIM law flies with the arrived units while the others still turn
 (`turning`); the floating vehicle is never left passive for the whole turn.
 The guards (may the transition start?) live in `modes/domain.py`.
@@ -45,7 +45,8 @@ class DomainTransition:
         self.source, self.target = source, target
         self.settings = settings or TransitionSettings()
         self.t_start_s = t_start_s
-        self.t_settled_s = (t_start_s if motors_off_s is None else min(motors_off_s, t_start_s)) + self.settings.settle_s
+        off_s = t_start_s if motors_off_s is None else min(motors_off_s, t_start_s)
+        self.t_settled_s = off_s + self.settings.settle_s  # motors settled, the bevels may turn
         self.start_bevel_rad = np.asarray(start_bevel_rad, dtype=float)
         self.target_bevel_rad = np.asarray(target_bevel_rad, dtype=float)
         self.state = TransitionState.IN_PROGRESS

@@ -8,8 +8,9 @@ the ground, so paper z = 1 maps to the measured resting height of the vehicle on
   land  (12 s, scored): vehicle [-6, 0, 1] -> [-2, 0, 1] on the plateau, heading 0 (DRIVE, wheels);
   DRIVE -> FLY on the ground (bevels to rotors), then
   air   (30 s, scored): vehicle [-2, 0, 1] -> [0, 0, 0], i.e. 2 m on and 1 m up (FLY, arm locked);
-  transfer (not scored): fly out over the basin, descend onto the water, FLY -> SWIM, submerge to
-        `work_depth_m`, unfold the arm to `q_work` (the paper does not time these steps);
+  transfer (not scored): fly out over the basin, hover just above the water, touch down with the motors
+        off, a controlled FLY -> SWIM, level at entry depth (docs/paper.md §3.1), submerge to `work_depth_m`,
+        unfold the arm to `q_work` (the paper does not time these steps);
   water (30 s, scored): end effector from its start pose e0 to e0 + [2.5, -0.5, -0.2] m with constant
         orientation, vehicle hovering in 0-5 s and 13-20 s (only the arm moves) [paper]. The paper gives
         only the end points; the intermediate waypoints below [assume] keep the hover-window motion
@@ -76,7 +77,7 @@ class PaperPlan:
     q_work: tuple = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)  # wrist under the hull, 0.43 rad from every limit
     posture_gain: float = 0.5  # IK null-space pull towards q_work (1/s)
     swim_submerged_fraction: float = 0.6
-    # water entry (docs/paper.md §2.1): hover with the drive units clear of the water, level, then motors off
+    # water entry (docs/paper.md §3.1): hover with the drive units clear of the water, level, then motors off
     entry_depth_m: float = 0.25  # CG depth held while the bevels turn and the vehicle levels: every unit hub
     # more than one wheel radius under water at up to 30 deg of tilt (a wet unit is a thruster, docs/drives.md §2)
     entry_hover_height_m: float = 0.13  # CG above the surface: unit hubs > one wheel radius above it (dry)

@@ -37,3 +37,30 @@ def test_wrap_angle_range():
     a = wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi, 0.1]))
     assert np.all(a >= -np.pi) and np.all(a < np.pi)
     np.testing.assert_allclose(np.cos(a), np.cos([np.pi, -np.pi, 3 * np.pi, 0.1]), atol=1e-12)
+
+
+def test_turning_masks_every_unit_while_the_motors_settle_then_the_units_not_yet_arrived():
+    start, target = np.zeros(6), np.r_[np.full(4, 0.3), np.full(2, 2.8)]
+    tr = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 5.0, TransitionSettings(settle_s=0.3))
+    assert tr.turning(5.2, start).all()  # settling: the arrived-looking start angles do not count
+    half_way = np.r_[target[:4], np.full(2, 1.4)]
+    np.testing.assert_array_equal(tr.turning(5.4, half_way), [False] * 4 + [True] * 2)
+    assert not tr.turning(5.4, target).any()
+
+
+def test_the_settle_counts_from_when_the_motors_were_switched_off():
+    start, target = np.zeros(6), np.ones(6)
+    early = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 10.0, TransitionSettings(settle_s=0.3),
+                             motors_off_s=9.8)
+    np.testing.assert_array_equal(early.bevel_command(10.12), target)  # off for 0.32 s by then: the bevels turn
+    now = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 10.0, TransitionSettings(settle_s=0.3))
+    np.testing.assert_array_equal(now.bevel_command(10.12), start)
+    assert early.update(10.15, target) == TransitionState.DONE
+    assert now.update(10.15, target) == TransitionState.IN_PROGRESS
+
+
+def test_only_the_transition_into_swim_is_controlled():
+    b = np.zeros(6)
+    assert DomainTransition(Domain.FLY, Domain.SWIM, b, b, 0.0).controlled
+    for source, target in ((Domain.DRIVE, Domain.FLY), (Domain.FLY, Domain.DRIVE), (Domain.SWIM, Domain.FLY)):
+        assert not DomainTransition(source, target, b, b, 0.0).controlled
