@@ -1,9 +1,9 @@
 """Commander: arming, domain and task state of the vehicle (PX4's commander + navigator roles, no maths).
 
 It decides *what* the control stack does each step: nothing (disarmed), turn the bevels (a domain
-transition, motors off; into SWIM the arrived units keep the vehicle under the SWIM law, holding where the
-transition started), or track the active task's reference in the current domain. Times are vehicle
-time (s) from the plant's sensor stamps, so every timeout holds at any speed factor.
+transition, motors off; into SWIM the vehicle is first held level under the SWIM law on the start bevels,
+modes/transition.py), or track the active task's reference in the current domain. Times are vehicle time
+(s) from the plant's sensor stamps, so every timeout holds at any speed factor.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from autopilot.estimation.base import VehicleEstimate
 from autopilot.guidance.tasks import HoldTask, Task, level_quaternion
 from autopilot.modes.domain import DomainSituation, GuardResult, check_transition
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState
+from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState, level_and_still
 from autopilot.stack import ControlStack, StackOutput
 from autopilot.vehicle.angles import yaw_of
 from autopilot.vehicle.description import VehicleDescription
@@ -59,14 +59,13 @@ class Commander:
         self.q_stow = np.array(desc.arm.stow_rad)
         self._bevel_targets: dict[Domain, np.ndarray] = {}  # bevel angles (rad, read-only) per domain, built on use
         self._estimate: VehicleEstimate | None = None
-        self._motors_off_s: float | None = None  # vehicle time of the last disarm (motors off since), None armed
 
     # --- actions -------------------------------------------------------------------------------------
     def arm(self) -> GuardResult:
         if self._estimate is None:
             return GuardResult(False, "no state estimate yet", temporary=True)
         if not self.armed:
-            self.armed, self._motors_off_s = True, None
+            self.armed = True
             self.stack.reset()
             if self.task is None:
                 self.hold_here()
@@ -74,8 +73,6 @@ class Commander:
         return GuardResult(True)
 
     def disarm(self) -> GuardResult:
-        if self.armed or self._motors_off_s is None:
-            self._motors_off_s = self._estimate.t if self._estimate is not None else None
         self.armed = False
         log.info("disarmed")
         return GuardResult(True)
@@ -112,8 +109,8 @@ class Commander:
         drives = self.desc.drives
         self.transition = DomainTransition(self.domain, target, drives.bevel_for_domain(self.domain),
                                            drives.bevel_for_domain(target), est.t,
-                                           self.transition_settings, motors_off_s=self._motors_off_s)
-        if self.transition.controlled:  # hold here, level, under the target's law from a fresh state
+                                           self.transition_settings)
+        if self.transition.held:  # hold here, level, under the target's law from a fresh state
             self.stack.reset()
             self.hold_here()
         log.info("domain transition %s -> %s started", self.domain.name, target.name)
@@ -135,17 +132,20 @@ class Commander:
         t = est.t
         bevel_target = self.bevel_target(self.domain)
         if self.transition is not None:
+            if self.transition.held and (level_and_still(est, self.transition.settings)
+                                         or t - self.transition.t_start_s >= self.transition.settings.hold_timeout_s):
+                self.transition.release(t)
             state = self.transition.update(t, est.bevel_rad)
             if state != TransitionState.IN_PROGRESS:
                 self.last_transition_state = state
-                controlled = self.transition.controlled
+                held_first = self.transition.holds_first
                 if state == TransitionState.DONE:
                     self.domain = self.transition.target
                     log.info("domain transition done: now %s", self.domain.name)
                 else:
                     log.warning("domain transition to %s failed (bevels did not arrive)", self.transition.target.name)
                 self.transition = None
-                if not (controlled and state == TransitionState.DONE):  # a controlled one flies on, no reset
+                if not (held_first and state == TransitionState.DONE):  # after a hold: the hold's task and law go on
                     self.stack.reset()
                     self.hold_here()
                 bevel_target = self.bevel_target(self.domain)
@@ -163,19 +163,11 @@ class Commander:
         return self.stack.step(self.domain, est, reference, bevel_target), reference
 
     def _transition_step(self, est: VehicleEstimate, reference: Reference) -> StackOutput:
-        """One step of a running transition: motors off, or (controlled) the target's law on the arrived units,
-        the turning ones masked as the stack masks failed units."""
+        """One step of a running transition: held, the target's law on the start bevels; else motors off."""
         tr = self.transition
-        bevel = tr.bevel_command(est.t)
-        turning = tr.turning(est.t, est.bevel_rad) if tr.controlled else None
-        if turning is None or np.all(turning):
-            return self.stack.idle(self.domain, est, reference, bevel)
-        failed = self.stack.failed
-        self.stack.failed = failed | turning
-        try:
-            return self.stack.step(tr.target, est, reference, bevel)
-        finally:
-            self.stack.failed = failed
+        if tr.held:
+            return self.stack.step(tr.target, est, reference, tr.bevel_command(est.t))
+        return self.stack.idle(self.domain, est, reference, tr.bevel_command(est.t))
 
     def status(self) -> CommanderStatus:
         return CommanderStatus(self.armed, self.domain, self.task.name if self.task else "none", self.transition,

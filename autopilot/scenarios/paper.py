@@ -9,7 +9,7 @@ the ground, so paper z = 1 maps to the measured resting height of the vehicle on
   DRIVE -> FLY on the ground (bevels to rotors), then
   air   (30 s, scored): vehicle [-2, 0, 1] -> [0, 0, 0], i.e. 2 m on and 1 m up (FLY, arm locked);
   transfer (not scored): fly out over the basin, hover just above the water, touch down with the motors
-        off, a controlled FLY -> SWIM, level at entry depth (docs/paper.md §3.1), submerge to `work_depth_m`,
+        off, FLY -> SWIM held level at entry depth first (docs/paper.md §3.1), submerge to `work_depth_m`,
         unfold the arm to `q_work` (the paper does not time these steps);
   water (30 s, scored): end effector from its start pose e0 to e0 + [2.5, -0.5, -0.2] m with constant
         orientation, vehicle hovering in 0-5 s and 13-20 s (only the arm moves) [paper]. The paper gives
@@ -39,10 +39,9 @@ from autopilot.guidance.tasks import (
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
-from autopilot.modes.transition import TransitionState
+from autopilot.modes.transition import TransitionState, level_and_still
 from autopilot.trajectory.orientation import PoseSample, PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
-from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.worlds import world_geometry
@@ -84,8 +83,6 @@ class PaperPlan:
     entry_settle_s: float = 1.0  # least hover time before the touchdown
     entry_speed_m_s: float = 0.05  # sink rate of the touchdown, from the hover until the hull touches the water
     entry_timeout_s: float = 6.0  # longest wait for the hover (or, in the water, the re-levelling) to settle
-    level_tolerance_rad: float = 0.035  # roll and pitch within 2 deg ...
-    level_rate_rad_s: float = 0.1  # ... and body rates below this to count as level and still
 
 
 class RecentSamplesTrajectory(PoseTrajectory):
@@ -174,7 +171,7 @@ class PaperScript:
             self._enter("descend", t)
         elif self.phase == "descend" and cmd.task.done(t):
             self._enter("hover", t)
-        elif self.phase == "hover" and elapsed >= plan.entry_settle_s and (self._still(est)
+        elif self.phase == "hover" and elapsed >= plan.entry_settle_s and (self._steady(est, cmd)
                                                                            or elapsed >= plan.entry_timeout_s):
             touch = [p[0], p[1], plan.water_surface_z]  # CG at the surface: the hull is half in
             duration = (touch[2] - p[2]) / plan.entry_speed_m_s
@@ -184,8 +181,8 @@ class PaperScript:
             cmd.disarm()  # motors off as the hull touches: it settles in level, the rotors never run in the water
             self._enter("drop", t)
         elif self.phase == "drop" and est.submerged_fraction >= plan.swim_submerged_fraction:
-            if cmd.request_domain(Domain.SWIM).allowed:  # a controlled transition: re-armed, the SWIM law holds
-                cmd.arm()  # the vehicle under water, level, on the units whose bevels have arrived
+            if cmd.request_domain(Domain.SWIM).allowed:  # re-armed: the SWIM law holds the vehicle at entry depth
+                cmd.arm()  # on the FLY bevels until level and still, then the bevels turn
                 q = cmd.task.reference(t).q.copy()
                 q[2] = max(p[2], plan.water_surface_z + plan.entry_depth_m)
                 cmd.start_task(HoldTask(q))
@@ -194,7 +191,7 @@ class PaperScript:
             if cmd.domain != Domain.SWIM:
                 return self._fail("FLY -> SWIM transition failed")
             self._enter("level", t)  # the hold at entry depth goes on until the vehicle is level and still
-        elif self.phase == "level" and (self._still(est) or elapsed >= plan.entry_timeout_s):
+        elif self.phase == "level" and (self._steady(est, cmd) or elapsed >= plan.entry_timeout_s):
             x, y = plan.water_xy
             dive = [[p[0], p[1], p[2]], [x, y, plan.water_surface_z + plan.work_depth_m]]
             cmd.start_task(self._vehicle_path(t, dive, plan.submerge_s, "submerge"))
@@ -213,12 +210,10 @@ class PaperScript:
         if cmd.last_transition_state == TransitionState.FAILED and self.phase.startswith("to_"):
             self._fail("domain transition failed")
 
-    def _still(self, est: VehicleEstimate) -> bool:
-        """Roll and pitch within `level_tolerance_rad` and body rates below `level_rate_rad_s`."""
-        roll, pitch, _ = euler_of(est.state.q[3:7])
-        plan = self.plan
-        return (max(abs(roll), abs(pitch)) < plan.level_tolerance_rad
-                and float(np.max(np.abs(est.state.v[3:6]))) < plan.level_rate_rad_s)
+    @staticmethod
+    def _steady(est: VehicleEstimate, cmd: Commander) -> bool:
+        """Level and still by the transition settings' bounds (`level_and_still`)."""
+        return level_and_still(est, cmd.transition_settings)
 
     def _start_water(self, t: float, q0: np.ndarray, cmd: Commander) -> None:
         plan = self.plan
