@@ -96,3 +96,32 @@ def test_the_drawn_factors_reach_the_plant_and_the_report(report):
     settings = report["plant_draw"]
     assert settings["seed"] == 1 and settings["perturbed"] and settings["spreads"]["rigid"] == 0.2
     assert settings["current_ned_m_s"] == [0.35, 0.1, 0.0] and settings["wind_ned_m_s"] == [0.0, 0.0, 0.0]
+
+
+def test_the_vehicle_enters_the_water_level_and_stays_upright_until_the_dive_ends(report):
+    """Water entry (docs/paper.md §3.1), SMC, against the plant's truth: the hull touches the water level, the held
+    FLY -> SWIM keeps it level through the splash, and the bevel turn leaves it recoverable. Seed 1, max |roll|,
+    |pitch| measured: 1.3 deg from descend to the hold's first 0.5 s, 28.9 deg from to_swim to the end of submerge
+    (the passive bevel turn; before this entry 35.8 deg, and 60-80 deg with a capsize on 6 of 30 seeds)."""
+    import csv
+
+    import numpy as np
+
+    from autopilot.vehicle.angles import euler_of
+
+    out = Path(report["_out"]) / "smc"
+    with (out / "timeseries.csv").open() as f:
+        rows = [(float(r["t"]), r["phase"]) for r in csv.DictReader(f)]
+    start = {}
+    for t, phase in rows:
+        start.setdefault(phase, t)
+    assert {"hover", "touchdown", "drop", "to_swim", "level", "submerge", "deploy"} <= set(start)
+    truth = np.loadtxt(out / "truth.csv", delimiter=",", skiprows=1, usecols=(0, 4, 5, 6, 7))
+    tilt = np.rad2deg(np.max(np.abs(euler_of(truth[:, 1:5])[:, :2]), axis=1))
+
+    def max_tilt(t0: float, t1: float) -> float:
+        return float(np.max(tilt[(truth[:, 0] >= t0) & (truth[:, 0] < t1)]))
+
+    assert max_tilt(start["descend"], start["to_swim"] + 0.5) <= 3.0
+    assert max_tilt(start["to_swim"], start["deploy"]) <= 35.0
+    assert max_tilt(start["deploy"] - 1.0, start["deploy"]) <= 1.0  # level when the dive ends

@@ -39,28 +39,29 @@ def test_wrap_angle_range():
     np.testing.assert_allclose(np.cos(a), np.cos([np.pi, -np.pi, 3 * np.pi, 0.1]), atol=1e-12)
 
 
-def test_turning_masks_every_unit_while_the_motors_settle_then_the_units_not_yet_arrived():
-    start, target = np.zeros(6), np.r_[np.full(4, 0.3), np.full(2, 2.8)]
-    tr = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 5.0, TransitionSettings(settle_s=0.3))
-    assert tr.turning(5.2, start).all()  # settling: the arrived-looking start angles do not count
-    half_way = np.r_[target[:4], np.full(2, 1.4)]
-    np.testing.assert_array_equal(tr.turning(5.4, half_way), [False] * 4 + [True] * 2)
-    assert not tr.turning(5.4, target).any()
 
-
-def test_the_settle_counts_from_when_the_motors_were_switched_off():
+def test_into_swim_the_bevels_stay_until_the_release_then_turn_after_the_settle():
     start, target = np.zeros(6), np.ones(6)
-    early = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 10.0, TransitionSettings(settle_s=0.3),
-                             motors_off_s=9.8)
-    np.testing.assert_array_equal(early.bevel_command(10.12), target)  # off for 0.32 s by then: the bevels turn
-    now = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 10.0, TransitionSettings(settle_s=0.3))
-    np.testing.assert_array_equal(now.bevel_command(10.12), start)
-    assert early.update(10.15, target) == TransitionState.DONE
-    assert now.update(10.15, target) == TransitionState.IN_PROGRESS
+    tr = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 5.0, TransitionSettings(settle_s=0.3))
+    assert tr.holds_first and tr.held
+    np.testing.assert_array_equal(tr.bevel_command(8.0), start)
+    assert tr.update(8.0, target) == TransitionState.IN_PROGRESS  # held: not done even with the bevels there
+    tr.release(8.0)
+    assert not tr.held
+    np.testing.assert_array_equal(tr.bevel_command(8.2), start)  # the motors settle first
+    np.testing.assert_array_equal(tr.bevel_command(8.35), target)
+    assert tr.update(8.2, target) == TransitionState.IN_PROGRESS
+    assert tr.update(8.35, target) == TransitionState.DONE
 
 
-def test_only_the_transition_into_swim_is_controlled():
+def test_a_held_transition_times_out_from_its_start():
+    tr = DomainTransition(Domain.FLY, Domain.SWIM, np.zeros(6), np.ones(6), 0.0, TransitionSettings(timeout_s=2.0))
+    assert tr.update(1.9, np.zeros(6)) == TransitionState.IN_PROGRESS
+    assert tr.update(2.1, np.zeros(6)) == TransitionState.FAILED
+
+
+def test_only_the_transition_into_swim_is_held():
     b = np.zeros(6)
-    assert DomainTransition(Domain.FLY, Domain.SWIM, b, b, 0.0).controlled
     for source, target in ((Domain.DRIVE, Domain.FLY), (Domain.FLY, Domain.DRIVE), (Domain.SWIM, Domain.FLY)):
-        assert not DomainTransition(source, target, b, b, 0.0).controlled
+        tr = DomainTransition(source, target, b, b, 0.0)
+        assert not tr.holds_first and not tr.held
