@@ -3,10 +3,10 @@
 A small state machine in vehicle time. The motors stop for `settle_s`, then the bevels are commanded to the
 target domain's angles; it completes when every measured bevel angle is within `tolerance_rad` of its
 target, or fails after `timeout_s`. While the bevels turn the units give no thrust (the vehicle rests on
-the ground or floats). Into SWIM the transition starts *held* (docs/paper.md §3.1): a unit in the water at
-its commanded angle is a thruster whatever that angle, so the SWIM law flies on all six units at the start
-(FLY) bevels until the vehicle is level and still (`level_and_still`) or `hold_timeout_s` has passed
-(`release`, the commander's call); then the motors stop and the bevels turn as above.
+the ground or floats). FLY -> SWIM starts *held* (docs/paper.md §3.1): a unit in the water at its commanded
+angle is a thruster whatever that angle, so the SWIM law flies on all six units at the FLY bevels until the
+vehicle is level and still (`level_and_still`) or `hold_timeout_s` has passed (`release`, the commander's
+call); then the motors stop and the bevels turn as above.
 The guards (may the transition start?) live in `modes/domain.py`.
 """
 
@@ -63,7 +63,8 @@ class DomainTransition:
         self.target_bevel_rad = np.asarray(target_bevel_rad, dtype=float)
         self.state = TransitionState.IN_PROGRESS
         self.progress = 0.0
-        self.holds_first = target == Domain.SWIM  # the SWIM law holds the vehicle on the start bevels (docstring)
+        # the SWIM law holds the vehicle on the FLY bevels (full rank, docs/drives.md §1) first (module docstring)
+        self.holds_first = source == Domain.FLY and target == Domain.SWIM
         self.held = self.holds_first
         self.t_release_s = None if self.held else t_start_s  # when the motors stop to turn the bevels
 

@@ -60,8 +60,10 @@ def test_a_held_transition_times_out_from_its_start():
     assert tr.update(2.1, np.zeros(6)) == TransitionState.FAILED
 
 
-def test_only_the_transition_into_swim_is_held():
+def test_only_fly_to_swim_is_held():
     b = np.zeros(6)
-    for source, target in ((Domain.DRIVE, Domain.FLY), (Domain.FLY, Domain.DRIVE), (Domain.SWIM, Domain.FLY)):
+    assert DomainTransition(Domain.FLY, Domain.SWIM, b, b, 0.0).held
+    for source, target in ((Domain.DRIVE, Domain.FLY), (Domain.FLY, Domain.DRIVE), (Domain.SWIM, Domain.FLY),
+                           (Domain.DRIVE, Domain.SWIM)):
         tr = DomainTransition(source, target, b, b, 0.0)
         assert not tr.holds_first and not tr.held
