@@ -77,8 +77,8 @@ class PaperPlan:
     posture_gain: float = 0.5  # IK null-space pull towards q_work (1/s)
     swim_submerged_fraction: float = 0.6
     # water entry (docs/paper.md §3.1): hover with the drive units clear of the water, level, then motors off
-    entry_depth_m: float = 0.5  # CG depth of the hold before and after the bevel turn: floating up and tilting
-    # while the bevels turn (~0.25 m, 40-70 deg) leaves every unit hub under water (a thruster, docs/drives.md §2)
+    entry_depth_m: float = 1.0  # CG depth of the hold before and after the bevel turn: floating up and tilting
+    # while the bevels turn (up to ~0.5 m, 40-70 deg) leaves every unit hub under water (a thruster, docs/drives.md §2)
     entry_hover_height_m: float = 0.13  # CG above the surface: unit hubs > one wheel radius above it (dry)
     entry_settle_s: float = 1.0  # least hover time before the touchdown
     entry_speed_m_s: float = 0.05  # sink rate of the touchdown, from the hover until the hull touches the water
