@@ -1,8 +1,9 @@
 """Commander: arming, domain and task state of the vehicle (PX4's commander + navigator roles, no maths).
 
 It decides *what* the control stack does each step: nothing (disarmed), turn the bevels (a domain
-transition, motors off), or track the active task's reference in the current domain. Times are vehicle
-time (s) from the plant's sensor stamps, so every timeout holds at any speed factor.
+transition, motors off; into SWIM the vehicle is first held level under the SWIM law on the start bevels,
+modes/transition.py), or track the active task's reference in the current domain. Times are vehicle time
+(s) from the plant's sensor stamps, so every timeout holds at any speed factor.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from autopilot.estimation.base import VehicleEstimate
 from autopilot.guidance.tasks import HoldTask, Task, level_quaternion
 from autopilot.modes.domain import DomainSituation, GuardResult, check_transition
 from autopilot.modes.navigation import Domain
-from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState
+from autopilot.modes.transition import DomainTransition, TransitionSettings, TransitionState, level_and_still
 from autopilot.stack import ControlStack, StackOutput
 from autopilot.vehicle.angles import yaw_of
 from autopilot.vehicle.description import VehicleDescription
@@ -109,6 +110,9 @@ class Commander:
         self.transition = DomainTransition(self.domain, target, drives.bevel_for_domain(self.domain),
                                            drives.bevel_for_domain(target), est.t,
                                            self.transition_settings)
+        if self.transition.held:  # hold here, level, under the target's law from a fresh state
+            self.stack.reset()
+            self.hold_here()
         log.info("domain transition %s -> %s started", self.domain.name, target.name)
         return guard
 
@@ -128,17 +132,22 @@ class Commander:
         t = est.t
         bevel_target = self.bevel_target(self.domain)
         if self.transition is not None:
+            if self.transition.held and (level_and_still(est, self.transition.settings)
+                                         or t - self.transition.t_start_s >= self.transition.settings.hold_timeout_s):
+                self.transition.release(t)
             state = self.transition.update(t, est.bevel_rad)
             if state != TransitionState.IN_PROGRESS:
                 self.last_transition_state = state
+                held_first = self.transition.holds_first
                 if state == TransitionState.DONE:
                     self.domain = self.transition.target
                     log.info("domain transition done: now %s", self.domain.name)
                 else:
                     log.warning("domain transition to %s failed (bevels did not arrive)", self.transition.target.name)
                 self.transition = None
-                self.stack.reset()
-                self.hold_here()
+                if not (held_first and state == TransitionState.DONE):  # after a hold: the hold's task and law go on
+                    self.stack.reset()
+                    self.hold_here()
                 bevel_target = self.bevel_target(self.domain)
         if self.task is None:
             self.hold_here()
@@ -150,8 +159,15 @@ class Commander:
             bevel = self.transition.bevel_command(t) if self.transition else bevel_target
             return StackOutput(np.zeros(6), bevel, np.zeros(6)), reference
         if self.transition is not None:
-            return self.stack.idle(self.domain, est, reference, self.transition.bevel_command(t)), reference
+            return self._transition_step(est, reference), reference
         return self.stack.step(self.domain, est, reference, bevel_target), reference
+
+    def _transition_step(self, est: VehicleEstimate, reference: Reference) -> StackOutput:
+        """One step of a running transition: held, the target's law on the start bevels; else motors off."""
+        tr = self.transition
+        if tr.held:
+            return self.stack.step(tr.target, est, reference, tr.bevel_command(est.t))
+        return self.stack.idle(self.domain, est, reference, tr.bevel_command(est.t))
 
     def status(self) -> CommanderStatus:
         return CommanderStatus(self.armed, self.domain, self.task.name if self.task else "none", self.transition,

@@ -8,8 +8,9 @@ the ground, so paper z = 1 maps to the measured resting height of the vehicle on
   land  (12 s, scored): vehicle [-6, 0, 1] -> [-2, 0, 1] on the plateau, heading 0 (DRIVE, wheels);
   DRIVE -> FLY on the ground (bevels to rotors), then
   air   (30 s, scored): vehicle [-2, 0, 1] -> [0, 0, 0], i.e. 2 m on and 1 m up (FLY, arm locked);
-  transfer (not scored): fly out over the basin, descend onto the water, FLY -> SWIM, submerge to
-        `work_depth_m`, unfold the arm to `q_work` (the paper does not time these steps);
+  transfer (not scored): fly out over the basin, hover just above the water, touch down with the motors
+        off, FLY -> SWIM held level at entry depth first (docs/paper.md §3.1), submerge to `work_depth_m`,
+        unfold the arm to `q_work` (the paper does not time these steps);
   water (30 s, scored): end effector from its start pose e0 to e0 + [2.5, -0.5, -0.2] m with constant
         orientation, vehicle hovering in 0-5 s and 13-20 s (only the arm moves) [paper]. The paper gives
         only the end points; the intermediate waypoints below [assume] keep the hover-window motion
@@ -29,6 +30,7 @@ from autopilot.commander import Commander
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.guidance.tasks import (
     EndEffectorTask,
+    HoldTask,
     JointTrajectoryTask,
     VehicleTrajectoryTask,
     end_effector_path,
@@ -37,7 +39,7 @@ from autopilot.guidance.tasks import (
 )
 from autopilot.ik.solver import IkSolver
 from autopilot.ik.wpi import build_ik_model
-from autopilot.modes.transition import TransitionState
+from autopilot.modes.transition import TransitionState, level_and_still
 from autopilot.trajectory.orientation import PoseSample, PoseTrajectory, YawTrajectory
 from autopilot.trajectory.spline import SplineTrajectory
 from autopilot.vehicle.description import VehicleDescription
@@ -74,6 +76,13 @@ class PaperPlan:
     q_work: tuple = (0.0, 1.5, -0.25, 0.0, -1.2, 0.0)  # wrist under the hull, 0.43 rad from every limit
     posture_gain: float = 0.5  # IK null-space pull towards q_work (1/s)
     swim_submerged_fraction: float = 0.6
+    # water entry (docs/paper.md §3.1): hover with the drive units clear of the water, level, then motors off
+    entry_depth_m: float = 1.0  # CG depth of the hold before and after the bevel turn: floating up and tilting
+    # while the bevels turn (up to ~0.5 m, 40-70 deg) leaves every unit hub under water (a thruster, docs/drives.md §2)
+    entry_hover_height_m: float = 0.13  # CG above the surface: unit hubs > one wheel radius above it (dry)
+    entry_settle_s: float = 1.0  # least hover time before the touchdown
+    entry_speed_m_s: float = 0.05  # sink rate of the touchdown, from the hover until the hull touches the water
+    entry_timeout_s: float = 6.0  # longest wait for the hover (or, in the water, the re-levelling) to settle
 
 
 class RecentSamplesTrajectory(PoseTrajectory):
@@ -157,15 +166,32 @@ class PaperScript:
             self._enter("transfer", t)
         elif self.phase == "transfer" and cmd.task.done(t):
             x, y = plan.water_xy
-            down = [[x, y, p[2]], [x, y, plan.water_surface_z + 0.25]]
+            down = [[x, y, p[2]], [x, y, plan.water_surface_z - plan.entry_hover_height_m]]
             cmd.start_task(self._vehicle_path(t, down, plan.descend_s, "descend"))
             self._enter("descend", t)
-        elif self.phase == "descend" and est.submerged_fraction >= plan.swim_submerged_fraction:
-            if cmd.request_domain(Domain.SWIM).allowed:
+        elif self.phase == "descend" and cmd.task.done(t):
+            self._enter("hover", t)
+        elif self.phase == "hover" and elapsed >= plan.entry_settle_s and (self._steady(est, cmd)
+                                                                           or elapsed >= plan.entry_timeout_s):
+            touch = [p[0], p[1], plan.water_surface_z]  # CG at the surface: the hull is half in
+            duration = (touch[2] - p[2]) / plan.entry_speed_m_s
+            cmd.start_task(self._vehicle_path(t, [list(p), touch, touch], duration, "touchdown"))
+            self._enter("touchdown", t)
+        elif self.phase == "touchdown" and (est.submerged_fraction > 0.0 or cmd.task.done(t)):
+            cmd.disarm()  # motors off as the hull touches: it settles in level, the rotors never run in the water
+            self._enter("drop", t)
+        elif self.phase == "drop" and est.submerged_fraction >= plan.swim_submerged_fraction:
+            if cmd.request_domain(Domain.SWIM).allowed:  # re-armed: the SWIM law holds the vehicle at entry depth
+                cmd.arm()  # on the FLY bevels until level and still, then the bevels turn
+                q = cmd.task.reference(t).q.copy()
+                q[2] = max(p[2], plan.water_surface_z + plan.entry_depth_m)
+                cmd.start_task(HoldTask(q))
                 self._enter("to_swim", t)
         elif self.phase == "to_swim" and cmd.transition is None:
             if cmd.domain != Domain.SWIM:
                 return self._fail("FLY -> SWIM transition failed")
+            self._enter("level", t)  # the hold at entry depth goes on until the vehicle is level and still
+        elif self.phase == "level" and (self._steady(est, cmd) or elapsed >= plan.entry_timeout_s):
             x, y = plan.water_xy
             dive = [[p[0], p[1], p[2]], [x, y, plan.water_surface_z + plan.work_depth_m]]
             cmd.start_task(self._vehicle_path(t, dive, plan.submerge_s, "submerge"))
@@ -183,6 +209,11 @@ class PaperScript:
             self.finished = True
         if cmd.last_transition_state == TransitionState.FAILED and self.phase.startswith("to_"):
             self._fail("domain transition failed")
+
+    @staticmethod
+    def _steady(est: VehicleEstimate, cmd: Commander) -> bool:
+        """Level and still by the transition settings' bounds (`level_and_still`)."""
+        return level_and_still(est, cmd.transition_settings)
 
     def _start_water(self, t: float, q0: np.ndarray, cmd: Commander) -> None:
         plan = self.plan

@@ -37,3 +37,33 @@ def test_wrap_angle_range():
     a = wrap_angle(np.array([np.pi, -np.pi, 3 * np.pi, 0.1]))
     assert np.all(a >= -np.pi) and np.all(a < np.pi)
     np.testing.assert_allclose(np.cos(a), np.cos([np.pi, -np.pi, 3 * np.pi, 0.1]), atol=1e-12)
+
+
+
+def test_into_swim_the_bevels_stay_until_the_release_then_turn_after_the_settle():
+    start, target = np.zeros(6), np.ones(6)
+    tr = DomainTransition(Domain.FLY, Domain.SWIM, start, target, 5.0, TransitionSettings(settle_s=0.3))
+    assert tr.holds_first and tr.held
+    np.testing.assert_array_equal(tr.bevel_command(8.0), start)
+    assert tr.update(8.0, target) == TransitionState.IN_PROGRESS  # held: not done even with the bevels there
+    tr.release(8.0)
+    assert not tr.held
+    np.testing.assert_array_equal(tr.bevel_command(8.2), start)  # the motors settle first
+    np.testing.assert_array_equal(tr.bevel_command(8.35), target)
+    assert tr.update(8.2, target) == TransitionState.IN_PROGRESS
+    assert tr.update(8.35, target) == TransitionState.DONE
+
+
+def test_a_held_transition_times_out_from_its_start():
+    tr = DomainTransition(Domain.FLY, Domain.SWIM, np.zeros(6), np.ones(6), 0.0, TransitionSettings(timeout_s=2.0))
+    assert tr.update(1.9, np.zeros(6)) == TransitionState.IN_PROGRESS
+    assert tr.update(2.1, np.zeros(6)) == TransitionState.FAILED
+
+
+def test_only_fly_to_swim_is_held():
+    b = np.zeros(6)
+    assert DomainTransition(Domain.FLY, Domain.SWIM, b, b, 0.0).held
+    for source, target in ((Domain.DRIVE, Domain.FLY), (Domain.FLY, Domain.DRIVE), (Domain.SWIM, Domain.FLY),
+                           (Domain.DRIVE, Domain.SWIM)):
+        tr = DomainTransition(source, target, b, b, 0.0)
+        assert not tr.holds_first and not tr.held
