@@ -34,6 +34,10 @@ GROUND_SPREAD = 0.2  # tyre friction, rolling resistance, contact stiffness and 
 MAG_HARD_IRON_SPREAD_GAUSS = 0.005  # residual after calibration, ~1 % of the 0.48 G field (docs/parameters.md §5)
 DVL_SCALE_SPREAD = 0.01  # DVL velocity scale factor (docs/parameters.md §5)
 JOINT_ENCODER_OFFSET_SPREAD_RAD = float(np.deg2rad(0.03))  # zero offset after calibration (docs/parameters.md §5)
+# how much of the draw a perturbed plant applies (docs/parameters.md §5): "paper", the parametric uncertainty of
+# the paper's robustness claim (masses, inertias, added mass, damping, centre of buoyancy); "full", also the drive
+# units, the centre of mass, tyre and ground, sensor biases and the steady wind's draw
+UNCERTAINTY_LEVELS = ("paper", "full")
 DRAW_LOG_NAME = "plant_draw.json"  # `avvms sitl --log-dir DIR` writes `draw_record` to DIR/plant_draw.json
 
 
@@ -86,20 +90,30 @@ class PlantModel:
     sensor_biases: SensorBiases = SensorBiases()
     wind_draw: tuple[float, float] | None = None  # steady wind: (direction rad from north, fraction of the max speed)
     perturbation: dict[str, np.ndarray] = field(default_factory=dict)  # the drawn factors, for logs/tests
+    uncertainty: str | None = None  # the level drawn (`UNCERTAINTY_LEVELS`); None: not perturbed
 
     @classmethod
     def from_description(cls, desc: VehicleDescription, rng: np.random.Generator | None = None, perturb: bool = True,
                          switches: PhysicsSwitches | None = None,
-                         contact: ContactParameters | None = None) -> PlantModel:
-        """Draw the true parameters from `rng` (docs/parameters.md §5) unless `perturb` is False."""
+                         contact: ContactParameters | None = None, uncertainty: str = "full") -> PlantModel:
+        """Draw the true parameters from `rng` (docs/parameters.md §5) unless `perturb` is False; `uncertainty`
+        (`UNCERTAINTY_LEVELS`) says how much of the draw: "paper" draws only the parameters the paper's claim
+        covers (the first draws of "full", so a seed gives them the same values at both levels)."""
+        if uncertainty not in UNCERTAINTY_LEVELS:
+            raise ValueError(f"uncertainty must be one of {UNCERTAINTY_LEVELS}, got {uncertainty!r}")
         switches, contact = switches or PhysicsSwitches(), contact or ContactParameters()
+        ones = np.ones(N_BODIES)
         if not perturb:
-            ones = np.ones(N_BODIES)
             return cls(desc, desc, _pin_model(desc, np.zeros(3), switches), build_hydro_bodies(desc).scaled(
                 ones, ones, ones), switches, contact, UnitCoefficients.scaled(desc.drives))
         if rng is None:
             raise ValueError("a perturbed plant needs an explicit numpy Generator")
         true_desc, hydro_factors, f = _perturb(desc, rng)
+        if uncertainty == "paper":
+            factors = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
+            return cls(true_desc, desc, _pin_model(true_desc, np.zeros(3), switches),
+                       build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact,
+                       UnitCoefficients.scaled(desc.drives), perturbation=factors, uncertainty=uncertainty)
         f |= _draw_after_the_parameters(desc, rng)
         contact = dataclasses.replace(contact, stiffness_n_m=contact.stiffness_n_m * f["contact_stiffness"],
                                       damping_n_s_m=contact.damping_n_s_m * f["contact_damping"])
@@ -114,7 +128,8 @@ class PlantModel:
         factors = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
         return cls(true_desc, desc, _pin_model(true_desc, factors["body_com_offset_m"], switches),
                    build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact, units, biases,
-                   (float(f["wind_steady_direction_rad"]), float(f["wind_steady_speed_fraction"])), factors)
+                   (float(f["wind_steady_direction_rad"]), float(f["wind_steady_speed_fraction"])), factors,
+                   uncertainty)
 
 
 def _pin_model(desc: VehicleDescription, com_offset_m: np.ndarray, switches: PhysicsSwitches) -> pin.Model:
@@ -132,11 +147,12 @@ def _pin_model(desc: VehicleDescription, com_offset_m: np.ndarray, switches: Phy
 
 def draw_record(model: PlantModel, seed: int, current_ned_m_s, wind_ned_m_s, disturbance: dict | None = None) -> dict:
     """What the plant drew and the disturbances it applies, for report.json (`drawn_factors`): the seed, whether the
-    parameters were perturbed, the spreads (docs/parameters.md §5), every drawn factor as a list (multiplicative,
+    parameters were perturbed and at which `uncertainty` level, the spreads (docs/parameters.md §5), every drawn
+    factor as a list (multiplicative,
     except the offsets and biases in m, gauss and rad and the steady wind's direction (rad) and speed fraction), the
     water current and the wind set (m/s, world NED) and the disturbance's settings and derived values
     (`sitl.disturbance.Disturbance.record`; None: no disturbance)."""
-    return {"seed": seed, "perturbed": bool(model.perturbation),
+    return {"seed": seed, "perturbed": bool(model.perturbation), "uncertainty": model.uncertainty,
             "spreads": {"rigid": RIGID_SPREAD, "hydro": HYDRO_SPREAD, "buoyancy_centre_m": BUOYANCY_CENTRE_SPREAD_M,
                         "units": UNIT_SPREADS, "centre_of_mass_m": CENTRE_OF_MASS_SPREAD_M, "ground": GROUND_SPREAD,
                         "mag_hard_iron_gauss": MAG_HARD_IRON_SPREAD_GAUSS, "dvl_velocity_scale": DVL_SCALE_SPREAD,

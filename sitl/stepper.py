@@ -40,6 +40,7 @@ class PlantConfig:
     current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     perturb: bool = True  # seeded perturbation of the true parameters and disturbance (False: none of it)
+    uncertainty: str = "paper"  # how much is drawn (sitl.model.UNCERTAINTY_LEVELS; "full" for robustness campaigns)
     wind_gusts: str = "none"  # Dryden gust level (sitl.disturbance.GUST_LEVELS)
     wind_steady_max_m_s: float = 0.0  # the drawn steady wind's speed is U[0, max] (added to wind_ned_m_s)
     current_variation: float = 0.0  # σ of the current's Gauss-Markov variation / the steady current's speed
@@ -163,7 +164,7 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
 
     desc = load_description(config.vehicle_path)
     plant_rng, sensor_rng, disturbance_rng = np.random.default_rng(config.seed).spawn(3)
-    model = PlantModel.from_description(desc, plant_rng, perturb=config.perturb)
+    model = PlantModel.from_description(desc, plant_rng, perturb=config.perturb, uncertainty=config.uncertainty)
     settings = DisturbanceSettings(config.wind_gusts, config.wind_steady_max_m_s, config.current_variation)
     world = make_world(config.world)
     world.set_current(np.array(config.current_ned_m_s, dtype=float))

@@ -15,7 +15,8 @@ from autopilot.control.kinds import CONTROLLER_HELP, CONTROLLER_KINDS
 from avvms.campaign.tasks import parse_controllers
 from avvms.cli.flags import add_flags
 
-SCENARIOS = ("paper", "mission")
+# the scripted scenarios (avvms.scenarios.specs.SCRIPTED) and the mission file
+SCENARIOS = ("paper", "paper-full", "mission")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -20,6 +20,7 @@ from typing import Any
 from avvms.cli.flags import add_flags
 from avvms.launcher import SITL_READY
 from sitl.disturbance import GUST_LEVELS
+from sitl.model import UNCERTAINTY_LEVELS
 from sitl.stepper import PlantConfig
 
 log = logging.getLogger(__name__)
@@ -100,6 +101,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="SIGMA", help="σ of the current's slow Gauss-Markov variation per horizontal axis, as "
                                               "a fraction of the steady current's speed "
                                               f"(default {PlantConfig.current_variation:g})")
+    parser.add_argument("--uncertainty", choices=UNCERTAINTY_LEVELS, default=PlantConfig.uncertainty,
+                        help="how much the seeded perturbation draws (docs/parameters.md §5): paper = masses, "
+                             "inertias, added mass, damping, centre of buoyancy (the paper's claim); full = also "
+                             "per-unit drive "
+                             "constants, centre of mass, tyre and ground, sensor biases and the steady wind's draw "
+                             "(the gust and current-variation flags act only then; default %(default)s)")
     parser.add_argument("--no-perturb", action="store_true",
                         help="true parameters = the description, no sensor biases, no drawn wind, gusts or current "
                              "variation (no seeded perturbation)")
@@ -117,7 +124,8 @@ def plant_config(args: argparse.Namespace) -> PlantConfig:
                        physics_rate_hz=args.physics_rate, gps_rate_hz=args.gps_rate,
                        battery_rate_hz=args.battery_rate, battery_capacity_mah=args.battery_capacity_mah,
                        battery_start=args.battery_start, current_ned_m_s=tuple(args.current),
-                       wind_ned_m_s=tuple(args.wind), perturb=not args.no_perturb, wind_gusts=args.wind_gusts,
+                       wind_ned_m_s=tuple(args.wind), perturb=not args.no_perturb, uncertainty=args.uncertainty,
+                       wind_gusts=args.wind_gusts,
                        wind_steady_max_m_s=args.wind_steady_max, current_variation=args.current_variation,
                        truth_link=args.truth_link,
                        truth_log_path=str(Path(args.log_dir) / TRUTH_LOG_NAME) if args.log_dir else None)
@@ -173,7 +181,8 @@ def main(args: argparse.Namespace) -> int:
              "current %s m/s, wind %s m/s NED, battery %.0f mAh at %.0f %%, truth link %s, truth log %s, "
              "lockstep spin %g us",
              config.domain, config.world, config.seed, config.control_rate_hz, config.physics_rate_hz, args.speed,
-             config.perturb, list(config.current_ned_m_s), list(config.wind_ned_m_s), config.battery_capacity_mah,
+             config.perturb, config.uncertainty, list(config.current_ned_m_s), list(config.wind_ned_m_s),
+             config.battery_capacity_mah,
              100.0 * config.battery_start, config.truth_link, config.truth_log_path or "off", args.lockstep_spin_us)
     print(SITL_READY + listening, flush=True)
     try:

@@ -19,7 +19,8 @@ from tests.support.processes import LockstepClient
 
 SEED = 4
 CURRENT = (0.35, 0.1, 0.0)
-DISTURBANCE = ("--wind-gusts", "light", "--wind-steady-max", "2", "--current-variation", "0.15")
+DISTURBANCE = ("--uncertainty", "full", "--wind-gusts", "light", "--wind-steady-max", "2",
+               "--current-variation", "0.15")
 
 
 def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_path):
@@ -33,7 +34,8 @@ def test_the_new_drawn_factors_reach_the_plant_and_its_draw_record(sitl, tmp_pat
     record = json.loads((log_dir / DRAW_LOG_NAME).read_text())
 
     stepper, nominal = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=SEED, current_ned_m_s=CURRENT,
-                                                 wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15))
+                                                 uncertainty="full", wind_gusts="light", wind_steady_max_m_s=2.0,
+                                                 current_variation=0.15))
     model, plant = stepper.plant.model, stepper.plant
     factors = record["factors"]
     assert factors == {name: list(values) for name, values in model.perturbation.items()}

@@ -104,8 +104,8 @@ def test_one_seed_draws_the_same_plant_and_disturbance_and_keeps_todays_factors(
     for name, values in today.items():
         np.testing.assert_array_equal(a.perturbation[name], np.atleast_1d(values))
 
-    config = PlantConfig(home=DEFAULT_HOME, seed=5, current_ned_m_s=(0.35, 0.1, 0.0), wind_gusts="light",
-                         wind_steady_max_m_s=2.0, current_variation=0.15)
+    config = PlantConfig(home=DEFAULT_HOME, seed=5, current_ned_m_s=(0.35, 0.1, 0.0), uncertainty="full",
+                         wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15)
     runs = []
     for _ in range(2):
         stepper, _ = build_stepper(config)
@@ -116,6 +116,26 @@ def test_one_seed_draws_the_same_plant_and_disturbance_and_keeps_todays_factors(
         runs.append(np.array(winds))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert runs[0][:, :3].std(axis=0).min() > 0.0 and runs[0][:, 3:5].std(axis=0).min() > 0.0
+
+
+def test_the_paper_level_draws_the_papers_parameters_only():
+    """`--uncertainty paper` (avvms sitl's default, the paper scenario): the parametric draws of the paper's claim,
+    the same values as the full level's first draws for the seed; nominal drive units, centre of mass, ground and
+    sensors; no disturbance even when its flags are set."""
+    stepper, desc = build_stepper(PlantConfig(home=DEFAULT_HOME, seed=5, current_ned_m_s=(0.35, 0.1, 0.0),
+                                              wind_gusts="light", wind_steady_max_m_s=2.0, current_variation=0.15))
+    model = stepper.plant.model
+    _, _, today = _perturb(desc, np.random.default_rng(5).spawn(3)[0])
+    assert model.uncertainty == "paper" and list(model.perturbation) == list(today)
+    for name, values in today.items():
+        np.testing.assert_array_equal(model.perturbation[name], np.atleast_1d(values))
+    assert stepper.disturbance is None and model.wind_draw is None
+    np.testing.assert_array_equal(model.units.packed(), PlantModel.from_description(desc, perturb=False).units.packed())
+    np.testing.assert_array_equal(model.pin_model.inertias[1].lever, np.zeros(3))
+    assert stepper.suite.params.mag.hard_iron_gauss == (0.0, 0.0, 0.0)
+    np.testing.assert_array_equal(stepper.plant.world.current_velocity_ned, [0.35, 0.1, 0.0])
+    with pytest.raises(ValueError, match="uncertainty"):
+        PlantModel.from_description(desc, np.random.default_rng(5), uncertainty="some")
 
 
 def test_no_perturb_draws_nothing():
