@@ -177,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
         log.error("cannot listen on %s: %s", url, exc)
         stepper.close()
         return 2
-    log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s, "
+    log.info("plant ready: domain %s, world %s, seed %d, control %.1f Hz, physics %.1f Hz, speed %s, perturb %s (%s), "
              "current %s m/s, wind %s m/s NED, battery %.0f mAh at %.0f %%, truth link %s, truth log %s, "
              "lockstep spin %g us",
              config.domain, config.world, config.seed, config.control_rate_hz, config.physics_rate_hz, args.speed,
