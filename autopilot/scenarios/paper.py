@@ -50,6 +50,7 @@ log = logging.getLogger(__name__)
 
 CURRENT_NED_M_S = (0.35, 0.1, 0.0)  # [paper]
 WORLD = world_geometry("amphibious")
+SCORED_PHASES = ("land", "air", "water")  # the phases the paper reports errors for (docs/paper.md §2)
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,8 @@ class PaperPlan:
     entry_settle_s: float = 1.0  # least hover time before the touchdown
     entry_speed_m_s: float = 0.05  # sink rate of the touchdown, from the hover until the hull touches the water
     entry_timeout_s: float = 6.0  # longest wait for the hover (or, in the water, the re-levelling) to settle
+    phase_timeout_s: float = 60.0  # vehicle time after which an unscored phase that has not ended aborts the script
+    # (e.g. a vehicle lost in the air that comes down on land waits in "drop" for a water it never reaches)
 
 
 class RecentSamplesTrajectory(PoseTrajectory):
@@ -142,6 +145,8 @@ class PaperScript:
     def update(self, est: VehicleEstimate, cmd: Commander) -> None:
         t, p, plan = est.t, est.position_ned, self.plan
         elapsed = t - self._t0
+        if self.phase not in SCORED_PHASES + ("start", "done", "failed") and elapsed > plan.phase_timeout_s:
+            return self._fail(f"phase {self.phase} has not ended after {plan.phase_timeout_s:g} s")
         if self.phase == "start":
             if cmd.arm().allowed:
                 self._enter("settle", t)

@@ -31,13 +31,13 @@ from scipy.spatial.transform import Rotation
 
 from autopilot.allocation.effectiveness import thrust_limits
 from autopilot.recorder import COLUMNS
+from autopilot.scenarios.paper import SCORED_PHASES
 from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.loader import load_description
 
 log = logging.getLogger(__name__)
 
-SCORED_PHASES = ("land", "air", "water")
 # docs/paper.md §2, "reported errors": phase -> report figure -> largest value that meets the paper's bound
 PAPER_BOUNDS: dict[str, dict[str, float]] = {
     "land": {"vehicle_pos_err_max_m": 0.05, "vehicle_att_err_max_deg": 2.0},

@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.loop import AutopilotConfig, AutopilotLoop
 from autopilot.modes.navigation import Domain
-from autopilot.scenarios.paper import PaperScript
+from autopilot.scenarios.paper import PaperPlan, PaperScript
 from avvms.scenarios.report import load_series
 from mav_bridge.defaults import DEFAULT_HOME
 from mav_bridge.hil import HilCodec, SensorFrameAssembler
@@ -18,11 +18,12 @@ from sitl.stepper import PlantConfig, build_stepper
 DT_S = 0.008
 
 
-def fly(estimator: str, n_steps: int, tmp_path, truth_link: bool = False) -> tuple[list, list, AutopilotLoop]:
+def fly(estimator: str, n_steps: int, tmp_path, truth_link: bool = False,
+        plan: PaperPlan | None = None) -> tuple[list, list, AutopilotLoop]:
     """(per step: the estimate's converged flag or None, the script's phase) over `n_steps` of the paper start."""
     stepper, desc = build_stepper(PlantConfig(home=DEFAULT_HOME, world="amphibious", domain="drive",
                                               truth_link=truth_link))
-    script = PaperScript(desc, dt_s=DT_S)
+    script = PaperScript(desc, plan, dt_s=DT_S)
     loop = AutopilotLoop(desc, AutopilotConfig(domain=Domain.DRIVE, controller="smc", control_period_s=DT_S,
                                                estimator=estimator, record_path=tmp_path / "ts.csv"), script)
     estimates: list = []
@@ -56,3 +57,13 @@ def test_the_truth_estimator_on_a_truth_link_starts_the_script_at_once(tmp_path)
     converged, phases, loop = fly("truth", 5, tmp_path, truth_link=True)
     assert loop.estimator.name == "truth" and converged == [True] * 5
     assert phases[1:] == ["settle"] * 4  # armed at the second step, as before the estimator choice
+
+
+def test_an_unscored_phase_that_does_not_end_aborts_the_script(tmp_path):
+    """`PaperPlan.phase_timeout_s`: an unscored phase still running after it ends the script as failed (a campaign run
+    lost in the air would otherwise wait in "drop" for a water it never reaches). Here the 1 s settle outlasts a
+    0.2 s budget: the script fails 0.2 s into it, one step past the budget."""
+    _, phases, loop = fly("ekf", 100, tmp_path, plan=PaperPlan(phase_timeout_s=0.2))
+    assert "settle" in phases and phases[-1] == "failed" and loop.script.finished
+    first_settle, first_failed = phases.index("settle"), phases.index("failed")
+    assert (first_failed - first_settle) * DT_S == pytest.approx(0.2 + DT_S, abs=DT_S)
