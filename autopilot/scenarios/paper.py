@@ -179,12 +179,14 @@ class PaperScript:
         elif self.phase == "hover" and elapsed >= plan.entry_settle_s and (self._steady(est, cmd)
                                                                            or elapsed >= plan.entry_timeout_s):
             touch = [p[0], p[1], plan.water_surface_z]  # CG at the surface: the hull is half in
-            duration = (touch[2] - p[2]) / plan.entry_speed_m_s
-            cmd.start_task(self._vehicle_path(t, [list(p), touch, touch], duration, "touchdown"))
-            self._enter("touchdown", t)
+            if touch[2] - p[2] < plan.entry_speed_m_s * self.dt_s:
+                self._drop(t, cmd)  # already down at the surface (a heavy draw sank in the hover): no sink to fly
+            else:
+                duration = (touch[2] - p[2]) / plan.entry_speed_m_s
+                cmd.start_task(self._vehicle_path(t, [list(p), touch, touch], duration, "touchdown"))
+                self._enter("touchdown", t)
         elif self.phase == "touchdown" and (est.submerged_fraction > 0.0 or cmd.task.done(t)):
-            cmd.disarm()  # motors off as the hull touches: it settles in level, the rotors never run in the water
-            self._enter("drop", t)
+            self._drop(t, cmd)
         elif self.phase == "drop" and est.submerged_fraction >= plan.swim_submerged_fraction:
             if cmd.request_domain(Domain.SWIM).allowed:  # re-armed: the SWIM law holds the vehicle at entry depth
                 cmd.arm()  # on the FLY bevels until level and still, then the bevels turn
@@ -228,6 +230,10 @@ class PaperScript:
         self._ee_task = EndEffectorTask(traj, solver, t, self.dt_s, plan.hover_windows_s, "water")
         cmd.start_task(self._ee_task)
         self._enter("water", t)
+
+    def _drop(self, t: float, cmd: Commander) -> None:
+        cmd.disarm()  # motors off as the hull touches: it settles in level, the rotors never run in the water
+        self._enter("drop", t)
 
     def _fail(self, why: str) -> None:
         log.error("paper scenario aborted: %s", why)
