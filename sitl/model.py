@@ -109,27 +109,25 @@ class PlantModel:
         if rng is None:
             raise ValueError("a perturbed plant needs an explicit numpy Generator")
         true_desc, hydro_factors, f = _perturb(desc, rng)
-        if uncertainty == "paper":
-            factors = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
-            return cls(true_desc, desc, _pin_model(true_desc, np.zeros(3), switches),
-                       build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact,
-                       UnitCoefficients.scaled(desc.drives), perturbation=factors, uncertainty=uncertainty)
-        f |= _draw_after_the_parameters(desc, rng)
-        contact = dataclasses.replace(contact, stiffness_n_m=contact.stiffness_n_m * f["contact_stiffness"],
-                                      damping_n_s_m=contact.damping_n_s_m * f["contact_damping"])
-        drives = true_desc.drives
-        true_desc = dataclasses.replace(true_desc, drives=dataclasses.replace(
-            drives, longitudinal_friction=drives.longitudinal_friction * f["tyre_longitudinal_friction"],
-            lateral_friction=drives.lateral_friction * f["tyre_lateral_friction"],
-            rolling_resistance=drives.rolling_resistance * f["tyre_rolling_resistance"]))
-        units = UnitCoefficients.scaled(drives, {name: f["unit_" + name] for name in UNIT_SPREADS})
-        biases = SensorBiases(tuple(map(float, f["mag_hard_iron_gauss"])), float(f["dvl_velocity_scale"]),
-                              tuple(map(float, f["joint_encoder_offset_rad"])))
+        units, biases, wind_draw, com_offset_m = UnitCoefficients.scaled(true_desc.drives), SensorBiases(), None, 0.0
+        if uncertainty == "full":
+            f |= _draw_after_the_parameters(desc, rng)
+            contact = dataclasses.replace(contact, stiffness_n_m=contact.stiffness_n_m * f["contact_stiffness"],
+                                          damping_n_s_m=contact.damping_n_s_m * f["contact_damping"])
+            drives = true_desc.drives
+            true_desc = dataclasses.replace(true_desc, drives=dataclasses.replace(
+                drives, longitudinal_friction=drives.longitudinal_friction * f["tyre_longitudinal_friction"],
+                lateral_friction=drives.lateral_friction * f["tyre_lateral_friction"],
+                rolling_resistance=drives.rolling_resistance * f["tyre_rolling_resistance"]))
+            units = UnitCoefficients.scaled(drives, {name: f["unit_" + name] for name in UNIT_SPREADS})
+            biases = SensorBiases(tuple(map(float, f["mag_hard_iron_gauss"])), float(f["dvl_velocity_scale"]),
+                                  tuple(map(float, f["joint_encoder_offset_rad"])))
+            wind_draw = (float(f["wind_steady_direction_rad"]), float(f["wind_steady_speed_fraction"]))
+            com_offset_m = f["body_com_offset_m"]
         factors = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in f.items()}
-        return cls(true_desc, desc, _pin_model(true_desc, factors["body_com_offset_m"], switches),
-                   build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact, units, biases,
-                   (float(f["wind_steady_direction_rad"]), float(f["wind_steady_speed_fraction"])), factors,
-                   uncertainty)
+        return cls(true_desc, desc, _pin_model(true_desc, np.broadcast_to(com_offset_m, (3,)), switches),
+                   build_hydro_bodies(true_desc).scaled(*hydro_factors), switches, contact, units, biases, wind_draw,
+                   factors, uncertainty)
 
 
 def _pin_model(desc: VehicleDescription, com_offset_m: np.ndarray, switches: PhysicsSwitches) -> pin.Model:
