@@ -34,3 +34,11 @@ def test_the_estimator_help_names_the_truth_link_and_the_default():
     add_flags(parser, "estimator")
     text = " ".join(parser.format_help().split())
     assert "{ekf,truth}" in text and "--truth-link" in text and "(default: ekf)" in text
+
+
+def test_the_scenario_choices_are_the_scripted_scenarios_and_the_mission():
+    """`avvms scenario run`'s choices are kept as a literal (argparse runs before the scenarios are imported):
+    they must stay the scripted scenarios of `avvms.scenarios.specs` plus the mission file."""
+    from avvms.scenarios.specs import SCRIPTED
+
+    assert set(scenario.SCENARIOS) == set(SCRIPTED) | {"mission"}
