@@ -113,5 +113,15 @@
       <field type="uint8_t" name="state" enum="AVVMS_TRANSITION_STATE">Transition state.</field>
       <field type="float" name="progress">Transition progress 0..1.</field>
     </message>
+    <message id="46006" name="AVVMS_FAULT_INJECT">
+      <description>A failure injection forwarded by the autopilot to the plant over the HIL link (from
+        MAV_CMD_INJECT_FAILURE, PX4's units, types and instance numbering). The plant applies it; the plant sends
+        nothing back about it: the autopilot learns of the failure only from its sensors.</description>
+      <field type="uint64_t" name="time_usec" units="us">Vehicle time of the command.</field>
+      <field type="uint8_t" name="failure_unit" enum="FAILURE_UNIT">Failing unit (drive units: FAILURE_UNIT_SYSTEM_MOTOR / _SERVO; the DVL is FAILURE_UNIT_SENSOR_VIO).</field>
+      <field type="uint8_t" name="failure_type" enum="FAILURE_TYPE">Failure type (FAILURE_TYPE_OK clears).</field>
+      <field type="uint8_t" name="instance">Instance, 1-based (drive unit 1..6); 0 = every instance.</field>
+      <field type="float" name="value">Type-specific value: the thrust fraction a FAILURE_TYPE_WRONG motor still gives (0..1); NaN otherwise.</field>
+    </message>
   </messages>
 </mavlink>
