@@ -28,7 +28,12 @@ alt mm AMSL, eph/epv cm, velocities cm/s, ground-truth acceleration mG, quaterni
 The dataclasses here use SI units (Pa, m, m/s, rad) and frames NED (world) / FRD (body).
 """
 
-from mav_bridge.hil.decode import SensorFrameAssembler, actuator_controls_from_msg, joint_torque_from_msg
+from mav_bridge.hil.decode import (
+    SensorFrameAssembler,
+    actuator_controls_from_msg,
+    fault_injection_from_msg,
+    joint_torque_from_msg,
+)
 from mav_bridge.hil.encode import HIL_MESSAGES, HilCodec
 from mav_bridge.hil.geodesy import EARTH_RADIUS_M, GeodeticOrigin
 from mav_bridge.hil.messages import (
@@ -54,6 +59,7 @@ from mav_bridge.hil.messages import (
     DriveState,
     DvlReading,
     EscTelemetry,
+    FaultInjection,
     GpsFix,
     GroundTruth,
     ImuBaro,
@@ -68,7 +74,8 @@ __all__ = [
     "BEVEL_CHANNELS", "EARTH_RADIUS_M", "FIELDS_ACCEL", "FIELDS_ALL", "FIELDS_BARO", "FIELDS_GYRO", "FIELDS_MAG",
     "GPS_FIX_3D", "GPS_FIX_NONE", "HIL_MESSAGES", "INT16_UNKNOWN", "LOCKSTEP_FLAG", "MOTOR_CHANNELS", "N_JOINTS",
     "N_UNITS", "PLANT_COMPONENT_ID", "UINT16_UNKNOWN", "AcousticFix", "ActuatorControls", "BatteryStatus",
-    "ContactState", "DriveState", "DvlReading", "EscTelemetry", "GeodeticOrigin", "GpsFix", "GroundTruth", "HilCodec",
-    "HilMessage", "ImuBaro", "JointState", "JointTorqueCommand", "Odometry",
-    "SensorFrame", "SensorFrameAssembler", "actuator_controls_from_msg", "joint_torque_from_msg",
+    "ContactState", "DriveState", "DvlReading", "EscTelemetry", "FaultInjection", "GeodeticOrigin", "GpsFix",
+    "GroundTruth", "HilCodec", "HilMessage", "ImuBaro", "JointState", "JointTorqueCommand", "Odometry",
+    "SensorFrame", "SensorFrameAssembler", "actuator_controls_from_msg", "fault_injection_from_msg",
+    "joint_torque_from_msg",
 ]

@@ -27,6 +27,7 @@ from mav_bridge.hil.messages import (
     DriveState,
     DvlReading,
     EscTelemetry,
+    FaultInjection,
     GpsFix,
     GroundTruth,
     ImuBaro,
@@ -46,6 +47,12 @@ def actuator_controls_from_msg(msg: Any) -> ActuatorControls:
         time_usec=int(msg.time_usec), motor=np.array(raw[MOTOR_CHANNELS]),
         bevel_rad=np.array(raw[BEVEL_CHANNELS]) * math.pi, lockstep=bool(msg.flags & LOCKSTEP_FLAG),
         mode=int(msg.mode), raw=raw)
+
+
+def fault_injection_from_msg(msg: Any) -> FaultInjection:
+    """Decode an AVVMS_FAULT_INJECT message (a view or a pymavlink message; values are not validated)."""
+    return FaultInjection(int(msg.time_usec), int(msg.failure_unit), int(msg.failure_type), int(msg.instance),
+                          float(msg.value))
 
 
 def joint_torque_from_msg(msg: Any) -> JointTorqueCommand:

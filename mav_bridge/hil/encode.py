@@ -29,6 +29,7 @@ from mav_bridge.hil.messages import (
     BatteryStatus,
     DvlReading,
     EscTelemetry,
+    FaultInjection,
     GpsFix,
     JointTorqueCommand,
     SensorFrame,
@@ -38,7 +39,7 @@ from mav_bridge.hil.wire import CRC_LEN, HEADER_LEN, FastParser, MessageType, fr
 HIL_MESSAGES = frozenset({
     "HIL_STATE_QUATERNION", "ODOMETRY", "AVVMS_JOINT_STATE", "AVVMS_DRIVE_STATE", "AVVMS_CONTACT_STATE",
     "BATTERY_STATUS", "HIL_GPS", "ESC_STATUS", "VISION_POSITION_DELTA", "DISTANCE_SENSOR", "GPS_INPUT", "HIL_SENSOR",
-    "HIL_ACTUATOR_CONTROLS", "AVVMS_JOINT_TORQUE_COMMAND"})
+    "HIL_ACTUATOR_CONTROLS", "AVVMS_JOINT_TORQUE_COMMAND", "AVVMS_FAULT_INJECT"})
 """The messages of the HIL link's steps and answers, packed and parsed with precompiled structs."""
 
 MAV_SEVERITY_ERROR = dialect.load().MAV_SEVERITY_ERROR
@@ -86,6 +87,12 @@ _I32 = (-2**31, 2**31 - 1)
 _NO_COVARIANCE = (math.nan,) + (0.0,) * 20  # ODOMETRY covariances not provided (MAVLink: NaN in the first element)
 
 
+def _fault_values(f: FaultInjection) -> tuple:
+    """AVVMS_FAULT_INJECT field values in wire order (time_usec, value, unit, type, instance)."""
+    return (int(f.time_usec), float(f.value), _int(f.failure_unit, 0, 255), _int(f.failure_type, 0, 255),
+            _int(f.instance, 0, 255))
+
+
 class HilCodec:
     """Packs HIL link messages with one MAVLink 2 sequence counter and parses received bytes robustly.
 
@@ -107,6 +114,7 @@ class HilCodec:
         self._gps, self._esc, self._delta = t["HIL_GPS"], t["ESC_STATUS"], t["VISION_POSITION_DELTA"]
         self._distance, self._gps_input, self._sensor = t["DISTANCE_SENSOR"], t["GPS_INPUT"], t["HIL_SENSOR"]
         self._controls, self._torque = t["HIL_ACTUATOR_CONTROLS"], t["AVVMS_JOINT_TORQUE_COMMAND"]
+        self._fault = t["AVVMS_FAULT_INJECT"]
         self._parser = FastParser(self.mav, self._types)
         self._answer = bytearray(2 * (HEADER_LEN + CRC_LEN) + self._torque.size + self._controls.size)  # reused
         m = self.mavlink
@@ -261,6 +269,10 @@ class HilCodec:
 
     def pack_joint_torque(self, cmd: JointTorqueCommand) -> bytes:
         return self._frame(self._torque, *_torque_values(cmd.time_usec, cmd.torque_n_m, cmd.lockstep))
+
+    def pack_fault_injection(self, fault: FaultInjection) -> bytes:
+        """AVVMS_FAULT_INJECT: the autopilot sends it before its next step answer (docs/hil.md §2)."""
+        return self._frame(self._fault, *_fault_values(fault))
 
     def pack_step_answer(self, time_usec: int, motor: np.ndarray, bevel_rad: np.ndarray,
                          joint_torque_n_m: np.ndarray | None = None) -> bytes:

@@ -213,6 +213,21 @@ class ActuatorControls:
 
 
 @dataclass(frozen=True)
+class FaultInjection:
+    """AVVMS_FAULT_INJECT: a failure the autopilot forwards to the plant (from MAV_CMD_INJECT_FAILURE).
+
+    `failure_unit` / `failure_type`: MAVLink's FAILURE_UNIT / FAILURE_TYPE values; `instance` 1-based (drive unit
+    1..6), 0 = every instance; `value`: the thrust fraction (0..1) a FAILURE_TYPE_WRONG motor still gives, NaN
+    otherwise. `time_usec`: vehicle time of the command."""
+
+    time_usec: int
+    failure_unit: int
+    failure_type: int
+    instance: int
+    value: float = math.nan
+
+
+@dataclass(frozen=True)
 class JointTorqueCommand:
     """AVVMS_JOINT_TORQUE_COMMAND: arm joint torques (N m) answering the sensor step `time_usec`."""
 
