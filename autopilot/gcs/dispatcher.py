@@ -11,6 +11,7 @@ import functools
 import logging
 import select
 import threading
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -131,6 +132,7 @@ class Link:
         self.conn = mavutil.mavlink_connection(url.mavutil_device(), source_system=sysid, source_component=compid)
         self.peers: set[tuple[int, int]] = set()
         self.tlog = tlog
+        self.rejected: Counter[str] = Counter()  # frames dropped on receive, by reason (logged at `close`)
         self._reset_length = mavlink.HEADER_LEN_V1 + 2  # the parser's initial expected length
         self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `release`), else None
         self._batch_bytes = 0
@@ -218,10 +220,14 @@ class Link:
             try:
                 msgs = mav.parse_buffer(data) or []
             except Exception as e:  # pymavlink raises on some malformed input even with robust parsing
-                log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
+                if not self.rejected["undecodable datagram"]:
+                    log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
+                self.rejected["undecodable datagram"] += 1
                 msgs = []
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
             good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            if len(good) != len(msgs):
+                self.rejected["bad data"] += len(msgs) - len(good)
             if self.tlog is not None:
                 for m in good:
                     self.tlog.write(m.get_msgbuf())
@@ -229,6 +235,8 @@ class Link:
         return out
 
     def close(self) -> None:
+        if self.rejected:
+            log.info("link %s: rejected frames %s", self.name, dict(sorted(self.rejected.items())))
         self.conn.close()
 
 
