@@ -64,7 +64,7 @@ def joint_torque_from_msg(msg: Any) -> JointTorqueCommand:
 def _imu_from_msg(msg: Any) -> ImuBaro:
     return ImuBaro(np.array([msg.xacc, msg.yacc, msg.zacc]), np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
                    np.array([msg.xmag, msg.ymag, msg.zmag]), msg.abs_pressure * 100.0, msg.pressure_alt,
-                   msg.temperature)
+                   msg.temperature, int(msg.fields_updated))
 
 
 def _gps_from_msg(msg: Any) -> GpsFix:

@@ -16,7 +16,6 @@ import numpy as np
 
 from mav_bridge import dialect
 from mav_bridge.hil.messages import (
-    FIELDS_ALL,
     GPS_FIX_3D,
     INT16_UNKNOWN,
     LOCKSTEP_FLAG,
@@ -196,7 +195,8 @@ class HilCodec:
         s = frame.imu
         out.append(self._frame(
             self._sensor, t, *_floats(s.accel_frd, 3), *_floats(s.gyro_frd, 3), *_floats(s.mag_frd_gauss, 3),
-            float(s.abs_pressure_pa) / 100.0, 0.0, float(s.pressure_alt_m), float(s.temperature_c), FIELDS_ALL, 0))
+            float(s.abs_pressure_pa) / 100.0, 0.0, float(s.pressure_alt_m), float(s.temperature_c),
+            int(s.fields_updated), 0))
         return b"".join(out)
 
     def _gps_message(self, t: int, g: GpsFix) -> bytes:

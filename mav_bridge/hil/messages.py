@@ -32,7 +32,8 @@ PLANT_COMPONENT_ID = 1  # plant messages: (system 1, component 1), like PX4's si
 @dataclass(frozen=True)
 class ImuBaro:
     """HIL_SENSOR content: accel (specific force, m/s^2) and gyro (rad/s) in FRD, mag (gauss) in FRD,
-    absolute pressure (Pa), pressure altitude (m, ISA) and temperature (deg C)."""
+    absolute pressure (Pa), pressure altitude (m, ISA) and temperature (deg C); `fields_updated`: the FIELDS_*
+    groups that carry a reading (a sensor switched off by a failure injection clears its group, docs/hil.md §7)."""
 
     accel_frd: np.ndarray
     gyro_frd: np.ndarray
@@ -40,6 +41,7 @@ class ImuBaro:
     abs_pressure_pa: float
     pressure_alt_m: float
     temperature_c: float
+    fields_updated: int = FIELDS_ALL
 
 
 @dataclass(frozen=True)
