@@ -27,7 +27,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from mav_bridge.hil import BEVEL_CHANNELS, LOCKSTEP_FLAG, MOTOR_CHANNELS, HilCodec
+from mav_bridge.hil import (
+    BEVEL_CHANNELS,
+    LOCKSTEP_FLAG,
+    MOTOR_CHANNELS,
+    FaultInjection,
+    HilCodec,
+    fault_injection_from_msg,
+)
+from mav_bridge.hil.faults import TYPE_NAMES, UNIT_NAMES, fault_refusal
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +67,9 @@ class Stepper(Protocol):
 
     def finish_step(self) -> None:
         """The rest of the step taken (called once its frame has been sent; the stepper runs it itself if not)."""
+
+    def inject(self, fault: FaultInjection) -> None:
+        """Apply an accepted failure injection from the next step taken on (docs/hil.md §7)."""
 
 
 @dataclass(frozen=True)
@@ -271,6 +282,8 @@ class HilServer:
             self._on_controls(c, msg)
         elif kind == "AVVMS_JOINT_TORQUE_COMMAND":
             self._on_torque(c, msg)
+        elif kind == "AVVMS_FAULT_INJECT":
+            self._on_fault(c, msg)
         elif kind.startswith("UNKNOWN_"):
             self._once(c, "unknown message id", f"ignoring a message with an unknown id from {c.peer}: {kind}")
         elif kind not in ("HEARTBEAT",):
@@ -322,6 +335,20 @@ class HilServer:
         if clamped != torque:
             self._once(c, "torque:range", f"joint torque {torque} outside the limits {self._limits} N m: clamped")
         c.torque = clamped
+
+    def _on_fault(self, c: _Connection, msg: Any) -> None:
+        """An AVVMS_FAULT_INJECT (any time): refused ones are logged (one warning each, nothing applied), accepted
+        ones go to the stepper for its next step (docs/hil.md §7)."""
+        fault = fault_injection_from_msg(msg)
+        refusal = fault_refusal(fault.failure_unit, fault.failure_type, fault.instance)
+        if refusal is not None:
+            log.warning("refused AVVMS_FAULT_INJECT from %s (unit %d, type %d, instance %d): %s", c.peer,
+                        fault.failure_unit, fault.failure_type, fault.instance, refusal)
+            return
+        log.info("AVVMS_FAULT_INJECT %s %s instance %d (value %g) at t=%.3f s: applied from the next step",
+                 UNIT_NAMES[fault.failure_unit], TYPE_NAMES[fault.failure_type], fault.instance, fault.value,
+                 self.stepper.time_usec / 1e6)
+        self.stepper.inject(fault)
 
     # -- stepping and sending --------------------------------------------------------------------------
     def _maybe_step(self) -> None:

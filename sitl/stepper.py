@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,11 +52,12 @@ class PlantConfig:
 class PlantStepper:
     """Plant + battery + sensors + codec (+ truth log): one control period per `advance`, and the encoded sensor
     set of the step. The battery (`sitl.battery`, optional) drains by the plant's motor power of each step taken.
+    Failure injections (`inject`, `sitl.faults.PlantFaults`) act from the next step taken on.
     What the frame does not need (the truth-log row, the battery on steps whose frame does not report it) waits
     for `finish_step`, so that a server can send the frame first."""
 
     def __init__(self, plant: Any, suite: Any, codec: Any, period_us: int, battery: Any = None,
-                 battery_start: float = 1.0, truth_log: Any = None, disturbance: Any = None):
+                 battery_start: float = 1.0, truth_log: Any = None, disturbance: Any = None, faults: Any = None):
         from sitl.model import ActuatorCommand  # here, not at import: `PlantConfig` users need no plant
 
         self.plant, self.suite, self.codec, self.period_us = plant, suite, codec, period_us
@@ -68,6 +70,7 @@ class PlantStepper:
         if disturbance is not None:
             disturbance.apply(self._world)  # the steady fields; then a new sample per step if they vary
         self._varying = disturbance if disturbance is not None and disturbance.varies else None
+        self.faults = faults  # sitl.faults.PlantFaults | None: the failure injections queued and in effect
         self.step_index = 0
         self.failures = 0  # plant steps that raised or diverged (not taken)
         self._battery_due = False  # the last step's battery integration is still to run (`finish_step`)
@@ -89,6 +92,9 @@ class PlantStepper:
         runs first if the caller has not run it."""
         self.finish_step()
         data = self.plant.data
+        faults = self.faults
+        if faults is not None and faults.engaged:  # a fault queued or in effect (a flag: nothing to do otherwise)
+            motor, bevel_rad = self._faulty_commands(faults, data, motor, bevel_rad)
         before = data.__dict__.copy()
         try:
             self.plant.step(self._command(motor=motor, bevel_rad=bevel_rad, joint_torque=joint_torque))
@@ -107,6 +113,23 @@ class PlantStepper:
         self.frame_bytes = self._frame()
         return True
 
+    def inject(self, fault: Any) -> None:
+        """Queue a failure injection (a `mav_bridge.hil.FaultInjection` that `fault_refusal` accepts) for the next
+        step taken (docs/hil.md §7); a plant built without faults logs and ignores it."""
+        if self.faults is None:
+            log.warning("fault injection %s ignored: this plant has no fault model", fault)
+            return
+        self.faults.queue(fault)
+
+    def _faulty_commands(self, faults: Any, data: Any, motor: Any, bevel_rad: Any) -> tuple[Any, Any]:
+        """Apply the queued injections at the start of this step, then the commands the faulty drives follow."""
+        if faults.queued:
+            faults.apply_queued(self.time_usec, data.beta.tolist())
+        if not faults.actuating:
+            return motor, bevel_rad
+        return faults.commands(list(motor), list(bevel_rad), data.v[:6].tolist(),
+                               self.plant.units.axes_frd(data.beta), data.role.tolist())
+
     def finish_step(self) -> None:
         """The work of the step taken that its frame does not need: the battery integration (unless the frame
         reported the battery) and the truth-log row. The HIL server calls it once the frame is sent; `advance` and
@@ -122,6 +145,8 @@ class PlantStepper:
         self.finish_step()
         if self.truth_log is not None:
             self.truth_log.close()
+        if self.faults is not None and self.faults.log_file is not None:
+            self.faults.log_file.close()
 
     def _step_battery(self) -> None:
         """Drain the battery by the plant's motor power of the last step taken (over one control period)."""
@@ -146,6 +171,8 @@ class PlantStepper:
         if self.battery is not None and self.suite.uses_battery(self.step_index):
             battery = self.battery.status(self.battery_data)
         frame = self.suite.read(self.plant.data, self.step_index, self.time_usec, self.period_us / 1e6, battery)
+        if self.faults is not None and self.faults.sensing:
+            frame = self.faults.sensor_frame(frame)
         return self.codec.pack_sensor_frame(frame)
 
 
@@ -156,6 +183,7 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
     from mav_bridge.hil import GeodeticOrigin, HilCodec
     from sitl.battery import BatteryModel
     from sitl.disturbance import Disturbance, DisturbanceSettings
+    from sitl.faults import FAULT_LOG_NAME, FaultLog, PlantFaults, WheelGeometry
     from sitl.model import PlantModel
     from sitl.plant import Plant
     from sitl.sensors import SensorParams, SensorSuite
@@ -163,7 +191,8 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
     from sitl.world import make_world
 
     desc = load_description(config.vehicle_path)
-    plant_rng, sensor_rng, disturbance_rng = np.random.default_rng(config.seed).spawn(3)
+    # one child stream per part; the fault stream is the last child, so the others draw what they drew before it
+    plant_rng, sensor_rng, disturbance_rng, fault_rng = np.random.default_rng(config.seed).spawn(4)
     model = PlantModel.from_description(desc, plant_rng, perturb=config.perturb, uncertainty=config.uncertainty)
     settings = DisturbanceSettings(config.wind_gusts, config.wind_steady_max_m_s, config.current_variation)
     world = make_world(config.world)
@@ -197,5 +226,8 @@ def build_stepper(config: PlantConfig) -> tuple[PlantStepper, Any]:
                                   disturbance_rng)
     battery = BatteryModel(capacity_mah=config.battery_capacity_mah)
     truth_log = TruthLog(config.truth_log_path, model.pin_model) if config.truth_log_path else None
+    fault_log = FaultLog(Path(config.truth_log_path).with_name(FAULT_LOG_NAME)) if config.truth_log_path else None
+    faults = PlantFaults(fault_rng, WheelGeometry(plant.units.positions_m, desc.drives.wheel_radius_m,
+                                                  desc.drives.wheel_max_speed_rad_s), fault_log)
     return PlantStepper(plant, suite, HilCodec(), period_us, battery, config.battery_start, truth_log,
-                        disturbance), desc
+                        disturbance, faults), desc
