@@ -14,7 +14,10 @@ Columns (SI units; docs/hil.md §7):
     contact_mask             ground-contact bit mask, bit i = drive unit i touching
     submerged_fraction       submerged fraction of the hull (0..1)
 
-Rows are buffered (1 MiB) and flushed by `close`, which the CLI calls on exit, also after SIGTERM / SIGINT.
+Rows are kept in memory and written as whole lines, one write and flush per FLUSH_PERIOD_US of vehicle time (and by
+`close`, which the CLI calls on exit, also after SIGTERM / SIGINT): a SIGKILLed plant leaves a file readable up to
+its last flush, every line whole (docs/hil.md §8). The failure injections applied go to `faults.csv` beside it
+(`sitl.faults`).
 """
 
 from __future__ import annotations
@@ -31,18 +34,22 @@ from sitl.sensors import contact_state
 COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
            "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
            "contact_mask", "submerged_fraction")
-BUFFER_BYTES = 1 << 20
+FLUSH_PERIOD_US = 1_000_000  # vehicle time between writes of the rows kept (us): 1 s, 125 rows at 125 Hz
 
 
 class TruthLog:
-    """Writes the truth rows of one plant (its true pinocchio model `pin_model`) to a CSV file at `path`."""
+    """Writes the truth rows of one plant (its true pinocchio model `pin_model`) to a CSV file at `path`: the header
+    at once, then the rows kept since the last write whenever a row is FLUSH_PERIOD_US past it (the first row too)."""
 
     def __init__(self, path: str | Path, pin_model: pin.Model):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._model, self._data = pin_model, pin_model.createData()
-        self._file = self.path.open("w", buffering=BUFFER_BYTES, newline="")
+        self._file = self.path.open("w", newline="")
         self._file.write(",".join(COLUMNS) + "\n")
+        self._file.flush()
+        self._kept: list[str] = []  # whole lines not yet written
+        self._flush_at_usec = 0  # write the kept rows once a row is at or past this vehicle time
         self.rows = 0
 
     def write(self, time_usec: int, data: Any) -> None:
@@ -52,10 +59,21 @@ class TruthLog:
         contact = contact_state(data)
         values = [time_usec / 1e6, *q[0:7].tolist(), *np.asarray(data.v[0:6], dtype=float).tolist(),
                   *q[7:13].tolist(), *ee.tolist()]
-        self._file.write(",".join(map(repr, values)) + f",{contact.contact_mask},{contact.submerged_fraction!r}\n")
+        self._kept.append(",".join(map(repr, values)) + f",{contact.contact_mask},{contact.submerged_fraction!r}\n")
         self.rows += 1
+        if time_usec >= self._flush_at_usec:
+            self._flush_at_usec = time_usec + FLUSH_PERIOD_US
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the kept rows, whole lines in one write, and flush them to the operating system."""
+        if self._kept and not self._file.closed:
+            self._file.write("".join(self._kept))
+            self._file.flush()
+            self._kept.clear()
 
     def close(self) -> None:
-        """Flush and close the file (idempotent)."""
+        """Write what is kept and close the file (idempotent)."""
         if not self._file.closed:
+            self.flush()
             self._file.close()
