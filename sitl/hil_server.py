@@ -6,7 +6,9 @@ sent lockstep AVVMS_JOINT_TORQUE_COMMANDs, for one of those too), then advances 
 period. Until the client answers (start-up, after a reconnect, after a rejected command) the same bytes
 are re-sent every `resend_period_s` of wall time without stepping. Bad input never steps the plant:
 non-finite values are rejected, out-of-range values clamped, malformed bytes skipped, each kind logged
-once per connection; a second client gets a STATUSTEXT and is closed.
+once per connection; a second client gets a STATUSTEXT and is closed. AVVMS_FAULT_INJECT (a failure injection the
+autopilot forwards) is accepted at any time: validated by `mav_bridge.hil.faults.fault_refusal` (a refused one is
+logged and changes nothing) and handed to the stepper, which applies it from its next step (docs/hil.md §7).
 
 Per step the server does only what the next frame needs before sending it: the answer's fields are read from
 the parsed messages as Python floats (no decoder objects, no numpy), the plant advanced, the frame queued and

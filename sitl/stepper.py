@@ -46,7 +46,7 @@ class PlantConfig:
     wind_steady_max_m_s: float = 0.0  # the drawn steady wind's speed is U[0, max] (added to wind_ned_m_s)
     current_variation: float = 0.0  # σ of the current's Gauss-Markov variation / the steady current's speed
     truth_link: bool = False  # also send ground truth (HIL_STATE_QUATERNION, ODOMETRY, AVVMS_CONTACT_STATE)
-    truth_log_path: str | None = None  # the plant's truth log (sitl.truth_log), written every step taken
+    truth_log_path: str | None = None  # the plant's truth log (sitl.truth_log); the fault log (sitl.faults) beside it
 
 
 class PlantStepper:

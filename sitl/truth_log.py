@@ -1,7 +1,7 @@
 """The plant's truth log: `DIR/truth.csv` under `avvms sitl --log-dir DIR`, one row per step taken (and one for
 the initial state), read by the scenario reports to score tracking and estimation against plant truth.
 
-Columns (SI units; docs/hil.md §7):
+Columns (SI units; docs/hil.md §8):
 
     t_s                      vehicle time of the step, time_usec / 1e6 (repr-exact: the float's shortest repr)
     x, y, z                  base (body origin) position, world NED (m)
