@@ -35,7 +35,7 @@ import numpy as np
 
 from autopilot.vehicle.domains import DriveRole
 from mav_bridge import dialect
-from mav_bridge.hil import FIELDS_ACCEL, FIELDS_ALL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, N_UNITS, SensorFrame
+from mav_bridge.hil import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, N_UNITS, SensorFrame
 from mav_bridge.hil.faults import TYPE_NAMES, UNIT_NAMES, degraded_fraction, instances
 from mav_bridge.hil.messages import FaultInjection, ImuBaro
 from sitl.sensors.baro import isa_altitude_m
@@ -261,7 +261,7 @@ class PlantFaults:
         if failure_type == OFF:
             for name in names:
                 fields[name] = np.zeros(3) if isinstance(fields[name], np.ndarray) else 0.0
-            fields["fields_updated"] &= FIELDS_ALL & ~IMU_FIELD_BITS[unit]
+            fields["fields_updated"] &= ~IMU_FIELD_BITS[unit]
         elif failure_type == STUCK:
             if self._stuck[unit] is None:
                 self._stuck[unit] = tuple(np.copy(fields[name]) for name in names)
