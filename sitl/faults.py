@@ -86,19 +86,33 @@ class FaultLog:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self._file: TextIO | None = None
+        self._closed = False
 
     def write(self, row: AppliedFault) -> None:
-        if self._file is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = self.path.open("w", newline="")
-            self._file.write(",".join(FAULT_COLUMNS) + "\n")
-        self._file.write(f"{row.t_s!r},{row.unit},{row.failure_type},{row.instance},{row.value!r},"
-                         f"{UNIT_NAMES.get(row.unit, row.unit)},{TYPE_NAMES.get(row.failure_type, row.failure_type)}\n")
-        self._file.flush()
+        """Append `row` (a failing disk is logged and stops the fault log, never the plant)."""
+        if self._closed:
+            return
+        line = (f"{row.t_s!r},{row.unit},{row.failure_type},{row.instance},{row.value!r},"
+                f"{UNIT_NAMES.get(row.unit, row.unit)},{TYPE_NAMES.get(row.failure_type, row.failure_type)}\n")
+        try:
+            if self._file is None:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = self.path.open("w", newline="")
+                self._file.write(",".join(FAULT_COLUMNS) + "\n")
+            self._file.write(line)
+            self._file.flush()
+        except OSError as exc:
+            log.error("fault log %s: write failed (%s); fault log stopped", self.path, exc)
+            self.close()
 
     def close(self) -> None:
-        if self._file is not None and not self._file.closed:
-            self._file.close()
+        """Close the file (idempotent); later rows are dropped."""
+        self._closed = True
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass
 
 
 def read_fault_log(path: str | Path) -> list[AppliedFault]:
