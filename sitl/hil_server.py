@@ -6,7 +6,9 @@ sent lockstep AVVMS_JOINT_TORQUE_COMMANDs, for one of those too), then advances 
 period. Until the client answers (start-up, after a reconnect, after a rejected command) the same bytes
 are re-sent every `resend_period_s` of wall time without stepping. Bad input never steps the plant:
 non-finite values are rejected, out-of-range values clamped, malformed bytes skipped, each kind logged
-once per connection; a second client gets a STATUSTEXT and is closed.
+once per connection; a second client gets a STATUSTEXT and is closed. AVVMS_FAULT_INJECT (a failure injection the
+autopilot forwards) is accepted at any time: validated by `mav_bridge.hil.faults.fault_refusal` (a refused one is
+logged and changes nothing) and handed to the stepper, which applies it from its next step (docs/hil.md §7).
 
 Per step the server does only what the next frame needs before sending it: the answer's fields are read from
 the parsed messages as Python floats (no decoder objects, no numpy), the plant advanced, the frame queued and
@@ -27,7 +29,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from mav_bridge.hil import BEVEL_CHANNELS, LOCKSTEP_FLAG, MOTOR_CHANNELS, HilCodec
+from mav_bridge.hil import (
+    BEVEL_CHANNELS,
+    LOCKSTEP_FLAG,
+    MOTOR_CHANNELS,
+    FaultInjection,
+    HilCodec,
+    fault_injection_from_msg,
+)
+from mav_bridge.hil.faults import TYPE_NAMES, UNIT_NAMES, fault_refusal
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +69,9 @@ class Stepper(Protocol):
 
     def finish_step(self) -> None:
         """The rest of the step taken (called once its frame has been sent; the stepper runs it itself if not)."""
+
+    def inject(self, fault: FaultInjection) -> None:
+        """Apply an accepted failure injection from the next step taken on (docs/hil.md §7)."""
 
 
 @dataclass(frozen=True)
@@ -271,6 +284,8 @@ class HilServer:
             self._on_controls(c, msg)
         elif kind == "AVVMS_JOINT_TORQUE_COMMAND":
             self._on_torque(c, msg)
+        elif kind == "AVVMS_FAULT_INJECT":
+            self._on_fault(c, msg)
         elif kind.startswith("UNKNOWN_"):
             self._once(c, "unknown message id", f"ignoring a message with an unknown id from {c.peer}: {kind}")
         elif kind not in ("HEARTBEAT",):
@@ -322,6 +337,20 @@ class HilServer:
         if clamped != torque:
             self._once(c, "torque:range", f"joint torque {torque} outside the limits {self._limits} N m: clamped")
         c.torque = clamped
+
+    def _on_fault(self, c: _Connection, msg: Any) -> None:
+        """An AVVMS_FAULT_INJECT (any time): refused ones are logged (one warning each, nothing applied), accepted
+        ones go to the stepper for its next step (docs/hil.md §7)."""
+        fault = fault_injection_from_msg(msg)
+        refusal = fault_refusal(fault.failure_unit, fault.failure_type, fault.instance)
+        if refusal is not None:
+            log.warning("refused AVVMS_FAULT_INJECT from %s (unit %d, type %d, instance %d): %s", c.peer,
+                        fault.failure_unit, fault.failure_type, fault.instance, refusal)
+            return
+        log.info("AVVMS_FAULT_INJECT %s %s instance %d (value %g) at t=%.3f s: applied from the next step",
+                 UNIT_NAMES[fault.failure_unit], TYPE_NAMES[fault.failure_type], fault.instance, fault.value,
+                 self.stepper.time_usec / 1e6)
+        self.stepper.inject(fault)
 
     # -- stepping and sending --------------------------------------------------------------------------
     def _maybe_step(self) -> None:
