@@ -106,7 +106,8 @@ class AutopilotLoop:
         if config.gcs_links:
             tlog = TlogWriter(config.tlog_path) if config.tlog_path else None
             self.gcs = GcsServer(self.navigator, config.gcs_links, self.params, self.navigator.mission.missions,
-                                 config.sysid, on_param_change=self._param_changed, tlog=tlog)
+                                 config.sysid, on_param_change=self._param_changed, tlog=tlog,
+                                 storage_dir=config.params_path.parent if config.params_path else None)
             self.navigator.announce = lambda text: self.gcs.statustext(SEVERITY_INFO, text)
         self._battery = battery_of(None)
         self._snapshots = SnapshotBuilder(self.navigator, self._fk_model, self._fk_data, self.estimator.name)

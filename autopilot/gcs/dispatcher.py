@@ -2,7 +2,8 @@
 
 The autopilot SENDS to each `udpout://` endpoint (14550 GCS, 14540 API, 14560 bridge) and receives the
 replies on the same socket, as PX4 does; a `udpin://` endpoint listens and replies to its senders.
-Each `Link` remembers the peers (sysid, compid) heard on it. No service logic here.
+Each `Link` remembers the peers (sysid, compid) heard on it. With a signing key every link signs what it sends
+and drops what is not signed with it (`autopilot.gcs.signing`, docs/mavlink.md §8). No service logic here.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any
 
 from pymavlink import mavutil
 
+from autopilot.gcs.signing import SIGNATURE_BLOCK_BYTES, LinkSigning
 from autopilot.gcs.tlog import TlogWriter
 from mav_bridge import dialect
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
@@ -27,6 +29,7 @@ from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse
 log = logging.getLogger(__name__)
 
 MAX_MESSAGES_PER_POLL = 200  # per link and step: bounded work even under a flood
+SIGNATURE_REFUSED = "Invalid signature"  # pymavlink's reason (BAD_DATA) for a frame its signing check refused
 # A step's frames on one link leave in datagrams of at most this size (several MAVLink frames in one UDP datagram
 # are legal; under a 1500-byte Ethernet MTU and the 2048-byte receive buffers of MAVSDK and QGroundControl)
 MAX_DATAGRAM_BYTES = 1400
@@ -71,10 +74,16 @@ def default_link_specs(gcs: str = DEFAULT_GCS, api: str = DEFAULT_API, bridge: s
 
 
 def with_sequence(frame: bytes, seq: int, crc_extra: int) -> bytes:
-    """An unsigned MAVLink 1/2 `frame` with sequence number `seq` and its checksum (CRC-16/MCRF4XX over the frame
-    after the start byte, then the message's CRC extra) recomputed."""
+    """A MAVLink 1/2 `frame` with sequence number `seq` and its checksum (CRC-16/MCRF4XX over the frame after the
+    start byte, then the message's CRC extra) recomputed; always unsigned (a signed frame loses its signature)."""
     buf = bytearray(frame)
-    buf[4 if buf[0] == mavlink.PROTOCOL_MARKER_V2 else 2] = seq
+    if buf[0] == mavlink.PROTOCOL_MARKER_V2:
+        if buf[2] & mavlink.MAVLINK_IFLAG_SIGNED:
+            del buf[-SIGNATURE_BLOCK_BYTES:]
+            buf[2] &= ~mavlink.MAVLINK_IFLAG_SIGNED
+        buf[4] = seq
+    else:
+        buf[2] = seq
     buf[-2:] = crc16(bytes((crc_extra,)), crc16(memoryview(buf)[1:-2])).to_bytes(2, "little")
     return bytes(buf)
 
@@ -120,9 +129,10 @@ def pack_frame(msg: Any, seq: int, src_system: int, src_component: int) -> bytes
 
 
 class Link:
-    """One MAVLink endpoint (pymavlink connection) with its peers."""
+    """One MAVLink endpoint (pymavlink connection) with its peers; `link_id`: its signing link id."""
 
-    def __init__(self, spec: LinkSpec, sysid: int, compid: int, tlog: TlogWriter | None = None) -> None:
+    def __init__(self, spec: LinkSpec, sysid: int, compid: int, tlog: TlogWriter | None = None,
+                 link_id: int = 0) -> None:
         url = parse_url(spec.url)
         if url.scheme not in ("udpout", "udpin", "udp"):
             raise ValueError(f"GCS link {spec.name}: {spec.url} (only udpout:// and udpin:// are GCS links)")
@@ -133,6 +143,7 @@ class Link:
         self.peers: set[tuple[int, int]] = set()
         self.tlog = tlog
         self.rejected: Counter[str] = Counter()  # frames dropped on receive, by reason (logged at `close`)
+        self.signing = LinkSigning(self.conn.mav, link_id, self.rejected, self.name)
         self._reset_length = mavlink.HEADER_LEN_V1 + 2  # the parser's initial expected length
         self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `release`), else None
         self._batch_bytes = 0
@@ -145,11 +156,12 @@ class Link:
 
         `frame`: `msg` as already packed for another link of the same dispatcher (same system and component
         ids): then only its sequence number and checksum are redone for this link, the payload is not packed
-        again. The bytes are those `mav.send` would write; between `hold` and `release` they join datagrams."""
+        again. The bytes are those `mav.send` would write (signed with the link's key, id and timestamp when signing
+        is on); between `hold` and `release` they join datagrams."""
         mav = self.conn.mav
         try:
             with self._lock:
-                if mav.signing.sign_outgoing or mav.send_callback is not None:
+                if mav.send_callback is not None:
                     self._flush()  # pymavlink writes at once: what is held goes first
                     mav.send(msg)
                     sent = bytes(msg.get_msgbuf())
@@ -158,6 +170,8 @@ class Link:
                         sent = _packer(type(msg)).pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
                     else:
                         sent = with_sequence(frame, mav.seq, msg.crc_extra)
+                    if self.signing.enabled:
+                        sent = self.signing.sign(sent, msg.crc_extra)
                     batch = self._batch
                     if batch is None:
                         self.conn.write(sent)
@@ -176,6 +190,11 @@ class Link:
         if self.tlog is not None:
             self.tlog.write(sent)
         return sent
+
+    def set_signing(self, key: bytes | None, timestamp: int) -> None:
+        """Sign with `key` from `timestamp` on and drop frames not signed with it; None: signing off."""
+        with self._lock:  # no frame half signed with the old key
+            self.signing.set_key(key, timestamp)
 
     def hold(self) -> None:
         """From now on, collect the frames sent into datagrams of at most MAX_DATAGRAM_BYTES until `release`."""
@@ -226,11 +245,18 @@ class Link:
                 msgs = []
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
             good = [m for m in msgs if m.get_type() != "BAD_DATA"]
-            if len(good) != len(msgs):
-                self.rejected["bad data"] += len(msgs) - len(good)
+            if len(good) != len(msgs):  # the frames refused for their signature `LinkSigning` has counted
+                if bad := sum(m.get_type() == "BAD_DATA" and m.reason != SIGNATURE_REFUSED for m in msgs):
+                    self.rejected["bad data"] += bad
+            if self.signing.enabled:  # pymavlink checks no signature of ids outside the dialect: dropped
+                known = [m for m in good if not m.get_type().startswith("UNKNOWN_")]
+                if len(known) != len(good):
+                    self.rejected["unknown message id"] += len(good) - len(known)
+                    good = known
             if self.tlog is not None:
                 for m in good:
-                    self.tlog.write(m.get_msgbuf())
+                    if m.get_msgId() != mavlink.MAVLINK_MSG_ID_SETUP_SIGNING:  # a key never goes to a log (spec)
+                        self.tlog.write(m.get_msgbuf())
             out.extend(good)
         return out
 
@@ -249,18 +275,32 @@ class Dispatcher:
     def __init__(self, specs: list[LinkSpec], sysid: int = 1, compid: int = 1, tlog: TlogWriter | None = None) -> None:
         self.sysid, self.compid = sysid, compid
         self.tlog = tlog
-        self.links = [Link(s, sysid, compid, tlog) for s in specs]
+        self.links = [Link(s, sysid, compid, tlog, link_id) for link_id, s in enumerate(specs)]
         self._poller = select.poll()  # registered once: a step's check costs one call, no descriptor lists
         for link in self.links:
             self._poller.register(link.conn.port, select.POLLIN)
         self._handlers: dict[str, list[Handler]] = {}
         self._new_peer: list[Callable[[Link, int, int], None]] = []
+        self._refused: list[Callable[[Link, str, int], None]] = []
 
     def register(self, msg_type: str, handler: Handler) -> None:
         self._handlers.setdefault(msg_type, []).append(handler)
 
     def on_new_peer(self, callback: Callable[[Link, int, int], None]) -> None:
         self._new_peer.append(callback)
+
+    def on_refused(self, callback: Callable[[Link, str, int], None]) -> None:
+        """`callback(link, reason, message id)` for each frame dropped for its signature, after the poll read it."""
+        self._refused.append(callback)
+
+    def set_signing(self, key: bytes | None, timestamp: int) -> None:
+        """Signing on every link with `key` from `timestamp` on (`Link.set_signing`); None: off."""
+        for link in self.links:
+            link.set_signing(key, timestamp)
+
+    def advance_signing(self, timestamp: int) -> int:
+        """Bring every link's signing timestamp up to `timestamp` (the clock); returns the newest one."""
+        return max((link.signing.advance(timestamp) for link in self.links), default=timestamp)
 
     def poll(self) -> int:
         """Receive everything pending on every link and dispatch it; returns the number of messages.
@@ -274,7 +314,12 @@ class Dispatcher:
         for link in self.links:
             if link.conn.port.fileno() not in ready:
                 continue
-            for msg in link.receive():
+            received = link.receive()
+            refused, link.signing.refused = link.signing.refused, []
+            for reason, msgid in refused:
+                for cb in self._refused:
+                    cb(link, reason, msgid)
+            for msg in received:
                 src = (msg.get_srcSystem(), msg.get_srcComponent())
                 if src == (self.sysid, self.compid):
                     continue  # our own traffic echoed by a router

@@ -3,22 +3,26 @@
 The loop calls `step` with the snapshot of the current control step (vehicle time). Order inside a step:
 receive and dispatch everything pending (commands are ACKed within this step), advance long commands and
 transfers, evaluate the failsafes (vehicle time), then send what is due: HEARTBEAT, streams, STATUSTEXT.
+The server also owns the signing key's lifecycle (SETUP_SIGNING, timestamp saves; docs/mavlink.md §8).
 """
 
 from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 from collections.abc import Callable
+from pathlib import Path
 
 from autopilot.gcs.command_handlers import HANDLERS, HandlerContext
 from autopilot.gcs.commands import CommandService
-from autopilot.gcs.dispatcher import Dispatcher, Link, LinkSpec
+from autopilot.gcs.dispatcher import Dispatcher, Link, LinkSpec, addressed_to_us
 from autopilot.gcs.heartbeat import HeartbeatService
 from autopilot.gcs.manual import ManualService
 from autopilot.gcs.missions import MissionService
 from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
+from autopilot.gcs.signing import KEY_FILE_NAME, SigningKey, refusal_text
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.mission.store import MissionStore
@@ -34,22 +38,31 @@ mavlink = dialect.load()
 STATUSTEXT_CHUNK = 50
 SEVERITY_WARNING, SEVERITY_INFO = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_INFO
 SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+REFUSAL_TEXT_PERIOD_S = 1.0  # the same SETUP_SIGNING refusal is announced at most this often (wall s); all counted
 
 
 class GcsServer:
-    """The autopilot's MAVLink side for ground stations (docs/interfaces.md §1, §3; docs/mavlink.md)."""
+    """The autopilot's MAVLink side for ground stations (docs/interfaces.md §1, §3; docs/mavlink.md).
+
+    `storage_dir`: the vehicle's storage (the parameters file's directory), where the signing key file is kept;
+    None: a key provisioned is kept in memory only."""
 
     def __init__(self, commander: VehicleCommander, links: list[LinkSpec], params: ParamStore | None = None,
                  missions: MissionStore | None = None, sysid: int = 1,
                  wall_clock: Callable[[], float] = time.monotonic,
                  on_param_change: Callable[[str, float], None] | None = None,
-                 tlog: TlogWriter | None = None) -> None:
+                 tlog: TlogWriter | None = None, storage_dir: Path | None = None) -> None:
         self.sysid = sysid
         self.commander = commander
         self.params = params if params is not None else ParamStore(default_specs())
         self.missions = missions if missions is not None else MissionStore()
         self._wall = wall_clock
         self.dispatcher = Dispatcher(links, sysid, 1, tlog)
+        self.signing = SigningKey(storage_dir / KEY_FILE_NAME if storage_dir is not None else None)
+        if self.signing.key is not None:
+            self.dispatcher.set_signing(self.signing.key, self.signing.timestamp)
+        self._refusal_wall_s: dict[str, float] = {}  # wall time each refusal text was last sent
+        self._refusals_unsent: Counter[str] = Counter()  # refusals not announced since (REFUSAL_TEXT_PERIOD_S)
         self.streams = StreamService([s.name for s in links], {s.name: s.stream_rates_hz for s in links})
         self.heartbeat = HeartbeatService()
         self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))
@@ -99,6 +112,8 @@ class GcsServer:
             d.register(kind, lambda m, link: self.offboard.handle(m, self._snap))
         d.register("MANUAL_CONTROL", lambda m, link: self.manual.handle(m, self._snap))
         d.register("PING", self._on_ping)
+        d.register("SETUP_SIGNING", self._on_setup_signing)
+        d.on_refused(self._on_refused)
 
     def _link(self, name: str) -> Link:
         return next(link for link in self.dispatcher.links if link.name == name)
@@ -113,6 +128,35 @@ class GcsServer:
     def _on_ping(self, msg, link: Link) -> None:
         if msg.target_system == 0 and msg.target_component == 0:
             link.send(mavlink.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _on_setup_signing(self, msg, link: Link) -> None:
+        """SETUP_SIGNING addressed to us (`SigningKey.setup`, PX4's rules): a change applies to every link at once
+        (the announcement already goes out with the new key, or unsigned after a removal)."""
+        if not addressed_to_us(msg, self.sysid):
+            return
+        outcome = self.signing.setup(bytes(msg.secret_key), msg.initial_timestamp, msg.get_signed(),
+                                     self._snap.armed)
+        if not outcome.changed:
+            self._refuse(outcome.text, link)
+            return
+        self.dispatcher.set_signing(self.signing.key, self.signing.timestamp)
+        self.statustext(SEVERITY_INFO, f"{outcome.text} (from link {link.name})")
+
+    def _on_refused(self, link: Link, reason: str, msgid: int) -> None:
+        """A frame dropped for its signature: a SETUP_SIGNING among them is a refused key change."""
+        if msgid == mavlink.MAVLINK_MSG_ID_SETUP_SIGNING:
+            self._refuse(refusal_text(reason), link)
+
+    def _refuse(self, text: str, link: Link) -> None:
+        """Announce a SETUP_SIGNING refusal (STATUSTEXT and log line), the same text once per REFUSAL_TEXT_PERIOD_S
+        (a flood is counted, and the count goes with the next announcement)."""
+        last = self._refusal_wall_s.get(text)
+        if last is not None and 0.0 <= self._wall_s - last < REFUSAL_TEXT_PERIOD_S:
+            self._refusals_unsent[text] += 1
+            return
+        self._refusal_wall_s[text] = self._wall_s
+        more = self._refusals_unsent.pop(text, 0)
+        self.statustext(SEVERITY_WARNING, f"{text} (link {link.name}{f', +{more} more' if more else ''})")
 
     # -- public --------------------------------------------------------------------------------------
     def statustext(self, severity: int, text: str) -> None:
@@ -150,6 +194,8 @@ class GcsServer:
             self.streams.context.battery_low = self.params.get("BAT_LOW_THR")
             self.streams.context.battery_critical = self.params.get("BAT_CRIT_THR")
         self.dispatcher.poll()
+        if self.signing.key is not None:
+            self.signing.advance(self.dispatcher.advance_signing(self.signing.now()))
         self.commands.step(snap, self._wall_s)
         self.mission_service.step(snap, self._wall_s)
         self.param_service.step()
@@ -162,6 +208,10 @@ class GcsServer:
         self._send_due(snap)
 
     def close(self) -> None:
+        """Save the signing timestamp (when signing is on), then close the links."""
+        if self.signing.key is not None:
+            self.signing.advance(self.dispatcher.advance_signing(self.signing.now()))
+            self.signing.save()
         self.dispatcher.close()
 
     def __enter__(self) -> GcsServer:
