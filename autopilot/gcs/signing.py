@@ -27,6 +27,9 @@ from mav_bridge.hil.wire import crc16
 
 log = logging.getLogger(__name__)
 mavlink = dialect.load()
+# pymavlink's check_signature logs every frame it checks at INFO ("new stream", "sig mismatch", ...): a flood of
+# forged frames would flood the log. `LinkSigning` counts them and logs the first of each reason instead.
+logging.getLogger(mavlink.__name__).setLevel(logging.WARNING)
 
 KEY_FILE_NAME = "mavlink-signing-key.bin"  # PX4: /mavlink/mavlink-signing-key.bin on the SD card
 KEY_FILE_MODE = 0o600

@@ -12,8 +12,8 @@ import pytest
 from autopilot.gcs.signing import (
     BAD_SIGNATURE,
     KEY_FILE_NAME,
-    RESTART_MARGIN_TICKS,
     REPLAY,
+    RESTART_MARGIN_TICKS,
     SAVE_PERIOD_S,
     UNSIGNED,
     LinkSigning,
@@ -67,7 +67,8 @@ def test_provision_change_disable_and_restart(tmp_path):
     assert not refused.changed and refused.text == "SETUP_SIGNING refused: unsigned" and state.key == KEY
     assert state.setup(bytes(32), 0, signed=False, armed=False).text == "SETUP_SIGNING refused: unsigned"
     changed = state.setup(OTHER_KEY, 0, signed=True, armed=False)
-    assert changed.changed and changed.text == "Signing key changed" and unpack_key_file(path.read_bytes())[0] == OTHER_KEY
+    assert changed.changed and changed.text == "Signing key changed"
+    assert unpack_key_file(path.read_bytes())[0] == OTHER_KEY
 
     # periodic save: not before SAVE_PERIOD_S of clock, then the links' newest timestamp
     saved = unpack_key_file(path.read_bytes())[1]
