@@ -148,7 +148,8 @@ class Link:
         self._batch: list[bytes] | None = None  # frames held for one datagram (`hold` ... `release`), else None
         self._batch_bytes = 0
         # one sender at a time: sequence number, frame and datagram in the same order (a GCS counts gaps as loss),
-        # also when a thread other than the stepping one sends during a held step
+        # also when a thread other than the stepping one sends during a held step; it also guards the signing state
+        # (each signed frame its own timestamp), which the receive path's signature checks move as well
         self._lock = threading.Lock()
 
     def send(self, msg, frame: bytes | None = None) -> bytes | None:
@@ -196,6 +197,11 @@ class Link:
         with self._lock:  # no frame half signed with the old key
             self.signing.set_key(key, timestamp)
 
+    def advance_signing(self, timestamp: int) -> int:
+        """Bring the signing timestamp up to `timestamp` (the clock) if behind; returns it (`LinkSigning.advance`)."""
+        with self._lock:
+            return self.signing.advance(timestamp)
+
     def hold(self) -> None:
         """From now on, collect the frames sent into datagrams of at most MAX_DATAGRAM_BYTES until `release`."""
         with self._lock:
@@ -237,7 +243,8 @@ class Link:
             if not data:
                 break
             try:
-                msgs = mav.parse_buffer(data) or []
+                with self._lock:  # the signing state (timestamp, streams) is shared with `send`
+                    msgs = mav.parse_buffer(data) or []
             except Exception as e:  # pymavlink raises on some malformed input even with robust parsing
                 if not self.rejected["undecodable datagram"]:
                     log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
@@ -300,7 +307,7 @@ class Dispatcher:
 
     def advance_signing(self, timestamp: int) -> int:
         """Bring every link's signing timestamp up to `timestamp` (the clock); returns the newest one."""
-        return max((link.signing.advance(timestamp) for link in self.links), default=timestamp)
+        return max((link.advance_signing(timestamp) for link in self.links), default=timestamp)
 
     def poll(self) -> int:
         """Receive everything pending on every link and dispatch it; returns the number of messages.

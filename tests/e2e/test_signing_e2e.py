@@ -108,6 +108,15 @@ def test_pymavlink_signed_gcs_and_restart(stack, tmp_path):
         on = _statustext(g, "Signing on")
         assert on is not None and on.get_signed(), stack.autopilot_log()[-2000:]
         assert stat.S_IMODE(key_file.stat().st_mode) == 0o600 and unpack_key_file(key_file.read_bytes())[0] == KEY_1
+        assert on.get_link_id() == 0
+        for port, link_id in ((stack.api_port, 1), (stack.bridge_port, 2)):  # every link signs, with its own id
+            other = GcsClient(port)
+            other.conn.setup_signing(KEY_1, sign_outgoing=True, allow_unsigned_callback=None, link_id=7)
+            try:
+                hb = other.wait("HEARTBEAT", timeout_s=10.0)
+                assert hb is not None and hb.get_signed() and hb.get_link_id() == link_id
+            finally:
+                other.close()
 
         ack = g.command_ack(REQUEST_MESSAGE, AUTOPILOT_VERSION)  # signed command: answered, signed
         assert ack is not None and ack.result == 0 and ack.get_signed()
