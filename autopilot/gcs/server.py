@@ -147,6 +147,14 @@ class GcsServer:
         if msgid == mavlink.MAVLINK_MSG_ID_SETUP_SIGNING:
             self._refuse(refusal_text(reason), link)
 
+    def _advance_signing(self) -> bool:
+        """With signing on: the links' timestamps brought up to the clock and the newest one kept (saved when due:
+        `SigningKey.advance`); returns whether signing is on."""
+        if self.signing.key is None:
+            return False
+        self.signing.advance(self.dispatcher.advance_signing(self.signing.now()))
+        return True
+
     def _refuse(self, text: str, link: Link) -> None:
         """Announce a SETUP_SIGNING refusal (STATUSTEXT and log line), the same text once per REFUSAL_TEXT_PERIOD_S
         (a flood is counted, and the count goes with the next announcement)."""
@@ -194,8 +202,7 @@ class GcsServer:
             self.streams.context.battery_low = self.params.get("BAT_LOW_THR")
             self.streams.context.battery_critical = self.params.get("BAT_CRIT_THR")
         self.dispatcher.poll()
-        if self.signing.key is not None:
-            self.signing.advance(self.dispatcher.advance_signing(self.signing.now()))
+        self._advance_signing()
         self.commands.step(snap, self._wall_s)
         self.mission_service.step(snap, self._wall_s)
         self.param_service.step()
@@ -209,8 +216,7 @@ class GcsServer:
 
     def close(self) -> None:
         """Save the signing timestamp (when signing is on), then close the links."""
-        if self.signing.key is not None:
-            self.signing.advance(self.dispatcher.advance_signing(self.signing.now()))
+        if self._advance_signing():
             self.signing.save()
         self.dispatcher.close()
 

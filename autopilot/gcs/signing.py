@@ -102,7 +102,8 @@ class SetupOutcome:
 
 
 class SigningKey:
-    """The vehicle's signing key (None: signing off) and timestamp, persisted in `path` (None: memory only).
+    """The vehicle's signing key (None: signing off) and timestamp, persisted in `path` (None: memory only);
+    `clock`: Unix time (s).
 
     Loading: a key file with a non-zero key turns signing on, its timestamp then starts at max(now, stored +
     RESTART_MARGIN_TICKS) and is saved at once; no file (or an unreadable one, as PX4) leaves signing off."""
