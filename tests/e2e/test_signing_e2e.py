@@ -137,11 +137,17 @@ def test_pymavlink_signed_gcs_and_restart(stack, tmp_path):
         assert g.mav.signing.goodsig_count > good_before + 10  # everything the vehicle sent verified
         assert g.mav.signing.badsig_count == 0
 
-        g.mav.signing.sign_outgoing = False  # unsigned key change: refused, announced
-        g.mav.setup_signing_send(1, 1, list(KEY_2), 0)
+        g.mav.signing.sign_outgoing = False  # unsigned key changes: refused, announced once for the burst
+        for _ in range(3):
+            g.mav.setup_signing_send(1, 1, list(KEY_2), 0)
         g.mav.signing.sign_outgoing = True
-        refused = _statustext(g, "SETUP_SIGNING refused: unsigned")
-        assert refused is not None and refused.get_signed()  # still signed with KEY_1
+        texts = [m for m in _during(g, 1.0, "STATUSTEXT") if "SETUP_SIGNING refused" in m.text]
+        assert [m.text for m in texts] == ["SETUP_SIGNING refused: unsigned (link gcs)"]
+        assert texts[0].get_signed()  # still signed with KEY_1
+        g.mav.signing.secret_key = WRONG_KEY  # a key change signed with another key: refused
+        g.mav.setup_signing_send(1, 1, list(KEY_2), 0)
+        g.mav.signing.secret_key = KEY_1
+        assert _statustext(g, "SETUP_SIGNING refused: bad signature (link gcs)") is not None
         assert unpack_key_file(key_file.read_bytes())[0] == KEY_1
 
         g.mav.setup_signing_send(1, 1, list(KEY_2), 0)  # signed with KEY_1: changes the key
@@ -153,7 +159,7 @@ def test_pymavlink_signed_gcs_and_restart(stack, tmp_path):
         stored = _restart_autopilot(stack, key_file)
         log = (tmp_path / "ap" / "autopilot.log").read_text()
         # measured: exactly these (the client sent nothing else unsigned)
-        assert "link gcs: rejected frames {'bad signature': 1, 'replay': 1, 'unsigned': 2}" in log, log[-3000:]
+        assert "link gcs: rejected frames {'bad signature': 2, 'replay': 1, 'unsigned': 4}" in log, log[-3000:]
         assert stored >= before_restart  # saved at close
         # still signed with KEY_2 and the vehicle's stream goes on: the client takes only newer timestamps
         after_restart = _timestamp(_signed_heartbeat(g))

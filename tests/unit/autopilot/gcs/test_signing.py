@@ -176,3 +176,20 @@ def test_receive_refuses_unsigned_forged_and_replayed_frames_by_reason():
     assert link.refused == [(REPLAY, 76), (BAD_SIGNATURE, 76), (UNSIGNED, 76), (REPLAY, 76)]
     link.set_key(None, 0)  # signing off: everything is accepted again, nothing is signed
     assert mav.parse_buffer(_command(plain))[0].get_type() == "COMMAND_LONG" and not link.enabled
+
+
+def test_a_signed_frame_reused_for_another_link_is_signed_for_that_link():
+    """`Dispatcher.broadcast` hands the first link's (signed) frame to the next: `with_sequence` drops its signature,
+    the next link signs with its own id and timestamp, as pymavlink would have packed it there."""
+    from autopilot.gcs.dispatcher import with_sequence
+
+    ts = signing_timestamp(T0)
+    first, second = _sender(KEY, ts, link_id=0), _sender(KEY, ts + 500, link_id=1)
+    for mav in (first, second):
+        mav.srcSystem, mav.srcComponent = 1, 1
+    second.seq = 77
+    msg = mavlink.MAVLink_statustext_message(6, b"Signing on", 0, 0)
+    signed_first = msg.pack(first)
+    _mav, link, _rejected = _parser(KEY, ts + 500, link_id=1)
+    expected = mavlink.MAVLink_statustext_message(6, b"Signing on", 0, 0).pack(second)
+    assert link.sign(with_sequence(signed_first, 77, msg.crc_extra), msg.crc_extra) == expected
