@@ -88,17 +88,18 @@ def _restart_autopilot(stack: Stack, key_file: Path) -> int:
     return stored
 
 
-@pytest.fixture
-def stack(tmp_path):
-    s = start_stack(tmp_path)
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    """One sitl + autopilot for the module; each test starts and ends with signing off."""
+    s = start_stack(tmp_path_factory.mktemp("signing"))
     try:
         yield s
     finally:
         s.stop()
 
 
-def test_pymavlink_signed_gcs_and_restart(stack, tmp_path):
-    key_file = tmp_path / "ap" / KEY_FILE_NAME
+def test_pymavlink_signed_gcs_and_restart(stack):
+    key_file = stack.log_dir / "ap" / KEY_FILE_NAME
     g = _signed_client(stack, None)
     try:
         hb = g.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 1, timeout_s=60.0)
@@ -157,7 +158,7 @@ def test_pymavlink_signed_gcs_and_restart(stack, tmp_path):
         assert unpack_key_file(key_file.read_bytes())[0] == KEY_2
 
         stored = _restart_autopilot(stack, key_file)
-        log = (tmp_path / "ap" / "autopilot.log").read_text()
+        log = (stack.log_dir / "ap" / "autopilot.log").read_text()
         # measured: exactly these (the client sent nothing else unsigned)
         assert "link gcs: rejected frames {'bad signature': 2, 'replay': 1, 'unsigned': 4}" in log, log[-3000:]
         assert stored >= before_restart  # saved at close
@@ -202,9 +203,12 @@ class MavproxyOutput:
 def test_mavproxy_signing_setup_then_a_signed_command(stack, tmp_path):
     """MAVProxy on the API link: `signing setup PASSPHRASE` (key = SHA-256 of it) provisions the vehicle; with
     `allow_unsigned 0` MAVProxy takes only signed frames: it downloads the parameters and its `param set` works
-    over the signed link, read back by pymavlink on the GCS link, where the vehicle signs too."""
+    over the signed link, read back by pymavlink on the GCS link, where the vehicle signs too; `signing remove`
+    turns signing off."""
     passphrase = "avvms-mavproxy"
     key = hashlib.sha256(passphrase.encode()).digest()
+    key_file = stack.log_dir / "ap" / KEY_FILE_NAME
+    assert not key_file.exists()
     home = Path(tmp_path) / "home"
     home.mkdir()
     g = _signed_client(stack, None)
@@ -226,6 +230,11 @@ def test_mavproxy_signing_setup_then_a_signed_command(stack, tmp_path):
         received = _during(g, 2.0, None)
         g.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
         param = g.wait("PARAM_VALUE", lambda m: m.param_id == "MIS_TAKEOFF_ALT" and m.param_value == 3.5, 5.0)
+        provisioned = key_file.read_bytes()
+        proc.stdin.write("signing remove\n")  # the signed all-zero key: signing off
+        proc.stdin.flush()
+        g.conn.disable_signing()
+        off = _statustext(g, "Signing off (from link api)")
     finally:
         proc.stdin.close()  # MAVProxy's input thread ends, then it stops on SIGTERM
         proc.terminate()
@@ -240,3 +249,6 @@ def test_mavproxy_signing_setup_then_a_signed_command(stack, tmp_path):
     assert len(received) > 20 and all(m.get_signed() for m in received)  # measured: ~90 messages, no BAD_DATA
     assert "Sent secret_key" in log and "AP: Signing on (from link api)" in log, log
     assert param is not None and param.get_signed(), log  # MAVProxy's PARAM_SET was taken
+    assert unpack_key_file(provisioned)[0] == key
+    assert off is not None and not off.get_signed() and not key_file.exists(), log
+    assert "Removed signing" in log and "AP: Signing off (from link api)" in log, log
