@@ -1,4 +1,5 @@
-"""Atomic file writes for the autopilot's persistent state (parameters, missions)."""
+"""Atomic file writes for the autopilot's persistent state (parameters, missions), safe against SIGKILL and power loss
+(docs/crash_safety.md §2)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ from pathlib import Path
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write `text` to `path` atomically: a temporary file in the same directory, fsync, then rename over it."""
+    """Write `text` to `path` atomically: a temporary file in the same directory, fsync, rename over it, fsync of
+    the directory. A process killed at any point leaves either the old or the new file at `path`, never a mix
+    (rename(2) is atomic); the directory fsync makes the rename itself durable."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
@@ -21,3 +24,29 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync_directory(path.parent)
+
+
+def discard_stale_temporaries(path: str | Path) -> int:
+    """Delete the temporary files `atomic_write_text` left beside `path` when a process was killed before its
+    rename (never the file itself); returns how many. Call it when the owner starts, before it writes."""
+    path = Path(path)
+    removed = 0
+    for tmp in path.parent.glob(f"{path.name}*.tmp"):
+        tmp.unlink(missing_ok=True)
+        removed += 1
+    return removed
+
+
+def _fsync_directory(directory: Path) -> None:
+    """fsync a directory (its entries: a rename in it); a platform without directory descriptors skips it."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # e.g. a file system that refuses fsync on directories
+        pass
+    finally:
+        os.close(fd)

@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, replace
 from enum import IntEnum
 from pathlib import Path
 
-from autopilot.persistence import atomic_write_text
+from autopilot.persistence import atomic_write_text, discard_stale_temporaries
 from mav_bridge import dialect
 from mav_bridge.frames import (
     GLOBAL_FRAMES,
@@ -120,14 +120,17 @@ def validate_item(item: MissionItem) -> tuple[MissionResult, str]:
 
 
 class MissionStore:
-    """Mission lists per type, with an optional JSON file written atomically on each change."""
+    """Mission lists per type, with an optional JSON file written atomically on each change (`atomic_write_text`:
+    a SIGKILL during an upload leaves the previous mission file, docs/crash_safety.md §2)."""
 
     def __init__(self, path: str | Path | None = None) -> None:
         self._lists: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self._path = Path(path) if path is not None else None
         self.version = 0
-        if self._path is not None and self._path.exists():
-            self._load()
+        if self._path is not None:
+            discard_stale_temporaries(self._path)  # left by an upload cut short (SIGKILL): the file is whole
+            if self._path.exists():
+                self._load()
 
     def items(self, mission_type: int = 0) -> list[MissionItem]:
         return list(self._lists.get(mission_type, []))

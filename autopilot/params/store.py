@@ -2,8 +2,9 @@
 
 Integers travel in PARAM_VALUE.param_value as their int32 bits reinterpreted as a float (PX4's and
 MAVSDK's "bytewise" encoding, docs/mavlink.md §4). A set outside the bounds, of the wrong kind or
-non-finite is refused and the stored value kept. The file is JSON {name: value}, written to a
-temporary file in the same directory and renamed over the old one.
+non-finite is refused and the stored value kept. The file is JSON {name: value}, written by
+`autopilot.persistence.atomic_write_text` (temporary file, fsync, rename, directory fsync: a SIGKILL during a save
+leaves the old or the new file, docs/crash_safety.md §2).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from enum import IntEnum
 from pathlib import Path
 
 from autopilot.control.gains import GAIN_PARAMETER_DEFAULTS
-from autopilot.persistence import atomic_write_text
+from autopilot.persistence import atomic_write_text, discard_stale_temporaries
 
 log = logging.getLogger(__name__)
 
@@ -96,8 +97,10 @@ class ParamStore:
         self._order = names
         self._values = {s.name: float(s.default) for s in specs}
         self._path = Path(path) if path is not None else None
-        if self._path is not None and self._path.exists():
-            self._load()
+        if self._path is not None:
+            discard_stale_temporaries(self._path)  # left by a save cut short (SIGKILL): the file is the last whole one
+            if self._path.exists():
+                self._load()
         self.version = 0  # bumped by every stored set: readers cache derived values per version
 
 
@@ -151,7 +154,7 @@ class ParamStore:
         return SetResult(True, stored)
 
     def save(self, path: str | Path) -> None:
-        """Atomic write: temporary file in the same directory, fsync, rename."""
+        """Atomic write (`atomic_write_text`): temporary file in the same directory, fsync, rename."""
         path = Path(path)
         data = {n: (int(v) if self._specs[n].type != ParamType.REAL32 else v) for n, v in self._values.items()}
         atomic_write_text(path, json.dumps(data, indent=1, sort_keys=True))
