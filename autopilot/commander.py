@@ -77,6 +77,16 @@ class Commander:
         log.info("disarmed")
         return GuardResult(True)
 
+    def take_over_in_flight(self) -> None:
+        """In-air restart (docs/crash_safety.md §1): FLY, armed, holding here, without the pre-arm checks (the
+        vehicle flies already: refusing would drop it)."""
+        self.domain = Domain.FLY
+        self.transition = None
+        self.armed = True
+        self.stack.reset()
+        self.hold_here()
+        log.warning("in-air restart: armed in FLY, holding")
+
     def hold_here(self) -> None:
         """Hold the current position and heading, level, arm at its current (SWIM) or stowed pose."""
         est = self._estimate

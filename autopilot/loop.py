@@ -27,11 +27,13 @@ from autopilot.control.base import Reference
 from autopilot.control.gains import CONTROLLER_KINDS, gains_from_params
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.estimation.factory import make_estimator
-from autopilot.gcs.server import SEVERITY_INFO, SEVERITY_WARNING, GcsServer
+from autopilot.estimation.sensor_estimator import EkfEstimator
+from autopilot.gcs.server import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, GcsServer
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.hil_client import HilClient
 from autopilot.mission.store import MissionStore
 from autopilot.modes.navigation import Domain
+from autopilot.navigation.inair_restart import InAirRestart
 from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
@@ -39,7 +41,7 @@ from autopilot.snapshot import EndEffectorKinematics, SnapshotBuilder, battery_o
 from autopilot.stack import ControlStack, StackOutput
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model
-from autopilot.vehicle.worlds import DEFAULT_WORLD
+from autopilot.vehicle.worlds import DEFAULT_WORLD, world_geometry
 from autopilot.vehicle_api import GeoPoint
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
 from mav_bridge.hil import GeodeticOrigin, SensorFrame
@@ -109,6 +111,7 @@ class AutopilotLoop:
                                  config.sysid, on_param_change=self._param_changed, tlog=tlog)
             self.navigator.announce = lambda text: self.gcs.statustext(SEVERITY_INFO, text)
         self._battery = battery_of(None)
+        self.in_air_restart = InAirRestart(desc, world_geometry(config.world), self.params.get("COM_INAIR_RST") == 1)
         self._snapshots = SnapshotBuilder(self.navigator, self._fk_model, self._fk_data, self.estimator.name)
 
     def step(self, frame: SensorFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -124,7 +127,10 @@ class AutopilotLoop:
         if frame.battery is not None:
             self._battery = battery_of(frame.battery)
         if est is None:
-            return self._idle
+            held = self.in_air_restart.bridge(frame.drives)  # a start in flight keeps the rotors' lift meanwhile
+            return self._idle if held is None else held
+        if self.in_air_restart.pending:
+            self._judge_in_air(est)
         if self.script is not None and not self.script.finished and (self._script_started or est.status.converged):
             if not self._script_started:
                 log.info("estimator %s converged at t=%.3f s: the script starts", self.estimator.name, est.t)
@@ -137,6 +143,23 @@ class AutopilotLoop:
         self.estimator.command_applied(out.thrust_n)
         self._pending = (est, out, reference)
         return out.motor, out.bevel_rad, out.joint_torque
+
+    def _judge_in_air(self, est: VehicleEstimate) -> None:
+        """The in-air restart decision on the first estimate (docs/crash_safety.md §1): in the air, the vehicle is
+        taken over armed in HOLD, announced; the land detector, whose first verdict came before any collective was
+        known, starts again."""
+        verdict = self.in_air_restart.decide(est)
+        if not verdict.in_air:
+            log.info("start on the ground or water (%s)", verdict.reason)
+            return
+        self.navigator.recover_in_air(self.in_air_restart.ground_point_ned(est))
+        if isinstance(self.estimator, EkfEstimator):
+            self.estimator.land.reset()
+        log.warning("in-air restart: rotors lift %.0f %% of the weight, lowest unit %.2f m above the ground",
+                    100.0 * verdict.lift_fraction, verdict.height_m)
+        text = f"In-air restart: armed, HOLD at {verdict.height_m:.1f} m, t={est.t:.2f} s"  # one 50-character chunk
+        if self.gcs is not None:
+            self.gcs.statustext(SEVERITY_CRITICAL, text)
 
     def publish(self) -> None:
         """The snapshot for the GCS side (streams, incoming commands for the next step) and the recorder row of

@@ -200,6 +200,8 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("BAT_LOW_THR", _R, 0.15, 0.05, 0.5, "low battery warning, fraction"),
         ParamSpec("BAT_CRIT_THR", _R, 0.07, 0.01, 0.5, "critical battery, fraction"),
         ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
+        ParamSpec("COM_INAIR_RST", _I, 1, 0, 1,
+                  "in-air restart: 1 a start in flight takes the vehicle over armed in HOLD, 0 off"),
         # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
         ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 2,
