@@ -2,7 +2,10 @@
 
 `ProcessGroup` holds the children of one run: every child gets PR_SET_PDEATHSIG (Linux) so it dies with the
 launcher, its stdout+stderr go to a log file in the run directory, and `stop()` sends SIGTERM then SIGKILL,
-so a run never leaves orphans behind. `start_vehicle` is the one start-up sequence of a vehicle: the plant
+so a run never leaves orphans behind. The stop goes in stages, consumers before producers (docs/crash_safety.md §4):
+the bridges (while their autopilots still send), then the autopilots (they flush the .tlog), then the plants (they
+write the truth log, so it covers every step an autopilot answered); each stage's children stop in parallel.
+`start_vehicle` is the one start-up sequence of a vehicle: the plant
 (wait until it listens), the autopilot on the plant's HIL link (wait until it connects), optionally the bridge.
 """
 
@@ -29,6 +32,8 @@ AUTOPILOT_READY = "autopilot: connecting"
 BRIDGE_READY = "avvms bridge: MAVLink in"
 
 _PR_SET_PDEATHSIG = 1
+STOP_STAGE = {"bridge": 0, "autopilot": 1, "sitl": 2}
+"""The stage in which `ProcessGroup.stop` stops a child of `start_vehicle`, by role (lower first); others: 0."""
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
@@ -102,6 +107,7 @@ class Child:
     process: subprocess.Popen
     started_s: float
     ready_text: str | None = None
+    stop_stage: int = 0  # `ProcessGroup.stop` stops the lower stages first
 
 
 @dataclass
@@ -118,9 +124,9 @@ class ProcessGroup:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    def start(self, name: str, args: list[str], cpus: frozenset[int] | None = None) -> Child:
-        """Start `python -m avvms <args>` as child `name` (on `cpus` if given); output goes to
-        <run_dir>/<name>.out."""
+    def start(self, name: str, args: list[str], cpus: frozenset[int] | None = None, stop_stage: int = 0) -> Child:
+        """Start `python -m avvms <args>` as child `name` (on `cpus` if given, stopped in `stop_stage`); output goes
+        to <run_dir>/<name>.out."""
         argv = [sys.executable, "-m", "avvms", *args]
         self.run_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.run_dir / f"{name}.out"
@@ -130,7 +136,7 @@ class ProcessGroup:
         proc = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 env=child_env, preexec_fn=_child_setup(cpus))
         out.close()
-        child = Child(name, argv, log_path, proc, time.monotonic())
+        child = Child(name, argv, log_path, proc, time.monotonic(), stop_stage=stop_stage)
         self.children[name] = child
         log.info("started %s (pid %d): %s", name, proc.pid, " ".join(args))
         return child
@@ -167,19 +173,23 @@ class ProcessGroup:
                 return child
         return None
 
-    def stop(self, timeout_s: float = 5.0) -> None:
-        """SIGTERM every child, then SIGKILL the ones still running after `timeout_s`."""
-        running = [c for c in self.children.values() if c.process.poll() is None]
-        for child in running:
-            child.process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + timeout_s
-        for child in running:
-            try:
-                child.process.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                log.warning("%s did not stop on SIGTERM; killing it", child.name)
-                child.process.kill()
-                child.process.wait()
+    def stop(self, timeout_s: float = 5.0) -> dict[str, int]:
+        """Stop every child, stage by stage (`Child.stop_stage`, lowest first): SIGTERM the stage's children, then
+        SIGKILL the ones still running after `timeout_s`. Returns each child's exit code (negative: the signal that
+        ended it; -9 after the SIGKILL)."""
+        for stage in sorted({c.stop_stage for c in self.children.values()}):
+            running = [c for c in self.children.values() if c.stop_stage == stage and c.process.poll() is None]
+            for child in running:
+                child.process.send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + timeout_s
+            for child in running:
+                try:
+                    child.process.wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    log.warning("%s did not stop on SIGTERM; killing it", child.name)
+                    child.process.kill()
+                    child.process.wait()
+        return {name: c.process.returncode for name, c in self.children.items()}
 
 
 @dataclass(frozen=True)
@@ -245,7 +255,8 @@ def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -
     name = f"sitl{launch.suffix}"
     for attempt in range(attempts):
         hil = launch.hil or f"tcp://{LOOPBACK}:{free_tcp_port()}"
-        child = group.start(name, child_args(launch, hil)["sitl"], cpus=launch.placement.plant)
+        child = group.start(name, child_args(launch, hil)["sitl"], cpus=launch.placement.plant,
+                            stop_stage=STOP_STAGE["sitl"])
         try:
             line = group.wait_ready(name, SITL_READY, timeout_s=launch.ready_timeout_s)
         except RuntimeError:
@@ -265,12 +276,13 @@ def start_vehicle(group: ProcessGroup, launch: VehicleLaunch) -> VehicleEndpoint
     listening, sitl = _start_sitl(group, launch)
     hil = launch.hil or listening  # the template: the children apply the instance offset themselves
     args = child_args(launch, hil)
-    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"], cpus=launch.placement.autopilot)
+    autopilot = group.start(f"autopilot{launch.suffix}", args["autopilot"], cpus=launch.placement.autopilot,
+                            stop_stage=STOP_STAGE["autopilot"])
     if launch.wait_autopilot:
         group.wait_ready(autopilot.name, AUTOPILOT_READY, timeout_s=launch.ready_timeout_s)
     bridge = None
     if "bridge" in args:
-        bridge = group.start(f"bridge{launch.suffix}", args["bridge"])
+        bridge = group.start(f"bridge{launch.suffix}", args["bridge"], stop_stage=STOP_STAGE["bridge"])
         group.wait_ready(bridge.name, BRIDGE_READY, timeout_s=launch.ready_timeout_s)
 
     def out(url: str | None, default: str) -> str:

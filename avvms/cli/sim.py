@@ -1,9 +1,10 @@
 """`avvms sim`: the whole stack — sitl, autopilot and bridge as supervised child processes.
 
 Each flag goes to the process it belongs to (docs/interfaces.md §2). A child that dies is named, the others are
-stopped and the exit status is non-zero; SIGINT / SIGTERM stop every child (logs flushed by the children's
-own SIGTERM handlers). `--estimator` goes to every autopilot; `truth` also starts every plant with
-`--truth-link`. `--instances N` runs a fleet: instance i offsets every port by i, its sysid is
+stopped and the exit status is non-zero; SIGINT / SIGTERM stop every child in stages (bridges, autopilots, plants:
+`avvms.launcher.ProcessGroup.stop`; logs flushed by the children's own SIGTERM handlers) and the exit status is 0
+when every child exited 0 (docs/crash_safety.md §4). `--estimator` goes to every autopilot; `truth` also starts
+every plant with `--truth-link`. `--instances N` runs a fleet: instance i offsets every port by i, its sysid is
 sysid + i (so its Zenoh keys are avvms/<sysid + i>/...), and bridge i > 0 joins bridge 0's Zenoh peer, so one
 subscriber on the first endpoint sees the whole fleet. `--scenario NAME` runs that scenario and exits with
 its report instead.
@@ -172,4 +173,10 @@ def main(args: argparse.Namespace) -> int:
                 return 1
             time.sleep(0.2)
         print(f"avvms sim: signal {stopping['signal']}: stopping", flush=True)
+        codes = group.stop()
+    unclean = {name: code for name, code in codes.items() if code != 0}
+    if unclean:
+        print(f"avvms sim: children that did not stop cleanly (exit codes): {unclean}", file=sys.stderr, flush=True)
+        return 1
+    print(f"avvms sim: stopped; all {len(codes)} children exited 0", flush=True)
     return 0

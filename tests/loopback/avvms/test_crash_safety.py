@@ -1,12 +1,18 @@
 """Files that survive SIGKILL (issue 12 item 7, docs/crash_safety.md §2-§3): the autopilot is killed again and
 again in the middle of bursts of PARAM_SETs and of mission uploads and started again on the same --log-dir.
 params.json and mission.json must always parse and hold one whole version (the previous or the new one, never a
-mix), and the appended .tlog must read back with pymavlink's mavutil, without bad data, up to its last flush."""
+mix), and the appended .tlog must read back with pymavlink's mavutil, without bad data, up to its last flush. A
+SIGTERM of `avvms sim` loses nothing."""
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import random
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -16,10 +22,12 @@ from pymavlink import mavutil
 from autopilot.gcs.tlog import FLUSH_PERIOD_S
 from autopilot.mission.store import Cmd, MissionItem
 from avvms.launcher import AUTOPILOT_READY, ProcessGroup, VehicleLaunch, start_vehicle
-from avvms.ports import LOOPBACK, free_udp_port
+from avvms.ports import LOOPBACK, free_tcp_port, free_udp_port
 from avvms.scenarios.gcs_client import GcsClient
 from mav_bridge.frames import Frame
+from mav_bridge.streams import estimator_converged
 from tests.support.processes import subprocess_env
+from tests.support.vehicle_time import VehicleClock
 
 KILLS = 4  # two during parameter bursts, two during mission uploads (each restart ~3 s of wall time)
 DEFAULT_CRUISE_M_S = 2.0  # MPC_XY_CRUISE's default
@@ -126,8 +134,13 @@ def _check_files(v: Vehicle, keys: set[str]) -> tuple[float, int]:
 
 
 def _tlog_records(v: Vehicle) -> list:
-    """Every message of the appended .tlog, read by mavutil (none may be bad data)."""
-    log = mavutil.mavlink_connection(str(v.log_dir / "autopilot.tlog"), dialect="common")
+    """Every message of the vehicle's appended .tlog (`_tlog_records_at`)."""
+    return _tlog_records_at(v.log_dir / "autopilot.tlog")
+
+
+def _tlog_records_at(path) -> list:
+    """Every message of the .tlog at `path`, read by mavutil (none may be bad data)."""
+    log = mavutil.mavlink_connection(str(path), dialect="common")
     messages = []
     while (m := log.recv_match()) is not None:
         messages.append(m)
@@ -165,3 +178,45 @@ def test_sigkill_during_param_sets_and_mission_uploads_keeps_whole_files(vehicle
     print(f"crash safety: {KILLS} kills ({cut_short} inside a save), parameter values kept {sorted(seen_values)}, "
           f"mission generations {sorted(seen_generations)}, {counted} tlog records")
     assert len(seen_values) >= 2 and max(seen_generations) >= 0  # the bursts did change the files
+
+
+def test_sigterm_of_avvms_sim_loses_nothing(tmp_path):
+    """`avvms sim --no-bridge` flying, then SIGTERM: exit code 0 and every log whole to its end (docs/crash_safety.md
+    §4): the truth log has every 8 ms step up to the last the GCS saw, the .tlog reads back to the stop, the
+    parameters parse."""
+    gcs_port, api_port, out_port = free_udp_port(), free_udp_port(), free_udp_port()
+    cmd = [sys.executable, "-m", "avvms", "sim", "--no-bridge", "--domain", "fly", "--speed", "2", "--log-dir",
+           str(tmp_path), "--hil", f"tcp://{LOOPBACK}:{free_tcp_port()}", "--gcs", f"udpout://{LOOPBACK}:{gcs_port}",
+           "--api", f"udpout://{LOOPBACK}:{api_port}", "--bridge-out", f"udpout://{LOOPBACK}:{out_port}"]
+    out = open(tmp_path / "sim.out", "wb")  # noqa: SIM115 - closed in finally
+    sim = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=subprocess_env())
+    gcs = GcsClient(gcs_port)
+    try:
+        assert gcs.wait("ESTIMATOR_STATUS", lambda m: estimator_converged(m.flags), timeout_s=90.0) is not None
+        assert gcs.command_ack(400, 1).result == 0  # arm
+        assert gcs.command_ack(22, 0, 0, 0, math.nan, math.nan, math.nan, 1.5).result == 0  # take off
+        gcs.mav.param_set_send(1, 1, b"MPC_XY_CRUISE", _cruise(16), 9)  # saved at once (no flush at the stop)
+        assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "MPC_XY_CRUISE", timeout_s=5.0) is not None
+        clock = VehicleClock(gcs.conn)
+        clock.wait_s(2.0)
+        last_seen_s = clock.now_s()
+        sim.send_signal(signal.SIGTERM)
+        stopped_at = time.time()
+        assert sim.wait(timeout=30) == 0, (tmp_path / "sim.out").read_text()[-2000:]
+    finally:
+        if sim.poll() is None:
+            sim.kill()
+            sim.wait()
+        gcs.close()
+        out.close()
+    assert "all 2 children exited 0" in (tmp_path / "sim.out").read_text()
+    logs = tmp_path / "vehicle0"
+    with open(logs / "truth.csv", newline="") as f:
+        t = [float(row["t_s"]) for row in csv.DictReader(f)]
+    steps = [b - a for a, b in zip(t, t[1:], strict=False)]
+    assert t[-1] >= last_seen_s and max(steps) < 0.0081 and min(steps) > 0.0079  # every step, to the end
+    messages = _tlog_records_at(logs / "autopilot.tlog")
+    assert max(m._timestamp for m in messages) > stopped_at - 0.5  # written until the stop, not a flush before
+    assert any(m.get_type() == "COMMAND_ACK" for m in messages)
+    assert json.loads((logs / "params.json").read_text())["MPC_XY_CRUISE"] == _cruise(16)
+    assert "signal 15: stopping" in (logs / "autopilot.log").read_text()
