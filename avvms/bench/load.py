@@ -190,6 +190,7 @@ class LoadReport:
     vehicles: list[VehicleLoad]
     sim_exit_code: int | None
     startup_s: float
+    load_average: tuple[float, float]  # the machine's 1-minute load average at the start and at the end
 
     @property
     def ok(self) -> bool:
@@ -198,8 +199,12 @@ class LoadReport:
                 and all(v.pose_lost == 0 and v.status_lost == 0 for v in self.vehicles))
 
 
+STARTUP_PER_VEHICLE_S = 60.0
+"""Wall time allowed per vehicle for the fleet's start (`avvms sim` starts them one after the other)."""
+
+
 def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str = "drive",
-             log_dir: Path | None = None, startup_timeout_s: float = 300.0) -> LoadReport:
+             log_dir: Path | None = None) -> LoadReport:
     """Start the fleet, measure `seconds` of wall time once every vehicle publishes its pose, stop it."""
     tcp, udp = socket.SOCK_STREAM, socket.SOCK_DGRAM
     hil, gcs, api, out, zen = (free_port_block(k, instances) for k in (tcp, udp, udp, udp, tcp))
@@ -214,14 +219,14 @@ def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str 
         listener = threading.Thread(target=_heartbeats, args=([gcs + i for i in range(instances)], sysids, stop,
                                                               beats, counting), daemon=True)
         listener.start()
-        t0 = time.monotonic()
+        t0, load0 = time.monotonic(), os.getloadavg()[0]
         run_dir.mkdir(parents=True, exist_ok=True)
         with open(run_dir / "sim.out", "wb") as sim_out:
             sim = subprocess.Popen(argv, stdout=sim_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         session = None
         try:
             _wait_for(lambda: READY_LINE in (run_dir / "sim.out").read_text(errors="replace") or sim.poll() is not None,
-                      startup_timeout_s, "the fleet's ready line")
+                      STARTUP_PER_VEHICLE_S * instances, "the fleet's ready line")
             if sim.poll() is not None:
                 raise RuntimeError(f"avvms sim exited with {sim.returncode}:\n"
                                    f"{(run_dir / 'sim.out').read_text(errors='replace')[-3000:]}")
@@ -255,7 +260,7 @@ def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str 
                 sim.wait()
                 code = None
             listener.join(5.0)
-    return LoadReport(instances, speed, seconds, vehicles, code, startup_s)
+    return LoadReport(instances, speed, seconds, vehicles, code, startup_s, (load0, os.getloadavg()[0]))
 
 
 def _vehicle(i: int, sysid: int, zc: ZenohCounts, beats: dict[int, int], window_s: float, speed: float,
@@ -294,7 +299,9 @@ def format_report(report: LoadReport) -> str:
                      f"{v.pose_lost:>5} {v.status_hz:>9.2f} {v.status_lost:>5} {v.real_time_factor:>5.2f} "
                      f"{alive:>9}  {cpu}")
     total_cpu = sum(sum(v.cpu_pct.values()) for v in report.vehicles)
-    lines.append(f"fleet CPU {total_cpu:.0f} % of one core; sim exit code {report.sim_exit_code}; "
+    lines.append(f"fleet CPU {total_cpu:.0f} % of one core ({os.cpu_count()} CPUs, load average "
+                 f"{report.load_average[0]:.1f} at the start, {report.load_average[1]:.1f} at the end); "
+                 f"sim exit code {report.sim_exit_code}; "
                  f"{'OK' if report.ok else 'NOT OK'} (every process alive, no Zenoh sample lost)")
     return "\n".join(lines)
 
