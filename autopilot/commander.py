@@ -77,9 +77,10 @@ class Commander:
         log.info("disarmed")
         return GuardResult(True)
 
-    def take_over_in_flight(self) -> None:
-        """In-air restart (docs/crash_safety.md §1): FLY, armed, holding here, without the pre-arm checks (the
-        vehicle flies already: refusing would drop it)."""
+    def take_over_in_flight(self, est: VehicleEstimate) -> None:
+        """In-air restart (docs/crash_safety.md §1): FLY, armed, holding at `est` (the first estimate), without the
+        pre-arm checks (the vehicle flies already: refusing would drop it)."""
+        self._estimate = est
         self.domain = Domain.FLY
         self.transition = None
         self.armed = True

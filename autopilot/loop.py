@@ -152,7 +152,7 @@ class AutopilotLoop:
         if not verdict.in_air:
             log.info("start on the ground or water (%s)", verdict.reason)
             return
-        self.navigator.recover_in_air(self.in_air_restart.ground_point_ned(est))
+        self.navigator.recover_in_air(est, self.in_air_restart.ground_point_ned(est))
         if isinstance(self.estimator, EkfEstimator):
             self.estimator.land.reset()
         log.warning("in-air restart: rotors lift %.0f %% of the weight, lowest unit %.2f m above the ground",

@@ -235,10 +235,11 @@ class Navigator:
         self.run_legs(legs, None)
         return Outcome.accepted()
 
-    def recover_in_air(self, home_ned_m: tuple[float, float, float]) -> None:
-        """In-air restart (docs/crash_safety.md §1): take the flying vehicle over armed in HOLD where it is; home is
-        `home_ned_m` (the ground under it: the launch point is lost with the process that knew it)."""
-        self.commander.take_over_in_flight()
+    def recover_in_air(self, est: VehicleEstimate, home_ned_m: tuple[float, float, float]) -> None:
+        """In-air restart (docs/crash_safety.md §1): take the flying vehicle over armed in HOLD where `est` (the first
+        estimate) has it; home is `home_ned_m` (the ground under it: the launch point is lost with the process that
+        knew it)."""
+        self.commander.take_over_in_flight(est)
         self.home = Home(self.home.origin, tuple(float(v) for v in home_ned_m))
         self.home_set = True
         self._enter(nav.HOLD)

@@ -28,6 +28,7 @@ from pathlib import Path
 import zenoh
 from pymavlink import mavutil
 
+from avvms.cli.sim import STOP_TIMEOUT_PER_VEHICLE_S, STOP_TIMEOUT_S
 from avvms.ports import LOOPBACK, free_port
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
 
@@ -254,7 +255,7 @@ def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str 
             if sim.poll() is None:
                 sim.send_signal(signal.SIGTERM)
             try:
-                code = sim.wait(60.0)
+                code = sim.wait(3 * (STOP_TIMEOUT_S + STOP_TIMEOUT_PER_VEHICLE_S * instances) + 30.0)  # 3 stages
             except subprocess.TimeoutExpired:
                 sim.kill()
                 sim.wait()

@@ -28,6 +28,10 @@ from mav_bridge.links import instance_url
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
 _ENDPOINT_PORT = re.compile(r":(\d+)(?=$|[?#])")  # the port of a Zenoh locator, e.g. tcp/127.0.0.1:7447?iface=lo
 
+STOP_TIMEOUT_S, STOP_TIMEOUT_PER_VEHICLE_S = 5.0, 2.0
+"""How long each stop stage waits after its SIGTERM before it SIGKILLs (s): a stage's children stop at once and
+share the CPUs, so a fleet gets more (10 vehicles on 2 busy cores: 5 s was too short for the autopilots)."""
+
 SITL_FLAGS = ("seed", "speed", "domain", "world", "vehicle", "home")
 AUTOPILOT_FLAGS = ("domain", "world", "vehicle", "params", "home", "sysid")
 
@@ -173,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
                 return 1
             time.sleep(0.2)
         print(f"avvms sim: signal {stopping['signal']}: stopping", flush=True)
-        codes = group.stop()
+        codes = group.stop(timeout_s=STOP_TIMEOUT_S + STOP_TIMEOUT_PER_VEHICLE_S * args.instances)
     unclean = {name: code for name, code in codes.items() if code != 0}
     if unclean:
         print(f"avvms sim: children that did not stop cleanly (exit codes): {unclean}", file=sys.stderr, flush=True)

@@ -67,9 +67,7 @@ def test_the_navigator_takes_the_vehicle_over_armed_in_hold():
     params = ParamStore(default_specs())
     commander = Commander(DESC, FakeStack(), Domain.DRIVE, swim_submerged_fraction=lambda: 0.5)
     navigator = Navigator(commander, params, MissionStore(), HOME, DT_S)
-    est = _estimate()
-    commander.step(est)
-    navigator.recover_in_air((0.0, 0.0, -0.2))
+    navigator.recover_in_air(_estimate(), (0.0, 0.0, -0.2))  # the first estimate: none before it
     assert commander.armed and commander.domain == Domain.FLY and navigator.mode == nav.HOLD
     assert navigator.home.position_ned_m == (0.0, 0.0, -0.2) and navigator.home_set
     assert commander.task.reference(1.0).q[2] == pytest.approx(-2.0)  # holding where it is
