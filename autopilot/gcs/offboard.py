@@ -108,6 +108,8 @@ def attitude_setpoint(msg) -> AttitudeSetpoint | str:
         return "a used body rate is inf"
     thrust, thrust_body = math.nan, (math.nan,) * 3
     if mask & ATT_THRUST_BODY:
+        if not hasattr(msg, "thrust_body"):  # an extension of newer common.xml: not in our dialect's message
+            return "thrust_body flagged, but SET_ATTITUDE_TARGET carries no thrust_body here"
         thrust_body = tuple(float(x) for x in msg.thrust_body)
         if not all(math.isfinite(x) for x in thrust_body):
             return "thrust_body not finite"
