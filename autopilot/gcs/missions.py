@@ -11,6 +11,7 @@ runs, MISSION_ITEM_REACHED and MISSION_CURRENT follow the snapshot's progress fi
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -101,11 +102,15 @@ class MissionService:
             self._request(up)
             return
         x, y = msg.x, msg.y
-        if msg.get_type() == "MISSION_ITEM":
-            x, y = round(msg.x * xy_scale(msg.frame)), round(msg.y * xy_scale(msg.frame))
-        item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
-                           msg.param3, msg.param4, int(x), int(y), msg.z, up.mission_type)
-        result, reason = validate_item(item)
+        if msg.get_type() == "MISSION_ITEM" and not (math.isfinite(x) and math.isfinite(y)):
+            result = MissionResult.INVALID_PARAM5_X if not math.isfinite(x) else MissionResult.INVALID_PARAM6_Y
+            reason = f"item {msg.seq}: x {x}, y {y} must be finite"
+        else:
+            if msg.get_type() == "MISSION_ITEM":
+                x, y = round(msg.x * xy_scale(msg.frame)), round(msg.y * xy_scale(msg.frame))
+            item = MissionItem(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
+                               msg.param3, msg.param4, int(x), int(y), msg.z, up.mission_type)
+            result, reason = validate_item(item)
         if result != MissionResult.ACCEPTED:
             self._statustext(mavlink.MAV_SEVERITY_WARNING, f"mission upload refused: {reason}")
             self._ack(link, up.peer, result, up.mission_type)
