@@ -144,6 +144,10 @@ class MissionStore:
         self._persist()
 
     def clear(self, mission_type: int = 0) -> None:
+        """Empty a list and persist it; a list already empty is left alone (no version, no write: a flood of
+        MISSION_CLEAR_ALL must not cost a file write and fsync each, in the control loop)."""
+        if mission_type in self._lists and not self._lists[mission_type]:
+            return
         self.replace([], mission_type)
 
     def _persist(self) -> None:
