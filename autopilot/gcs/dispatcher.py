@@ -205,7 +205,8 @@ class Link:
 
         UDP carries whole MAVLink frames, so a partial frame left at the end of a datagram is garbage:
         the parser state is reset after each datagram, otherwise a bogus header (length 255) would
-        swallow the next valid packets.
+        swallow the next valid packets. Dropped and counted in `rejected`: bad data, frames of message ids
+        the dialect does not define, a partial frame at the end of a datagram.
         """
         out = []
         mav = self.conn.mav
@@ -224,10 +225,14 @@ class Link:
                     log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
                 self.rejected["undecodable datagram"] += 1
                 msgs = []
+            if mav.buf_len():
+                self.rejected["truncated frame"] += 1
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
-            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            good = [m for m in msgs if m.get_type() != "BAD_DATA" and not m.get_type().startswith("UNKNOWN_")]
             if len(good) != len(msgs):
-                self.rejected["bad data"] += len(msgs) - len(good)
+                unknown = sum(m.get_type().startswith("UNKNOWN_") for m in msgs)
+                self.rejected["unknown message id"] += unknown
+                self.rejected["bad data"] += len(msgs) - len(good) - unknown
             if self.tlog is not None:
                 for m in good:
                     self.tlog.write(m.get_msgbuf())
