@@ -4,7 +4,8 @@
 Phases, in order: `hil-client` (the fuzzer as the lockstep client of its own plant, hostile frames between valid
 answers), `hil-second` (a second client of the vehicle's plant while the autopilot holds the link), `gcs` and `api`
 (the autopilot's GCS links, from the ports it sends to), `flood` (COMMAND_LONG at `flood_rate_hz` on the GCS link),
-`bridge` (the bridge's `udpin://` input). The vehicle is watched on its GCS link all along.
+`bridge` (the bridge's `udpin://` input). Before the first phase the fuzzer arms the vehicle, which starts in
+HOLD on the ground in the DRIVE domain; it is watched on its GCS link all along (LOCAL_POSITION_NED, HEARTBEAT).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from autopilot.params.store import default_specs
 from avvms.fuzz.checks import LogFindings, VehicleWindow, read_logs, rss_kb, vehicle_window
-from avvms.fuzz.frames import FrameFactory
+from avvms.fuzz.frames import FrameFactory, mavlink
 from avvms.fuzz.ports import GcsGuard, bridge_frames, flood_frames, gcs_frames
 from avvms.fuzz.targets import (
     HIL_CLIENT_MSGIDS,
@@ -39,6 +40,8 @@ log = logging.getLogger(__name__)
 
 PHASES = ("hil-client", "hil-second", "gcs", "api", "flood", "bridge")
 SYSID = 1
+OPERATOR = (250, 190)  # the fuzzer's own (sysid, compid) when it arms the vehicle before fuzzing
+SETTLE_S = 1.0  # wall s after arming before the first phase
 
 
 @dataclass(frozen=True)
@@ -135,7 +138,14 @@ class _Run:
         self.api.close()
 
     def start(self) -> None:
+        """The vehicle (plant, autopilot, bridge) and, for `hil-client`, a plant of the fuzzer's own (started first:
+        it comes up while the vehicle does)."""
         c = self.config
+        if "hil-client" in c.phases:
+            self.own_plant_port = free_tcp_port()
+            args = ["sitl", "--hil", f"tcp://{LOOPBACK}:{self.own_plant_port}", "--speed", "0", "--truth-link",
+                    "--domain", "drive", "--log-dir", str(c.run_dir / "plant")]
+            self.pids["plant"] = self.group.start("plant", args).process.pid
         bridge_in = f"udpin://{LOOPBACK}:{self.bridge_port}"
         launch = VehicleLaunch(
             log_dir=c.run_dir / "vehicle", gcs=f"udpout://{LOOPBACK}:{self.gcs.port}",
@@ -144,21 +154,34 @@ class _Run:
             bridge_args=("--mavlink", bridge_in, "--zenoh-listen", f"tcp/{LOOPBACK}:{free_tcp_port()}"))
         ends = start_vehicle(self.group, launch)
         self.hil_port = int(ends.hil.rsplit(":", 1)[1])
-        self.pids = {"sitl": ends.sitl.process.pid, "autopilot": ends.autopilot.process.pid,
-                     "bridge": ends.bridge.process.pid}
-        if "hil-client" in c.phases:
-            port = free_tcp_port()
-            args = ["sitl", "--hil", f"tcp://{LOOPBACK}:{port}", "--speed", "0", "--truth-link", "--domain", "drive",
-                    "--log-dir", str(c.run_dir / "plant")]
-            own = self.group.start("plant", args)
+        self.pids.update(sitl=ends.sitl.process.pid, autopilot=ends.autopilot.process.pid,
+                         bridge=ends.bridge.process.pid)
+        if "plant" in self.pids:
             self.group.wait_ready("plant", SITL_READY)
-            self.own_plant_port = port
-            self.pids["plant"] = own.process.pid
         self.gcs.wait_vehicle(60.0)
         self.api.wait_vehicle(60.0)
-        deadline = time.monotonic() + 30.0
-        while len(self.gcs.watch.samples) < 20 and time.monotonic() < deadline:
-            time.sleep(0.1)
+        self._arm()
+
+    def _arm(self, timeout_s: float = 30.0) -> None:
+        """Arm the vehicle (it starts in HOLD on the ground, DRIVE domain: armed, it holds its position with its
+        wheels) and let it settle; from then on its arming state and mode must not change."""
+        watch = self.gcs.watch
+        mav = mavlink.MAVLink(None, srcSystem=OPERATOR[0], srcComponent=OPERATOR[1])
+        arm = mavlink.MAVLink_command_long_message(SYSID, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0,
+                                                   0, 0)
+        deadline = time.monotonic() + timeout_s
+        resend_at = 0.0
+        while not any(armed for armed, _mode in watch.modes):
+            now = time.monotonic()
+            if now > deadline:
+                raise TimeoutError(f"the vehicle did not arm (COMMAND_ACKs {dict(watch.acks)})")
+            if now >= resend_at:
+                self.gcs.sock.sendto(bytes(arm.pack(mav)), self.gcs.vehicle)
+                resend_at = now + 1.0
+            time.sleep(0.05)
+        time.sleep(SETTLE_S)
+        with watch.lock:
+            watch.modes.clear()
 
     def alive(self) -> list[str]:
         return [f"{c.name} exited with code {c.process.returncode}" for c in self.group.children.values()
