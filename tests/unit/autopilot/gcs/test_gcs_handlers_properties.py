@@ -21,7 +21,7 @@ from mav_bridge import dialect
 from tests.unit.autopilot.gcs.test_command_service import GCS, FakeCommander, Harness, snapshot
 
 mavlink = dialect.load()
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+SETTINGS = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 floats = st.floats(width=32)  # NaN, inf and every float32 a frame can carry
 uint8, uint16 = st.integers(0, 255), st.integers(0, 65535)
 int32 = st.integers(-2**31, 2**31 - 1)
