@@ -53,8 +53,8 @@ class FuzzConfig:
 
     seed: int = 1
     frames: int = 100_000
-    seconds: float = 120.0
-    rate_hz: float = 4000.0
+    seconds: float = 300.0
+    rate_hz: float = 2000.0
     flood_rate_hz: float = 1000.0
     flood_seconds: float = 5.0
     phases: tuple[str, ...] = PHASES
