@@ -113,22 +113,29 @@ class FrameFactory:
                 args += values[name]
         return self._kind(cls).struct.pack(*args)
 
-    def message(self, msgid: int, finite: bool | None = None, version: int = 2, **fixed: Any) -> bytes:
-        """A valid-CRC frame of message `msgid` with random (or `fixed`) field values; MAVLink `version` 1 or 2."""
+    def message(self, msgid: int, finite: bool | None = None, version: int = 2, extra: bytes = b"",
+                **fixed: Any) -> bytes:
+        """A valid-CRC frame of message `msgid` with random (or `fixed`) field values, `guard` applied; MAVLink
+        `version` 1 (ids < 256) or 2. `extra`: bytes after the full payload, beyond every field (an oversized frame
+        whose fields are still the guarded ones)."""
         cls = mavlink.mavlink_map[msgid]
         values = self.fields(cls, finite, **fixed)
         if self.guard is not None:
             self.guard(msgid, values)
         payload = self.payload(cls, values)
         if version == 1 and msgid < 256:
-            return self._v1(cls, payload)
+            return self._v1(cls, payload + extra)
+        if extra:
+            body = (payload + extra)[:MAX_PAYLOAD]
+            head = bytes((STX_V2, len(body), 0, 0, self._next_seq(), *self.src, *msgid.to_bytes(3, "little")))
+            return head + body + crc16(bytes((cls.crc_extra,)), crc16(head[1:] + body)).to_bytes(2, "little")
         return frame(self._kind(cls), payload, self._next_seq(), *self.src)
 
     def _v1(self, cls: Any, payload: bytes) -> bytes:
-        """A MAVLink 1 frame (header FE, len, seq, sysid, compid, 8-bit msgid) of the payload's bytes up to a random
-        length (MAVLink 1 has no extension fields and no truncation: a short payload is a hostile one)."""
-        base = payload[:self.rng.randint(1, len(payload))]
-        data = bytes((STX_V1, len(base), self._next_seq(), *self.src, cls.id)) + base
+        """A MAVLink 1 frame (header FE, len, seq, sysid, compid, 8-bit msgid) of the whole `payload` (MAVLink 1 has
+        no truncation; extension fields and `extra` bytes make it longer than a MAVLink 1 receiver expects)."""
+        body = payload[:MAX_PAYLOAD]
+        data = bytes((STX_V1, len(body), self._next_seq(), *self.src, cls.id)) + body
         crc = crc16(bytes((cls.crc_extra,)), crc16(data[1:]))
         return data + crc.to_bytes(2, "little")
 
@@ -144,20 +151,13 @@ class FrameFactory:
         """`data` cut at a random point (a header without its payload, a frame without its CRC, ...)."""
         return data[:self.rng.randrange(max(1, len(data)))]
 
-    def oversized(self, data: bytes) -> bytes:
-        """`data` with a payload longer than its message (length byte kept consistent, CRC recomputed) or with
-        garbage appended up to 255 + header bytes: a frame parsers must bound."""
+    def oversized(self, msgid: int) -> bytes:
+        """A frame of `msgid` longer than its message: random bytes after the full payload (length byte and CRC
+        consistent), or random bytes after the frame itself (256..2000): a frame parsers must bound."""
         r = self.rng
-        if data[0] == STX_V2 and r.random() < 0.5:
-            body = data[HEADER_LEN:-CRC_LEN] + self.random_bytes(r.randint(1, 255))
-            body = body[:MAX_PAYLOAD]
-            head = bytes((STX_V2, len(body))) + data[2:HEADER_LEN]
-            msgid = data[7] | data[8] << 8 | data[9] << 16
-            cls = mavlink.mavlink_map.get(msgid)
-            extra = bytes((cls.crc_extra,)) if cls is not None else b"\x00"
-            crc = crc16(extra, crc16(head[1:] + body))
-            return head + body + crc.to_bytes(2, "little")
-        return data + self.random_bytes(r.randint(256, 2000))
+        if r.random() < 0.5:
+            return self.message(msgid, extra=self.random_bytes(r.randint(1, 255)))
+        return self.message(msgid) + self.random_bytes(r.randint(256, 2000))
 
     def signed(self, data: bytes) -> bytes:
         """A MAVLink 2 `data` with the signed incompat flag and a random 13-byte signature (CRC recomputed)."""
@@ -202,7 +202,7 @@ class FrameFactory:
         if roll < 0.80:
             return Frame("truncated", self.truncated(self.message(msgid)))
         if roll < 0.90:
-            return Frame("oversized", self.oversized(self.message(msgid)))
+            return Frame("oversized", self.oversized(msgid))
         if roll < 0.95:
             return Frame("signed", self.signed(self.message(msgid)))
         return Frame("concatenated", b"".join(self.message(r.choice(msgids)) for _ in range(r.randint(2, 8))))

@@ -48,8 +48,9 @@ SETTLE_S = 1.0  # wall s after arming before the first phase
 class FuzzConfig:
     """A run's budget and bounds. `frames`: per port; `seconds`: wall-time cap per port; `rate_hz`: frames per second
     per port (0: as fast as it goes); the flood sends `flood_rate_hz` COMMAND_LONG/s for `flood_seconds`; `speed`:
-    the vehicle's pacing (x real time). Pass bounds: `min_rate` (vehicle s per wall s, as a fraction of `speed`),
-    `max_gap_s` (wall s without a LOCAL_POSITION_NED), `hold_m` (drift), `rss_mb` (growth per process)."""
+    the vehicle's pacing (x real time, 0: free-run). Pass bounds: `min_rate` (vehicle s per wall s, as a fraction
+    of `speed`; of real time when free-running), `max_gap_s` (wall s without a LOCAL_POSITION_NED), `hold_m`
+    (drift, m), `rss_mb` (growth per process, MB)."""
 
     seed: int = 1
     frames: int = 100_000
@@ -269,8 +270,9 @@ def _judge(c: FuzzConfig, result: PhaseResult, dead: list[str]) -> None:
     """The criteria every phase shares: processes alive, the vehicle stepping at rate, its hold kept."""
     v = result.vehicle
     result.failures += dead
-    if v.rate < c.min_rate * c.speed:
-        result.failures.append(f"vehicle time advanced {v.rate:.2f} s per wall s (< {c.min_rate * c.speed:g})")
+    floor = c.min_rate * (c.speed if c.speed > 0 else 1.0)
+    if v.rate < floor:
+        result.failures.append(f"vehicle time advanced {v.rate:.2f} s per wall s (< {floor:g})")
     if v.max_gap_s > c.max_gap_s:
         result.failures.append(f"no LOCAL_POSITION_NED for {v.max_gap_s:.2f} s")
     if v.drift_m > c.hold_m:
