@@ -24,6 +24,12 @@ def parse_args(argv: list[str] | None = None) -> FuzzConfig:
     p.add_argument("--flood-seconds", type=float, default=d.flood_seconds, help="flood length (default %(default)s s)")
     p.add_argument("--phases", default=",".join(d.phases), help=f"comma-separated subset of {','.join(PHASES)}")
     p.add_argument("--speed", type=float, default=d.speed, help="vehicle pacing, x real time (default %(default)s)")
+    p.add_argument("--min-rate", type=float, default=d.min_rate, help="vehicle s per wall s under fuzz, as a "
+                   "fraction of --speed (of real time when free-running; 0: not checked; default %(default)s)")
+    p.add_argument("--max-cpu-factor", type=float, default=d.max_cpu_factor, help="the autopilot's CPU s per "
+                   "vehicle s under fuzz over the same before it (default %(default)s)")
+    p.add_argument("--max-gap-s", type=float, default=d.max_gap_s, help="wall s without a LOCAL_POSITION_NED "
+                   "(default %(default)s)")
     p.add_argument("--hold-m", type=float, default=d.hold_m, help="hold drift bound (default %(default)s m)")
     p.add_argument("--rss-mb", type=float, default=d.rss_mb, help="RSS growth bound per process "
                    "(default %(default)s MB)")
@@ -35,7 +41,8 @@ def parse_args(argv: list[str] | None = None) -> FuzzConfig:
         p.error(f"unknown phase(s) {', '.join(sorted(unknown))}: expected {', '.join(PHASES)}")
     run_dir = a.run_dir or Path(tempfile.mkdtemp(prefix="avvms-fuzz-"))
     return FuzzConfig(seed=a.seed, frames=a.frames, seconds=a.seconds, rate_hz=a.rate, flood_rate_hz=a.flood_rate,
-                      flood_seconds=a.flood_seconds, phases=phases, speed=a.speed, hold_m=a.hold_m,
+                      flood_seconds=a.flood_seconds, phases=phases, speed=a.speed, min_rate=a.min_rate,
+                      max_cpu_factor=a.max_cpu_factor, max_gap_s=a.max_gap_s, hold_m=a.hold_m,
                       rss_mb=a.rss_mb, run_dir=run_dir)
 
 

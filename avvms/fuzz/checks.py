@@ -7,6 +7,8 @@ psutil is not a dependency: RSS is VmRSS of /proc/PID/status.
 from __future__ import annotations
 
 import ast
+import math
+import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,25 +34,39 @@ def rss_kb(pid: int) -> int:
     return 0
 
 
+def cpu_s(pid: int) -> float:
+    """CPU time (s, user + system) process `pid` has used (/proc/PID/stat utime, stime); 0 if it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 @dataclass(frozen=True)
 class VehicleWindow:
     """The vehicle seen on its GCS link while one port was fuzzed: vehicle-time rate (vehicle s per wall s), the
+    autopilot's CPU cost (its CPU s per vehicle s: what the fuzz costs it, whatever else loads the machine), the
     longest wall-time gap between two LOCAL_POSITION_NED (s), the position drift (m) and the samples used."""
 
     rate: float
+    cpu_per_vehicle_s: float
     max_gap_s: float
     drift_m: float
     samples: int
 
 
-def vehicle_window(samples: Sequence[Sample]) -> VehicleWindow:
-    """Rate, longest gap and drift over `samples` (wall-time order)."""
+def vehicle_window(samples: Sequence[Sample], autopilot_cpu_s: float) -> VehicleWindow:
+    """Rate, CPU cost, longest gap and drift over `samples` (wall-time order), the autopilot having used
+    `autopilot_cpu_s` of CPU meanwhile."""
     if len(samples) < 2:
-        return VehicleWindow(0.0, float("inf"), 0.0, len(samples))
+        return VehicleWindow(0.0, math.inf, math.inf, 0.0, len(samples))
     wall = samples[-1].wall_s - samples[0].wall_s
-    rate = (samples[-1].vehicle_s - samples[0].vehicle_s) / wall if wall > 0 else 0.0
+    vehicle = samples[-1].vehicle_s - samples[0].vehicle_s
+    rate = vehicle / wall if wall > 0 else 0.0
+    cost = autopilot_cpu_s / vehicle if vehicle > 0 else math.inf
     gap = max(b.wall_s - a.wall_s for a, b in zip(samples, samples[1:], strict=False))
-    return VehicleWindow(rate, gap, drift_m([s.ned for s in samples]), len(samples))
+    return VehicleWindow(rate, cost, gap, drift_m([s.ned for s in samples]), len(samples))
 
 
 @dataclass

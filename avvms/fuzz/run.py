@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from autopilot.params.store import default_specs
-from avvms.fuzz.checks import LogFindings, VehicleWindow, read_logs, rss_kb, vehicle_window
+from avvms.fuzz.checks import LogFindings, VehicleWindow, cpu_s, read_logs, rss_kb, vehicle_window
 from avvms.fuzz.frames import FrameFactory, mavlink
 from avvms.fuzz.ports import GcsGuard, bridge_frames, flood_frames, gcs_frames
 from avvms.fuzz.targets import (
@@ -41,7 +41,7 @@ log = logging.getLogger(__name__)
 PHASES = ("hil-client", "hil-second", "gcs", "api", "flood", "bridge")
 SYSID = 1
 OPERATOR = (250, 190)  # the fuzzer's own (sysid, compid) when it arms the vehicle before fuzzing
-SETTLE_S = 1.0  # wall s after arming before the first phase
+SETTLE_S = 2.0  # wall s after arming before the first phase: the baseline of the vehicle's rate and CPU cost
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,9 @@ class FuzzConfig:
     """A run's budget and bounds. `frames`: per port; `seconds`: wall-time cap per port; `rate_hz`: frames per second
     per port (0: as fast as it goes); the flood sends `flood_rate_hz` COMMAND_LONG/s for `flood_seconds`; `speed`:
     the vehicle's pacing (x real time, 0: free-run). Pass bounds: `min_rate` (vehicle s per wall s, as a fraction
-    of `speed`; of real time when free-running), `max_gap_s` (wall s without a LOCAL_POSITION_NED), `hold_m`
-    (drift, m), `rss_mb` (growth per process, MB)."""
+    of `speed`; of real time when free-running; 0: not checked), `max_cpu_factor` (the autopilot's CPU s per
+    vehicle s under fuzz over the same before it; independent of what else loads the machine), `max_gap_s` (wall s
+    without a LOCAL_POSITION_NED), `hold_m` (drift, m), `rss_mb` (growth per process, MB)."""
 
     seed: int = 1
     frames: int = 100_000
@@ -61,6 +62,7 @@ class FuzzConfig:
     phases: tuple[str, ...] = PHASES
     speed: float = 1.0
     min_rate: float = 0.5
+    max_cpu_factor: float = 3.0
     max_gap_s: float = 2.0
     hold_m: float = 0.1
     rss_mb: float = 20.0
@@ -85,6 +87,7 @@ class FuzzReport:
     config: FuzzConfig
     phases: list[PhaseResult] = field(default_factory=list)
     rss_kb: dict[str, tuple[int, int]] = field(default_factory=dict)
+    baseline: VehicleWindow = VehicleWindow(0.0, 0.0, 0.0, 0.0, 0)
     logs: LogFindings = field(default_factory=LogFindings)
     failures: list[str] = field(default_factory=list)
 
@@ -95,12 +98,15 @@ class FuzzReport:
     def summary(self) -> str:
         """The printed summary (docs/fuzzing.md §4)."""
         c = self.config
+        b = self.baseline
         lines = [f"avvms fuzz: seed {c.seed}, {c.frames} frames per port (cap {c.seconds:g} s, {c.rate_hz:g}/s), "
-                 f"vehicle at {c.speed:g}x real time"]
+                 f"vehicle at {c.speed:g}x real time (0: free-run); before the fuzz: vehicle {b.rate:.2f} s/s, "
+                 f"autopilot {b.cpu_per_vehicle_s:.2f} CPU s/s"]
         for p in self.phases:
             v = p.vehicle
             lines.append(f"  {p.name:<10} {p.sent.frames:>7} frames in {p.sent.wall_s:6.1f} s; vehicle "
-                         f"{v.rate:.2f} s/s, gap {v.max_gap_s:.2f} s, drift {v.drift_m * 100:.1f} cm; "
+                         f"{v.rate:.2f} s/s, autopilot {v.cpu_per_vehicle_s:.2f} CPU s/s, gap {v.max_gap_s:.2f} s, "
+                         f"drift {v.drift_m * 100:.1f} cm; "
                          + ", ".join(f"{k} {val}" for k, val in p.notes.items()))
             lines.append("             kinds " + ", ".join(f"{k} {n}" for k, n in sorted(p.sent.kinds.items())))
         for name, (start, end) in self.rss_kb.items():
@@ -129,6 +135,7 @@ class _Run:
         self.bridge_port = free_udp_port()
         self.own_plant_port: int | None = None
         self.pids: dict[str, int] = {}
+        self.baseline = VehicleWindow(0.0, 0.0, 0.0, 0.0, 0)  # the vehicle before the fuzz (`_arm`)
 
     def __enter__(self) -> _Run:
         return self
@@ -180,7 +187,9 @@ class _Run:
                 self.gcs.sock.sendto(bytes(arm.pack(mav)), self.gcs.vehicle)
                 resend_at = now + 1.0
             time.sleep(0.05)
+        t0, cpu0 = time.monotonic(), cpu_s(self.pids["autopilot"])
         time.sleep(SETTLE_S)
+        self.baseline = vehicle_window(watch.window(t0, time.monotonic()), cpu_s(self.pids["autopilot"]) - cpu0)
         with watch.lock:
             watch.modes.clear()
 
@@ -196,12 +205,14 @@ def run(config: FuzzConfig) -> FuzzReport:
     with _Run(config) as r:
         r.start()
         rss0 = {name: rss_kb(pid) for name, pid in r.pids.items()}
+        autopilot = r.pids["autopilot"]
+        baseline = report.baseline = r.baseline
         for i, name in enumerate(config.phases):
             factory = FrameFactory(config.seed * 1000 + i, target=(SYSID, 1))
-            t0 = time.monotonic()
+            t0, cpu0 = time.monotonic(), cpu_s(autopilot)
             result = _phase(r, name, factory)
-            result.vehicle = vehicle_window(r.gcs.watch.window(t0, time.monotonic()))
-            _judge(config, result, r.alive())
+            result.vehicle = vehicle_window(r.gcs.watch.window(t0, time.monotonic()), cpu_s(autopilot) - cpu0)
+            _judge(config, result, baseline, r.alive())
             report.phases.append(result)
             log.info("phase %s: %d frames", name, result.sent.frames)
             if r.alive():
@@ -225,7 +236,7 @@ def run(config: FuzzConfig) -> FuzzReport:
 def _phase(r: _Run, name: str, factory: FrameFactory) -> PhaseResult:
     c = r.config
     pacer = Pacer(c.frames, c.seconds, c.rate_hz)
-    empty = VehicleWindow(0.0, 0.0, 0.0, 0)
+    empty = VehicleWindow(0.0, 0.0, 0.0, 0.0, 0)
     if name == "hil-client":
         stats = fuzz_hil_lockstep(r.own_plant_port, factory, pacer)
         steps_ok = stats.steps == stats.answers
@@ -266,10 +277,14 @@ def _phase(r: _Run, name: str, factory: FrameFactory) -> PhaseResult:
     raise ValueError(f"unknown fuzz phase {name!r}: expected one of {', '.join(PHASES)}")
 
 
-def _judge(c: FuzzConfig, result: PhaseResult, dead: list[str]) -> None:
-    """The criteria every phase shares: processes alive, the vehicle stepping at rate, its hold kept."""
+def _judge(c: FuzzConfig, result: PhaseResult, baseline: VehicleWindow, dead: list[str]) -> None:
+    """The criteria every phase shares: processes alive, the vehicle stepping at rate and at a bounded CPU cost, its
+    hold kept."""
     v = result.vehicle
     result.failures += dead
+    if v.cpu_per_vehicle_s > c.max_cpu_factor * baseline.cpu_per_vehicle_s:
+        result.failures.append(f"the autopilot spent {v.cpu_per_vehicle_s:.2f} CPU s per vehicle s (> "
+                               f"{c.max_cpu_factor:g} x {baseline.cpu_per_vehicle_s:.2f} before the fuzz)")
     floor = c.min_rate * (c.speed if c.speed > 0 else 1.0)
     if v.rate < floor:
         result.failures.append(f"vehicle time advanced {v.rate:.2f} s per wall s (< {floor:g})")

@@ -26,6 +26,8 @@ from mav_bridge.hil import LOCKSTEP_FLAG, GeodeticOrigin, HilCodec, SensorFrameA
 
 RESYNC = bytes(280)  # after hostile TCP bytes: zeros complete any partial frame (<= 280 bytes) and start none
 _RECV_BYTES = 65536
+PEER_RCVBUF = 4 << 20  # bytes asked for (the kernel caps it at net.core.rmem_max): the vehicle's stream and ACKs
+# must not be dropped while the fuzzer's sending thread holds the GIL
 
 
 @dataclass
@@ -105,6 +107,7 @@ class UdpPeer:
     def __init__(self, name: str, port: int = 0) -> None:
         self.name = name
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, PEER_RCVBUF)
         self.sock.bind((LOOPBACK, port))
         self.sock.settimeout(0.2)
         self.port: int = self.sock.getsockname()[1]

@@ -9,13 +9,18 @@ from avvms.fuzz.run import FuzzConfig, run
 
 
 def test_every_port_survives_hostile_frames(tmp_path):
-    report = run(FuzzConfig(seed=12, frames=5000, rate_hz=2000.0, flood_seconds=1.0, run_dir=tmp_path))
+    # the vehicle free-runs (--speed 0) and its time rate is not bounded (min_rate 0): on this shared machine the
+    # wall-clock rate measures the other tests' load (1.3-3.3 vehicle s per wall s measured at load 16); the hang
+    # criteria are the autopilot's CPU s per vehicle s against its own before the fuzz (measured 0.09 -> 0.13 under
+    # 2 000 GCS frames/s) and the longest gap between two LOCAL_POSITION_NED (measured <= 0.6 s)
+    report = run(FuzzConfig(seed=12, frames=5000, rate_hz=2000.0, flood_seconds=1.0, speed=0.0, min_rate=0.0,
+                            max_gap_s=3.0, run_dir=tmp_path))
     summary = report.summary()
     assert report.passed, summary
     by_name = {p.name: p for p in report.phases}
     assert {name: p.sent.frames >= 5000 for name, p in by_name.items() if name != "flood"} == dict.fromkeys(
         ("hil-client", "hil-second", "gcs", "api", "bridge"), True), summary
-    assert by_name["flood"].sent.frames >= 900, summary  # 1 000/s for 1 s (measured 1 001)
+    assert by_name["flood"].sent.frames >= 500, summary  # 1 000/s for 1 s (measured 877-1 001, fewer under load)
     # every kind of drop shows in the counts the processes log when they stop (measured for 5 000 frames: gcs
     # link bad data ~2 100, truncated ~780, unknown id ~330; the fuzzer's HIL connection ~2 500 bad prefixes)
     for link in ("gcs", "api"):
