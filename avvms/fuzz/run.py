@@ -239,12 +239,13 @@ def _phase(r: _Run, name: str, factory: FrameFactory) -> PhaseResult:
     empty = VehicleWindow(0.0, 0.0, 0.0, 0.0, 0)
     if name == "hil-client":
         stats = fuzz_hil_lockstep(r.own_plant_port, factory, pacer)
-        steps_ok = stats.steps == stats.answers
+        steps_ok = stats.steps == stats.answers and len(stats.step_usec) == 1
         result = PhaseResult(name, stats.sent, empty, {
             "own plant steps": stats.steps, "answers": stats.answers, "answers re-sent": stats.resent,
             "longest step wait": f"{stats.max_wait_s:.2f} s", "truth drift": f"{drift_m(stats.truth) * 100:.1f} cm"})
         if not steps_ok:
-            result.failures.append(f"the own plant took {stats.steps} steps for {stats.answers} answers")
+            result.failures.append(f"the own plant took {stats.steps} steps for {stats.answers} answers, "
+                                   f"time between steps (us: count) {dict(stats.step_usec)}")
         if stats.max_wait_s > c.max_gap_s:
             result.failures.append(f"a step of the own plant waited {stats.max_wait_s:.2f} s")
         if drift_m(stats.truth) > c.hold_m:

@@ -215,14 +215,14 @@ def _read_until_closed(sock: socket.socket, timeout_s: float) -> bytes:
 
 @dataclass
 class LockstepStats:
-    """The lockstep client's run: what was sent, steps answered and taken, the truth positions (NED, m), the longest
-    wait for a step (wall s), answers re-sent because the plant re-sent a step."""
+    """The lockstep client's run: what was sent, steps answered and taken, the time between consecutive steps (us:
+    count; one period only when every answer took one step), the truth positions (NED, m), the longest wait for a
+    step (wall s), answers re-sent because the plant re-sent a step."""
 
     sent: SendStats
     answers: int = 0
     steps: int = 0
-    first_usec: int = 0
-    last_usec: int = 0
+    step_usec: Counter[int] = field(default_factory=Counter)
     resent: int = 0
     max_wait_s: float = 0.0
     truth: list[tuple[float, float, float]] = field(default_factory=list)
@@ -266,9 +266,8 @@ def fuzz_hil_lockstep(port: int, factory: FrameFactory, pacer: Pacer, warmup_ste
                 stats.max_wait_s = max(stats.max_wait_s, now - waited) if stats.answers > warmup_steps else 0.0
                 if stats.answers:
                     stats.steps += 1
-                else:
-                    stats.first_usec = frame.time_usec
-                stats.last_usec = last_usec = frame.time_usec
+                    stats.step_usec[frame.time_usec - last_usec] += 1
+                last_usec = frame.time_usec
                 if frame.truth is not None:
                     stats.truth.append(_ned(frame.truth, stats.truth_origin))
                 hostile = b""
