@@ -230,7 +230,8 @@ class Link:
 
         UDP carries whole MAVLink frames, so a partial frame left at the end of a datagram is garbage:
         the parser state is reset after each datagram, otherwise a bogus header (length 255) would
-        swallow the next valid packets.
+        swallow the next valid packets. Dropped and counted in `rejected`: bad data, frames of message ids
+        the dialect does not define, a partial frame at the end of a datagram.
         """
         out = []
         mav = self.conn.mav
@@ -250,16 +251,16 @@ class Link:
                     log.warning("link %s: undecodable datagram (%d bytes): %s", self.name, len(data), e)
                 self.rejected["undecodable datagram"] += 1
                 msgs = []
+            if mav.buf_len():
+                self.rejected["truncated frame"] += 1
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, self._reset_length
-            good = [m for m in msgs if m.get_type() != "BAD_DATA"]
+            good = [m for m in msgs if m.get_type() != "BAD_DATA" and not m.get_type().startswith("UNKNOWN_")]
             if len(good) != len(msgs):  # the frames refused for their signature `LinkSigning` has counted
+                unknown = sum(m.get_type().startswith("UNKNOWN_") for m in msgs)
+                if unknown:
+                    self.rejected["unknown message id"] += unknown
                 if bad := sum(m.get_type() == "BAD_DATA" and m.reason != SIGNATURE_REFUSED for m in msgs):
                     self.rejected["bad data"] += bad
-            if self.signing.enabled:  # pymavlink checks no signature of ids outside the dialect: dropped
-                known = [m for m in good if not m.get_type().startswith("UNKNOWN_")]
-                if len(known) != len(good):
-                    self.rejected["unknown message id"] += len(good) - len(known)
-                    good = known
             if self.tlog is not None:
                 for m in good:
                     if m.get_msgId() != mavlink.MAVLINK_MSG_ID_SETUP_SIGNING:  # a key never goes to a log (spec)
