@@ -3,7 +3,9 @@
 The plant owns time (docs/interfaces.md §1): each `SensorFrame` it sends is answered with one
 AVVMS_JOINT_TORQUE_COMMAND and one HIL_ACTUATOR_CONTROLS (lockstep flag) stamped with the frame's
 `time_usec`. A frame with the same `time_usec` as the last one is a re-send (the plant has not stepped,
-e.g. after a reconnect): it is answered again with the same command, never computed twice.
+e.g. after a reconnect): it is answered again with the same command, never computed twice. Failure injections
+queued with `send_fault` (MAV_CMD_INJECT_FAILURE, docs/faults.md §1) go out as AVVMS_FAULT_INJECT just before the
+next step answer; the queue is a deque, so the GCS side may fill it from another thread.
 
 With `spin_s` > 0 (`avvms autopilot --lockstep-spin-us`, for a layout where the autopilot has a CPU of its own) the
 client polls the socket without blocking for up to `spin_s` before each blocking receive: the next frame is then
@@ -17,12 +19,13 @@ import socket
 import struct
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
 
 from mav_bridge import links
-from mav_bridge.hil import HilCodec, SensorFrame, SensorFrameAssembler
+from mav_bridge.hil import FaultInjection, HilCodec, SensorFrame, SensorFrameAssembler
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +71,13 @@ class HilClient:
         self._last_reply = b""
         self._rx = bytearray(_RECV_BYTES)  # receive buffer, reused
         self._rx_view = memoryview(self._rx)
+        self._faults: deque[FaultInjection] = deque()  # to send before the next answer (append/popleft: atomic)
         self.frames = 0
+        self.faults_sent = 0
+
+    def send_fault(self, fault: FaultInjection) -> None:
+        """Queue `fault` for the plant: sent before the next step answer (any thread may call this)."""
+        self._faults.append(fault)
 
     def _connect(self, stop: Callable[[], bool]) -> bool:
         while not stop():
@@ -140,8 +149,17 @@ class HilClient:
             self._last_reply = self.codec.pack_step_answer(frame.time_usec, motor, bevel, torque)
             self._last_time_usec = frame.time_usec
             self.frames += 1
+        reply = self._last_reply
+        faults = self._faults
+        if faults:
+            packed = []
+            while faults:
+                packed.append(self.codec.pack_fault_injection(faults.popleft()))
+            reply = b"".join(packed) + reply
+            log.info("HIL link: %d failure injection(s) forwarded to the plant", len(packed))
+            self.faults_sent += len(packed)
         try:
-            self._sock.sendall(self._last_reply)
+            self._sock.sendall(reply)
         except OSError as exc:
             self._drop(str(exc))
         return computed

@@ -11,6 +11,10 @@ Per frame: estimate -> script (scenarios drive the commander directly) -> naviga
 streams) -> recorder (`publish`, while the plant integrates the next period).
 The GCS heartbeat-loss failsafe is armed only once a GCS (MAV_TYPE_GCS) heartbeat has been seen, as in
 PX4, so scripted runs without a ground station never trigger it; offboard loss and low battery apply always.
+Failures (docs/faults.md): MAV_CMD_INJECT_FAILURE is forwarded to the plant through the HIL client; what the
+estimator's failure detectors find is acted on here (`_react_to_failures`): a failed motor or servo is excluded from
+the allocation (`ControlStack.failed`), a running domain transition is aborted on a failed servo, and every
+finding is announced (STATUSTEXT CRITICAL); the failsafes (`modes/failsafe.py`) act on them in the GCS server.
 """
 
 from __future__ import annotations
@@ -25,9 +29,9 @@ import numpy as np
 from autopilot.commander import Commander
 from autopilot.control.base import Reference
 from autopilot.control.gains import CONTROLLER_KINDS, gains_from_params
-from autopilot.estimation.base import VehicleEstimate
+from autopilot.estimation.base import MOTOR, SERVO, Failure, VehicleEstimate
 from autopilot.estimation.factory import make_estimator
-from autopilot.gcs.server import SEVERITY_INFO, SEVERITY_WARNING, GcsServer
+from autopilot.gcs.server import SEVERITY_CRITICAL, SEVERITY_INFO, SEVERITY_WARNING, GcsServer
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.hil_client import HilClient
 from autopilot.mission.store import MissionStore
@@ -42,7 +46,7 @@ from autopilot.vehicle.rigid_body import build_model
 from autopilot.vehicle.worlds import DEFAULT_WORLD
 from autopilot.vehicle_api import GeoPoint
 from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S, DEFAULT_HOME
-from mav_bridge.hil import GeodeticOrigin, SensorFrame
+from mav_bridge.hil import FaultInjection, GeodeticOrigin, SensorFrame
 
 log = logging.getLogger(__name__)
 
@@ -103,10 +107,13 @@ class AutopilotLoop:
         self.navigator = Navigator(self.commander, self.params, MissionStore(config.mission_path),
                                    GeoPoint(*config.home), config.control_period_s)
         self.gcs: GcsServer | None = None
+        self._hil: HilClient | None = None  # while `run` serves the plant: where failure injections go
+        self._failures: tuple[Failure, ...] = ()  # the estimator's findings already acted on
         if config.gcs_links:
             tlog = TlogWriter(config.tlog_path) if config.tlog_path else None
             self.gcs = GcsServer(self.navigator, config.gcs_links, self.params, self.navigator.mission.missions,
-                                 config.sysid, on_param_change=self._param_changed, tlog=tlog)
+                                 config.sysid, on_param_change=self._param_changed, tlog=tlog,
+                                 forward_fault=self._forward_fault)
             self.navigator.announce = lambda text: self.gcs.statustext(SEVERITY_INFO, text)
         self._battery = battery_of(None)
         self._snapshots = SnapshotBuilder(self.navigator, self._fk_model, self._fk_data, self.estimator.name)
@@ -125,6 +132,8 @@ class AutopilotLoop:
             self._battery = battery_of(frame.battery)
         if est is None:
             return self._idle
+        if est.status.failures is not self._failures:
+            self._react_to_failures(est.status.failures)
         if self.script is not None and not self.script.finished and (self._script_started or est.status.converged):
             if not self._script_started:
                 log.info("estimator %s converged at t=%.3f s: the script starts", self.estimator.name, est.t)
@@ -134,7 +143,7 @@ class AutopilotLoop:
             self._rebuild_controllers()
         self.navigator.step(est)
         out, reference = self.commander.step(est)
-        self.estimator.command_applied(out.thrust_n)
+        self.estimator.command_applied(out.thrust_n, out.motor, out.bevel_rad)
         self._pending = (est, out, reference)
         return out.motor, out.bevel_rad, out.joint_torque
 
@@ -155,6 +164,36 @@ class AutopilotLoop:
                                                 self._ee_kinematics.base_rotation))
         if record:
             self._record(est, reference, out, ee)
+
+    def _forward_fault(self, fault: FaultInjection) -> None:
+        """MAV_CMD_INJECT_FAILURE accepted: to the plant before the next step answer."""
+        if self._hil is None:
+            log.warning("failure injection %s dropped: no HIL link", fault)
+            return
+        self._hil.send_fault(fault)
+
+    def _react_to_failures(self, failures: tuple[Failure, ...]) -> None:
+        """Act on the detectors' new findings (docs/faults.md §3) and announce them and the sensors back again."""
+        new = [f for f in failures if f not in self._failures]
+        back = [f for f in self._failures if f not in failures]
+        self._failures = failures
+        for f in new:
+            log.warning("failure detected at t=%.3f s: %s (%s)", f.t_s, f.name, f.reason)
+            if f.part in (MOTOR, SERVO):
+                self.stack.failed[f.instance - 1] = True
+            transition = self.commander.transition
+            if f.part == SERVO and transition is not None:
+                transition.abort()
+                self._announce(SEVERITY_CRITICAL, f"Transition to {transition.target.name} aborted: {f.name} stuck")
+            self._announce(SEVERITY_CRITICAL, f"Failure: {f.name} ({f.reason}) at t={f.t_s:.3f} s")
+        for f in back:
+            self._announce(SEVERITY_INFO, f"Recovered: {f.name}")
+
+    def _announce(self, severity: int, text: str) -> None:
+        if self.gcs is not None:
+            self.gcs.statustext(severity, text)
+        else:
+            log.warning("%s", text)
 
     def _param_changed(self, name: str, value: float) -> None:
         """Parameters read at each use (speeds, radii, altitudes, failsafes) need nothing here.
@@ -201,6 +240,7 @@ class AutopilotLoop:
 
     def run(self, stop) -> None:
         client = HilClient(self.config.hil_url, sysid=self.config.sysid, spin_s=self.config.lockstep_spin_s)
+        self._hil = client
         try:
             client.run(self.control, lambda: stop() or self.finished(), after=self.publish)
         finally:

@@ -24,6 +24,27 @@ class StateEstimate:
     t: float = 0.0
 
 
+MOTOR, SERVO = "motor", "servo"  # drive-unit parts (instance 1..6)
+GYRO, ACCEL, MAG, BARO, GPS, DVL = "gyro", "accel", "mag", "baro", "gps", "dvl"  # sensors (instance 1)
+NAV_SENSORS = (GYRO, ACCEL, MAG, BARO, GPS, DVL)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A failure the detector found from the sensors (docs/faults.md §2): `part` (MOTOR, SERVO or a sensor name),
+    `instance` (drive unit 1..6, sensors 1), vehicle time `t_s` (s) of the detection and the evidence (`reason`)."""
+
+    part: str
+    instance: int
+    t_s: float
+    reason: str
+
+    @property
+    def name(self) -> str:
+        """"motor 3", "gps"."""
+        return f"{self.part} {self.instance}" if self.part in (MOTOR, SERVO) else self.part
+
+
 @dataclass(frozen=True)
 class EstimatorStatus:
     """The filter's health (ESTIMATOR_STATUS content and what SYS_STATUS / pre-arm checks read).
@@ -31,7 +52,8 @@ class EstimatorStatus:
     converged: attitude, velocity and position are all valid (MAVSDK's local/global position ok follow it);
     flags: MAVLink ESTIMATOR_STATUS_FLAGS bits; *_ratio: innovation test ratios (innovation^2 / gate, > 1 =
     rejected) of the last update per source; *_std: 1-sigma of the position (m, NED), velocity (m/s, NED) and
-    attitude error (rad, about NED axes); rejected: frames / measurements rejected so far, by reason.
+    attitude error (rad, about NED axes); rejected: frames / measurements rejected so far, by reason; failures:
+    the failed parts the detector found, in the order found (latched).
     """
 
     converged: bool
@@ -45,6 +67,7 @@ class EstimatorStatus:
     vel_std_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
     att_std_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))
     rejected: tuple[tuple[str, int], ...] = ()
+    failures: tuple[Failure, ...] = ()
 
     @property
     def pos_horiz_accuracy_m(self) -> float:
@@ -97,12 +120,14 @@ class Estimator(Protocol):
 
     `name` is what report.json and ESTIMATOR_STATUS name ("ekf", "truth"). `command_applied` tells the
     estimator what the controller commanded for the frame just estimated (per-unit thrust in N, drive roles),
-    which the land and water detectors compare with the measured response."""
+    which the land and water detectors compare with the measured response, and the motor channels and bevel
+    commands sent, which the failure detector compares with the ESC speeds and bevel encoders (docs/faults.md)."""
 
     name: str
 
     def update(self, frame: SensorFrame) -> VehicleEstimate | None: ...
 
-    def command_applied(self, thrust_n: np.ndarray) -> None: ...
+    def command_applied(self, thrust_n: np.ndarray, motor: np.ndarray | None = None,
+                        bevel_rad: np.ndarray | None = None) -> None: ...
 
     def reset(self) -> None: ...

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from autopilot.estimation.base import BARO, DVL, GPS, MAG
 from autopilot.estimation.ekf import EkfData, coast, initialise, integrate, propagate_covariance
 from autopilot.estimation.ekf_params import EkfModel
 from autopilot.estimation.ekf_updates import (
@@ -35,7 +36,8 @@ def _finite(*values: float | np.ndarray) -> bool:
 
 
 class EkfFrameFilter:
-    """Frames in, filter state (`data`) out; rejections counted by reason in `rejected` (and logged)."""
+    """Frames in, filter state (`data`) out; rejections counted by reason in `rejected` (and logged). `excluded`:
+    the sensors (MAG, BARO, GPS, DVL) the failure detector declared failed, left out (docs/faults.md §3)."""
 
     def __init__(self, model: EkfModel, home: GeodeticOrigin):
         self.model = model
@@ -44,6 +46,7 @@ class EkfFrameFilter:
 
     def reset(self) -> None:
         self.rejected: dict[str, int] = {}
+        self.excluded: frozenset[str] = frozenset()
         self._logged_s: dict[str, float] = {}
         self.revision = 0  # counts covariance propagations and rejections: what the filter's status depends on
         self._restart()
@@ -89,11 +92,16 @@ class EkfFrameFilter:
             self.reject("time_reset", t_s)  # the clock went back: a plant restart or a bad stamp before
             self._restart()
         mag = np.asarray(imu.mag_frd_gauss, dtype=float)
-        if not math.isfinite(sum(mag.tolist())):
+        excluded = self.excluded
+        if MAG in excluded:
+            mag = None
+        elif not math.isfinite(sum(mag.tolist())):
             self.reject("mag_not_finite", t_s)
             mag = None
         pressure = float(imu.abs_pressure_pa)
-        if not (math.isfinite(pressure) and pressure > 0.0):
+        if BARO in excluded:
+            pressure = None
+        elif not (math.isfinite(pressure) and pressure > 0.0):
             self.reject("pressure_not_finite", t_s)
             pressure = None
         if self.data is None:
@@ -121,14 +129,14 @@ class EkfFrameFilter:
             self.reject("pressure_gate", t_s)
         if mag is not None and not fuse_mag(model, data, mag):
             self.reject("mag_gate", t_s)
-        gps = self._gps_ned(frame.gps, t_s)
+        gps = None if GPS in self.excluded else self._gps_ned(frame.gps, t_s)
         if gps is not None:
             antenna, vel, eph, epv = gps
             if not fuse_gps_position(model, data, antenna, eph, epv):
                 self.reject("gps_pos_gate", t_s)
             if not fuse_gps_velocity(model, data, vel, eph, gyro):
                 self.reject("gps_vel_gate", t_s)
-        dvl = frame.dvl
+        dvl = None if DVL in self.excluded else frame.dvl
         if dvl is not None and dvl.valid and not fuse_dvl(model, data, np.asarray(dvl.velocity_frd_m_s, float), gyro):
             self.reject("dvl_gate", t_s)
         fix = self._acoustic_ned(frame.acoustic, t_s)

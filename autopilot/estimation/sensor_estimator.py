@@ -3,8 +3,10 @@
 The error-state EKF (`ekf_frames.EkfFrameFilter`) gives the base pose and twist; the arm joints come straight
 from the encoders (position and rate as measured: the encoder rate noise, 5e-3 rad/s, is below what the joint
 controllers feel, so no low-pass lag is added); bevels, roles and motor speeds from the drive state and the ESC
-telemetry; the land and water detectors (`detectors.py`) decide ground contact and submersion. Ground truth on
-the frame (`truth`, `odometry`, `contact`) is never read.
+telemetry; the land and water detectors (`detectors.py`) decide ground contact and submersion; the failure
+detectors (`sensor_health.py`, `actuator_health.py`; docs/faults.md §2) find failed sensors, which the filter then
+leaves out, and failed motors and servos, all reported in `EstimatorStatus.failures`. Ground truth on the frame
+(`truth`, `odometry`, `contact`) is never read.
 """
 
 from __future__ import annotations
@@ -14,14 +16,17 @@ from collections import Counter
 
 import numpy as np
 
-from autopilot.estimation.base import EstimatorStatus, StateEstimate, VehicleEstimate
+from autopilot.estimation.actuator_health import ActuatorHealth
+from autopilot.estimation.base import GPS, EstimatorStatus, Failure, StateEstimate, VehicleEstimate
 from autopilot.estimation.detectors import DetectorInput, LandDetector, WaterDetector, collective_up_n
 from autopilot.estimation.ekf import EkfData, quat_xyzw_of
 from autopilot.estimation.ekf_frames import EkfFrameFilter
 from autopilot.estimation.ekf_params import P_, TH_, V_, EkfModel, EkfParams
+from autopilot.estimation.sensor_health import SensorHealth
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.domains import ROLE_OF_DOMAIN, Domain
 from autopilot.vehicle.worlds import WorldGeometry
+from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from mav_bridge.hil import N_JOINTS, N_UNITS, BatteryStatus, GeodeticOrigin, SensorFrame
 
 # MAVLink ESTIMATOR_STATUS_FLAGS (common.xml); the autopilot does not import pymavlink.
@@ -45,10 +50,11 @@ def domain_of_roles(role: tuple[int, ...], previous: Domain) -> Domain:
     return votes.most_common(1)[0][0] if votes else previous
 
 
-def filter_status(model: EkfModel, data: EkfData, rejected: tuple[tuple[str, int], ...]) -> EstimatorStatus:
+def filter_status(model: EkfModel, data: EkfData, rejected: tuple[tuple[str, int], ...],
+                  failures: tuple[Failure, ...] = ()) -> EstimatorStatus:
     """ESTIMATOR_STATUS content of the filter (docs/estimation.md §8): flags from the sigmas against the
     convergence thresholds, the last test ratios, GPS_GLITCH while a GPS block is failing its gate; `rejected`:
-    the rejection counts by reason, sorted."""
+    the rejection counts by reason, sorted; `failures`: the failure detectors' findings."""
     p = model.params
     sigma = np.sqrt(np.maximum(data.cov.diagonal()[:9], 0.0))  # position, velocity, attitude (docs §4)
     s = sigma.tolist()
@@ -66,7 +72,7 @@ def filter_status(model: EkfModel, data: EkfData, rejected: tuple[tuple[str, int
         vel_ratio=max(src["gps_vel"].ratio, src["dvl"].ratio),
         pos_horiz_ratio=max(src["gps_horiz"].ratio, src["acoustic"].ratio),
         pos_vert_ratio=max(src["gps_vert"].ratio, src["pressure"].ratio), mag_ratio=src["mag"].ratio,
-        pos_std_m=sigma[P_], vel_std_m_s=sigma[V_], att_std_rad=sigma[TH_], rejected=rejected)
+        pos_std_m=sigma[P_], vel_std_m_s=sigma[V_], att_std_rad=sigma[TH_], rejected=rejected, failures=failures)
 
 
 class EkfEstimator:
@@ -86,12 +92,18 @@ class EkfEstimator:
         self.filter = EkfFrameFilter(self.model, home)
         self.land = LandDetector(desc)
         self.water = WaterDetector(desc)
+        self.sensor_health = SensorHealth(DEFAULT_CONTROL_PERIOD_S)
+        self.actuator_health = ActuatorHealth(desc.drives)
         self.reset()
 
     def reset(self) -> None:
         self.filter.reset()
         self.land.reset()
         self.water.reset()
+        self.sensor_health.reset()
+        self.actuator_health.reset()
+        self._failures: tuple[Failure, ...] = ()  # the current ones
+        self._failures_revision = 0  # counts the changes of `_failures`
         self._last: VehicleEstimate | None = None
         self._battery: BatteryStatus | None = None
         self._gps_fix = False
@@ -102,18 +114,26 @@ class EkfEstimator:
         self._role: tuple[int, ...] = (0,) * N_UNITS
         self._domain = Domain.FLY
         self._collective_n = 0.0
-        self._status_key: tuple[int, int, int] | None = None
+        self._status_key: tuple[int, int, int, int] | None = None
         self._status_cache = EstimatorStatus(converged=False)
         self._rejected_key: tuple[int, int, int] | None = None
         self._rejected: tuple[tuple[str, int], ...] = ()
 
-    def command_applied(self, thrust_n: np.ndarray) -> None:
-        """The controller's per-unit thrust (N) for the frame just estimated: the detectors' collective."""
+    def command_applied(self, thrust_n: np.ndarray, motor: np.ndarray | None = None,
+                        bevel_rad: np.ndarray | None = None) -> None:
+        """The controller's per-unit thrust (N) for the frame just estimated: the detectors' collective; the motor
+        channels and bevel commands sent: what the actuator checks expect next."""
         self._collective_n = collective_up_n(self.desc, self._bevel, self._role, thrust_n)
+        if motor is not None and bevel_rad is not None:
+            self.actuator_health.command_sent(motor, bevel_rad, self._role)
 
     def update(self, frame: SensorFrame) -> VehicleEstimate | None:
         """Advance on one frame; a rejected frame (non-finite IMU, time not increasing) holds the last estimate;
         None until the filter is initialised (again, after a clock reset)."""
+        t_s = frame.time_usec * 1e-6
+        found, cleared = self.sensor_health.check_frame(frame, t_s)
+        if found or cleared:
+            self._failures_changed(found, cleared)
         if not self.filter.step(frame):
             if self.filter.data is None and self._last is not None:  # restarted (docs/estimation.md §9)
                 self._last = None
@@ -122,10 +142,13 @@ class EkfEstimator:
             return self._last
         self._read_aux(frame)
         data = self.filter.data
-        t_s = frame.time_usec * 1e-6
         accel = np.asarray(frame.imu.accel_frd, dtype=float) - data.accel_bias
         rates = np.asarray(frame.imu.gyro_frd, dtype=float) - data.gyro_bias
         ground, submerged = self._detect(frame, data, t_s, accel, rates)
+        found = self.actuator_health.update(t_s, self._motor, frame.esc is not None or frame.drives is not None,
+                                             self._bevel, submerged)
+        if found:
+            self._failures_changed(found, [])
         rot = data.rot.tolist()  # body FRD -> NED
         v0, v1, v2 = data.v.tolist()
         v_body = [rot[0][j] * v0 + rot[1][j] * v1 + rot[2][j] * v2 for j in range(3)]  # R^T v
@@ -138,13 +161,21 @@ class EkfEstimator:
         return self._last
 
     def _status(self, data: EkfData) -> EstimatorStatus:
-        """The filter's status, rebuilt only when the covariance, a ratio or a rejection count changed."""
+        """The filter's status, rebuilt only when the covariance, a ratio, a rejection count or a failure changed."""
         land_n, water_n = sum(self.land.rejected.values()), sum(self.water.rejected.values())
-        key = (self.filter.revision, land_n, water_n)
+        key = (self.filter.revision, land_n, water_n, self._failures_revision)
         if key != self._status_key:
             self._status_key = key
-            self._status_cache = filter_status(self.model, data, self._rejections(land_n, water_n))
+            self._status_cache = filter_status(self.model, data, self._rejections(land_n, water_n), self._failures)
         return self._status_cache
+
+    def _failures_changed(self, found: list[Failure], cleared: list[Failure]) -> None:
+        """Record the detectors' findings; the filter leaves the failed sensors out (docs/faults.md §3)."""
+        self._failures = tuple(f for f in self._failures if f not in cleared) + tuple(found)
+        self._failures_revision += 1
+        self.filter.excluded = frozenset(self.sensor_health.failed)
+        if GPS in self.sensor_health.failed:
+            self._gps_fix = False
 
     def _rejections(self, land_n: int, water_n: int) -> tuple[tuple[str, int], ...]:
         """All rejection counts by reason, sorted; rebuilt only when a count changed (every gate rejection of a

@@ -36,8 +36,9 @@ class TruthEstimator:
         self._last = None
         self._battery = None
 
-    def command_applied(self, thrust_n: np.ndarray) -> None:
-        """Nothing to do: contact and submersion come from the truth link."""
+    def command_applied(self, thrust_n: np.ndarray, motor: np.ndarray | None = None,
+                        bevel_rad: np.ndarray | None = None) -> None:
+        """Nothing to do: contact and submersion come from the truth link (and no failure detection runs)."""
 
     def update(self, frame: SensorFrame) -> VehicleEstimate | None:
         truth, joints, drives, contact = frame.truth, frame.joints, frame.drives, frame.contact

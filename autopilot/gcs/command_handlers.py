@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from autopilot.gcs.commands import CommandRequest, CommandSpec, Handled, ParamRule
+from autopilot.gcs.failure import INJECT_FAILURE_RULES, FailureService, inject_failure
 from autopilot.gcs.streams import StreamService
 from autopilot.mission.store import MissionStore
 from autopilot.modes import navigation as nav
@@ -35,13 +36,15 @@ ARM_FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: arm/disarm even if the c
 
 @dataclass
 class HandlerContext:
-    """What the handlers use: the commander, parameters, streams (per link), missions, offboard readiness."""
+    """What the handlers use: the commander, parameters, streams (per link), missions, offboard readiness, the
+    failure-injection service."""
 
     commander: VehicleCommander
     params: ParamStore
     streams: StreamService
     missions: MissionStore
     offboard_ready: Callable[[float], bool]
+    failure: FailureService | None = None
 
 
 def _ok() -> Outcome:
@@ -250,4 +253,5 @@ HANDLERS: dict[int, CommandSpec[HandlerContext]] = dict([
           ParamRule(3, "yaw", -_TWO_PI, _TWO_PI, False), ParamRule(4, "duration", 0, 600),
           ParamRule(5, "north", -1e4, 1e4, False), ParamRule(6, "east", -1e4, 1e4, False),
           ParamRule(7, "down", -1e4, 1e4, False)),
+    _spec(mavlink.MAV_CMD_INJECT_FAILURE, inject_failure, *INJECT_FAILURE_RULES),
 ])

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from autopilot.gcs.command_handlers import HANDLERS, HandlerContext
 from autopilot.gcs.commands import CommandService
 from autopilot.gcs.dispatcher import Dispatcher, Link, LinkSpec
+from autopilot.gcs.failure import FailureService
 from autopilot.gcs.heartbeat import HeartbeatService
 from autopilot.gcs.manual import ManualService
 from autopilot.gcs.missions import MissionService
@@ -22,11 +23,19 @@ from autopilot.gcs.params import ParamService
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.mission.store import MissionStore
-from autopilot.modes.failsafe import FailsafeAction, FailsafeEvent, FailsafeInputs, FailsafeMonitor, failsafe_settings
+from autopilot.modes.failsafe import (
+    FailsafeAction,
+    FailsafeEvent,
+    FailsafeInputs,
+    FailsafeMonitor,
+    failed_parts,
+    failsafe_settings,
+)
 from autopilot.modes.navigation import HOLD, Domain, MainMode
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
+from mav_bridge.hil import FaultInjection
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +52,8 @@ class GcsServer:
                  missions: MissionStore | None = None, sysid: int = 1,
                  wall_clock: Callable[[], float] = time.monotonic,
                  on_param_change: Callable[[str, float], None] | None = None,
-                 tlog: TlogWriter | None = None) -> None:
+                 tlog: TlogWriter | None = None,
+                 forward_fault: Callable[[FaultInjection], None] | None = None) -> None:
         self.sysid = sysid
         self.commander = commander
         self.params = params if params is not None else ParamStore(default_specs())
@@ -54,7 +64,8 @@ class GcsServer:
         self.heartbeat = HeartbeatService()
         self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))
         self.manual = ManualService(sysid, commander)
-        ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready)
+        ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready,
+                             FailureService(self.params, forward_fault, self.statustext))
         self.commands = CommandService(sysid, HANDLERS, ctx, self._send_to, self.statustext)
         self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext,
                                           on_param_change)
@@ -174,7 +185,7 @@ class GcsServer:
     def _failsafe_inputs(self, snap: VehicleSnapshot) -> FailsafeInputs:
         return FailsafeInputs(snap.time_s, snap.armed, self.last_gcs_heartbeat_s,
                               snap.nav_mode.main == MainMode.OFFBOARD, self.offboard.last_setpoint_s,
-                              snap.battery.remaining)
+                              snap.battery.remaining, *failed_parts(snap.estimator.failures, snap.domain))
 
     def _apply_failsafe(self, event: FailsafeEvent, snap: VehicleSnapshot) -> None:
         """Act first, then announce (a client reading the STATUSTEXT sees the new mode already)."""

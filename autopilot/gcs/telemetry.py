@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.estimation import base as est
 from autopilot.modes import navigation as nav
 from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle_api import VehicleSnapshot
@@ -24,6 +25,9 @@ BARO, GPS = mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE, mavlink.MAV_SYS_STA
 VISION, MOTORS = mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION, mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 AHRS, BATTERY = mavlink.MAV_SYS_STATUS_AHRS, mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+# the bit a detected failure clears (docs/faults.md §3; PX4: the sensor's bit, MOTOR_OUTPUTS for the drive units)
+FAILURE_BIT = {est.GYRO: GYRO, est.ACCEL: ACCEL, est.MAG: MAG, est.BARO: BARO, est.GPS: GPS, est.DVL: VISION,
+               est.MOTOR: MOTORS, est.SERVO: MOTORS}
 # MAV_PROTOCOL_CAPABILITY bits (docs/mavlink.md §5; no FTP: we only NAK it)
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -164,13 +168,19 @@ def gps_raw_int(s: VehicleSnapshot, _c: StreamContext):
 
 def sys_status(s: VehicleSnapshot, _c: StreamContext):
     """Sensor bits (docs/mavlink.md §7): GPS healthy = the filter's global position (converged with a fix);
-    VISION_POSITION present under water (DVL / acoustic fix), healthy once the filter has converged there."""
+    VISION_POSITION present under water (DVL / acoustic fix), healthy once the filter has converged there; a part
+    the failure detector found failed: present, not healthy (`FAILURE_BIT`)."""
     h = s.health
     flags = {GYRO: h.gyro, ACCEL: h.accel, MAG: h.mag, BARO: h.baro, GPS: h.gps and h.global_position, MOTORS: h.motors,
              AHRS: h.ahrs, BATTERY: h.battery, PREARM: h.prearm, VISION: h.local_position}
     vision = VISION if h.local_position_source or h.local_position else 0
     present = GYRO | ACCEL | MAG | BARO | GPS | MOTORS | AHRS | BATTERY | PREARM | vision
     health = sum(bit for bit, ok in flags.items() if ok)
+    failed = 0
+    for failure in s.estimator.failures:
+        failed |= FAILURE_BIT[failure.part]
+    present |= failed
+    health &= ~failed
     b = s.battery
     return mavlink.MAVLink_sys_status_message(
         present, present, health, 0, _clamp_int(b.voltage_v * 1e3, 0, 65534),

@@ -79,6 +79,11 @@ class DomainTransition:
             return self.start_bevel_rad
         return self.target_bevel_rad
 
+    def abort(self) -> None:
+        """Give the transition up (a failed bevel servo, docs/faults.md §3): FAILED at the next `update`, so the
+        commander keeps the source domain and turns the bevels back to it."""
+        self.state = TransitionState.FAILED
+
     def update(self, t_s: float, measured_bevel_rad: np.ndarray) -> TransitionState:
         if self.state != TransitionState.IN_PROGRESS:
             return self.state

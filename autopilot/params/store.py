@@ -197,6 +197,9 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("BAT_LOW_THR", _R, 0.15, 0.05, 0.5, "low battery warning, fraction"),
         ParamSpec("BAT_CRIT_THR", _R, 0.07, 0.01, 0.5, "critical battery, fraction"),
         ParamSpec("COM_LOW_BAT_ACT", _I, 2, 0, 3, f"critical battery action: {_ACTIONS}"),
+        ParamSpec("COM_ACT_FAIL_ACT", _I, 0, 0, 3, f"motor / servo failure action (docs/faults.md §4): {_ACTIONS}"),
+        ParamSpec("COM_NAV_FAIL_ACT", _I, 3, 0, 3, f"navigation sensor failure action (docs/faults.md §4): {_ACTIONS}"),
+        ParamSpec("SYS_FAILURE_EN", _I, 0, 0, 1, "1: MAV_CMD_INJECT_FAILURE accepted (docs/faults.md §1)"),
         # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
         ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 2,
