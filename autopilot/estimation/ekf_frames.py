@@ -23,7 +23,7 @@ from autopilot.estimation.ekf_updates import (
     fuse_mag,
     fuse_pressure,
 )
-from mav_bridge.hil import AcousticFix, GeodeticOrigin, GpsFix, SensorFrame
+from mav_bridge.hil import FIELDS_BARO, FIELDS_MAG, AcousticFix, GeodeticOrigin, GpsFix, SensorFrame
 
 log = logging.getLogger(__name__)
 
@@ -93,13 +93,13 @@ class EkfFrameFilter:
             self._restart()
         mag = np.asarray(imu.mag_frd_gauss, dtype=float)
         excluded = self.excluded
-        if MAG in excluded:
+        if MAG in excluded or imu.fields_updated & FIELDS_MAG != FIELDS_MAG:
             mag = None
         elif not math.isfinite(sum(mag.tolist())):
             self.reject("mag_not_finite", t_s)
             mag = None
         pressure = float(imu.abs_pressure_pa)
-        if BARO in excluded:
+        if BARO in excluded or imu.fields_updated & FIELDS_BARO != FIELDS_BARO:
             pressure = None
         elif not (math.isfinite(pressure) and pressure > 0.0):
             self.reject("pressure_not_finite", t_s)

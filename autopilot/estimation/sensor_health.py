@@ -1,7 +1,8 @@
 """Navigation-sensor failure detection from the sensor stream (docs/faults.md §2.3).
 
-- Timeout: no HIL_GPS (GPS) or no DVL message (VISION_POSITION_DELTA) for `timeout_s` after one was heard; cleared
-  when messages come back (the receiver re-acquires, as PX4 takes a GPS back).
+- Timeout: no HIL_GPS (GPS) or no DVL message (VISION_POSITION_DELTA) for `timeout_s` after one was heard, a
+  HIL_SENSOR group (gyro, accel, mag, baro) missing from `fields_updated` for `imu_timeout_s`; cleared when the
+  data come back (the receiver re-acquires, as PX4 takes a GPS back).
 - Stuck: gyro, accel, magnetometer or pressure bit-identical from frame to frame for `stuck_s` (every one of them
   carries white noise far above the wire's float32 resolution, so a real sensor never repeats itself; a sensor
   that is off reads 0, which repeats too).
@@ -18,7 +19,10 @@ from collections import deque
 from dataclasses import dataclass
 
 from autopilot.estimation.base import ACCEL, BARO, DVL, GPS, GYRO, MAG, Failure
-from mav_bridge.hil import SensorFrame
+from mav_bridge.hil import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, SensorFrame
+
+FIELD_GROUPS = {GYRO: FIELDS_GYRO, ACCEL: FIELDS_ACCEL, MAG: FIELDS_MAG, BARO: FIELDS_BARO}
+"""The HIL_SENSOR fields_updated bits of each sensor in it."""
 
 
 @dataclass(frozen=True)
@@ -26,12 +30,16 @@ class SensorHealthParams:
     """Thresholds (docs/faults.md §2.3 gives the reasoning from the sensor figures)."""
 
     timeout_s: float = 0.5  # ~5 periods of the 10.4 Hz GPS and DVL
+    imu_timeout_s: float = 0.05  # 6 frames of the 125 Hz HIL_SENSOR
     stuck_s: float = 0.2  # 25 frames at 125 Hz
     jump_window_s: float = 0.25
     accel_jump_m_s2: float = 5.0  # per-sample noise 0.045 m/s^2 (4e-3 m/s^2/sqrt(Hz) at 125 Hz)
     gyro_jump_rad_s: float = 1.0  # per-sample noise 2.1e-3 rad/s (1.87e-4 rad/s/sqrt(Hz) at 125 Hz)
     mag_jump_gauss: float = 0.1  # noise 0.002 gauss; a 5 rad/s turn moves the 0.48 gauss field 0.02 gauss a frame
     baro_jump_pa: float = 500.0  # noise 2 Pa; a 1 m/s dive changes the pressure by 80 Pa a frame
+
+
+_NO_DATA = "no data"
 
 
 class _JumpCounter:
@@ -78,12 +86,15 @@ class SensorHealth:
         samples = {GYRO: imu.gyro_frd.tolist(), ACCEL: imu.accel_frd.tolist(), MAG: imu.mag_frd_gauss.tolist(),
                    BARO: [float(imu.abs_pressure_pa)]}
         found, cleared = [], []
-        for sensor, message in ((GPS, frame.gps), (DVL, frame.dvl)):
-            found_or_cleared = self._timeout(sensor, message is not None, t_s)
+        p, updated = self.params, imu.fields_updated
+        heard = [(GPS, frame.gps is not None, p.timeout_s), (DVL, frame.dvl is not None, p.timeout_s)]
+        heard += [(sensor, updated & bits == bits, p.imu_timeout_s) for sensor, bits in FIELD_GROUPS.items()]
+        for sensor, present, timeout_s in heard:
+            found_or_cleared = self._timeout(sensor, present, t_s, timeout_s)
             if found_or_cleared is not None:
                 (found if sensor in self.failed else cleared).append(found_or_cleared)
         for sensor, sample in samples.items():
-            if sensor in self.failed:
+            if sensor in self.failed or updated & FIELD_GROUPS[sensor] != FIELD_GROUPS[sensor]:
                 continue
             failure = self._stuck(sensor, sample, t_s)
             if failure is None:
@@ -93,15 +104,19 @@ class SensorHealth:
                 found.append(failure)
         return found, cleared
 
-    def _timeout(self, sensor: str, heard: bool, t_s: float) -> Failure | None:
-        """The failure when `sensor` times out, the cleared failure when it is heard again, else None."""
+    def _timeout(self, sensor: str, heard: bool, t_s: float, timeout_s: float) -> Failure | None:
+        """The failure when `sensor` times out, the cleared failure when it is heard again after a timeout, else
+        None (a stuck or garbage failure stays)."""
         if heard:
             self._last_heard[sensor] = t_s
-            return self.failed.pop(sensor) if sensor in self.failed else None
-        last = self._last_heard.get(sensor)
-        if last is None or sensor in self.failed or t_s - last < self.params.timeout_s:
+            failure = self.failed.get(sensor)
+            if failure is not None and failure.reason.startswith(_NO_DATA):
+                return self.failed.pop(sensor)
             return None
-        self.failed[sensor] = Failure(sensor, 1, t_s, f"no data for {t_s - last:.1f} s")
+        last = self._last_heard.get(sensor)
+        if last is None or sensor in self.failed or t_s - last < timeout_s:
+            return None
+        self.failed[sensor] = Failure(sensor, 1, t_s, f"{_NO_DATA} for {t_s - last:.2f} s")
         return self.failed[sensor]
 
     def _stuck(self, sensor: str, sample: list[float], t_s: float) -> Failure | None:

@@ -26,7 +26,7 @@ mavlink = dialect.load()
 PROGRESS_RESEND_S = 0.5  # wall seconds: MAVSDK waits 3 s after each progress ACK
 PENDING_TIMEOUT_S = 60.0  # vehicle seconds before a long action is reported FAILED
 INT32_MAX = 2**31 - 1  # COMMAND_INT x/y: "not given"
-REFUSED = (Result.DENIED, Result.TEMPORARILY_REJECTED, Result.FAILED)  # results explained by a STATUSTEXT
+REFUSED = (Result.DENIED, Result.TEMPORARILY_REJECTED, Result.FAILED, Result.UNSUPPORTED)  # with a STATUSTEXT
 
 
 @dataclass(frozen=True)

@@ -2,10 +2,10 @@
 
 param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (0 = every instance, drive units 1..6), as PX4; param4
 (our extension) the thrust fraction a FAILURE_TYPE_WRONG motor keeps, NaN = the default
-(`mav_bridge.hil.faults.degraded_fraction`). Refused with DENIED unless the parameter SYS_FAILURE_EN is 1 (PX4);
-with UNSUPPORTED plus a STATUSTEXT for what `fault_refusal` names. An accepted injection becomes an
-AVVMS_FAULT_INJECT the HIL client sends to the plant before its next step answer (`forward`); the plant applies
-it and the autopilot learns of it only from its sensors (docs/faults.md §2).
+(`mav_bridge.hil.faults.degraded_fraction`). Refused with DENIED unless the parameter SYS_FAILURE_EN is 1 (PX4), with
+UNSUPPORTED for what `fault_refusal` names; the command service announces either reason (STATUSTEXT). An accepted
+injection becomes an AVVMS_FAULT_INJECT the HIL client sends to the plant before its next step answer (`forward`);
+the plant applies it and the autopilot learns of it only from its sensors (docs/faults.md §2).
 """
 
 from __future__ import annotations
@@ -17,13 +17,10 @@ from typing import Protocol
 from autopilot.gcs.commands import CommandRequest, Handled, ParamRule
 from autopilot.params.store import ParamStore
 from autopilot.vehicle_api import Outcome, Result, VehicleSnapshot
-from mav_bridge import dialect
 from mav_bridge.hil import FaultInjection
 from mav_bridge.hil.faults import TYPE_NAMES, UNIT_NAMES, fault_refusal
 
 log = logging.getLogger(__name__)
-
-mavlink = dialect.load()
 
 INJECT_FAILURE_RULES = (
     ParamRule(1, "failure unit", 0, 255, False, True), ParamRule(2, "failure type", 0, 255, False, True),
@@ -33,15 +30,11 @@ allowed, with a STATUSTEXT naming the parameter)."""
 
 
 class FailureService:
-    """Checks MAV_CMD_INJECT_FAILURE and forwards accepted injections; `forward` None: no plant link (UNSUPPORTED).
+    """Checks MAV_CMD_INJECT_FAILURE and forwards accepted injections; `forward` None: no plant link (UNSUPPORTED)."""
 
-    `statustext(severity, text)` announces on every link."""
-
-    def __init__(self, params: ParamStore, forward: Callable[[FaultInjection], None] | None,
-                 statustext: Callable[[int, str], None]) -> None:
+    def __init__(self, params: ParamStore, forward: Callable[[FaultInjection], None] | None) -> None:
         self.params = params
         self.forward = forward
-        self._statustext = statustext
 
     def handle(self, req: CommandRequest, snap: VehicleSnapshot) -> Handled:
         """The command's outcome (the ACK) and nothing to send after it."""
@@ -52,15 +45,11 @@ class FailureService:
         if refusal is None and self.forward is None:
             refusal = "no plant link to inject into"
         if refusal is not None:
-            log.warning("INJECT_FAILURE unsupported: %s", refusal)
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"INJECT_FAILURE: {refusal}")
-            return Outcome(Result.UNSUPPORTED, refusal), []
+            return Outcome(Result.UNSUPPORTED, refusal), []  # announced after the ACK (`commands.REFUSED`)
         value = req.p(4)
         self.forward(FaultInjection(round(snap.time_s * 1e6), unit, failure_type, instance, value))
-        which = "every instance" if instance == 0 else f"instance {instance}"
-        text = f"Failure injected: {UNIT_NAMES[unit]} {TYPE_NAMES[failure_type]}, {which}"
-        log.info("%s (value %g) at t=%.3f s", text, value, snap.time_s)
-        self._statustext(mavlink.MAV_SEVERITY_INFO, text)
+        log.info("failure injected: %s %s, instance %d (value %g) at t=%.3f s", UNIT_NAMES[unit],
+                 TYPE_NAMES[failure_type], instance, value, snap.time_s)
         return Outcome.accepted(), []
 
 

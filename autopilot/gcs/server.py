@@ -65,7 +65,7 @@ class GcsServer:
         self.offboard = OffboardService(sysid, commander, lambda: self.params.get("COM_OF_LOSS_T"))
         self.manual = ManualService(sysid, commander)
         ctx = HandlerContext(commander, self.params, self.streams, self.missions, self.offboard.ready,
-                             FailureService(self.params, forward_fault, self.statustext))
+                             FailureService(self.params, forward_fault))
         self.commands = CommandService(sysid, HANDLERS, ctx, self._send_to, self.statustext)
         self.param_service = ParamService(sysid, self.params, self._send_to, self.dispatcher.broadcast, self.statustext,
                                           on_param_change)
