@@ -7,12 +7,13 @@ speed has failed (PX4's failure detector: FD_ACT_MOT_THR, FD_ACT_MOT_TOUT). Only
 a wheel's speed is set by the ground as much as by its motor.
 Servo: a bevel commanded more than `servo_tolerance_rad` away from its encoder must close that gap at the servo's
 rate (`servo_rate_rad_s`); one that closed less than `servo_min_progress` of what that rate gives over
-`servo_window_s` has failed (stuck). A failure is latched: a failed unit is commanded to rest, which hides it.
+the last `servo_window_s` has failed (stuck). A failure is latched: a failed unit is commanded to rest, which hides it.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,7 +52,8 @@ class ActuatorHealth:
         self._expected = np.zeros(N_UNITS)  # rad/s, magnitude
         self._t_last_s: float | None = None
         self._motor_low_since: list[float | None] = [None] * N_UNITS
-        self._servo_ref: list[tuple[float, float, float] | None] = [None] * N_UNITS  # (t, gap, command)
+        self._servo_cmd: list[float | None] = [None] * N_UNITS  # the command the gap history below is about
+        self._servo_gaps: list[deque[tuple[float, float]]] = [deque() for _ in range(N_UNITS)]  # (t, gap) history
         self.failed_motor = np.zeros(N_UNITS, dtype=bool)
         self.failed_servo = np.zeros(N_UNITS, dtype=bool)
 
@@ -119,20 +121,19 @@ class ActuatorHealth:
         rate = self.drives.servo_rate_rad_s
         gaps = np.abs(wrap_angle(self._bevel_cmd - measured)).tolist()
         for i, (gap, cmd) in enumerate(zip(gaps, self._bevel_cmd.tolist())):
-            ref = self._servo_ref[i]
+            history, last_cmd = self._servo_gaps[i], self._servo_cmd[i]
             if self.failed_servo[i] or gap <= p.servo_tolerance_rad:
-                self._servo_ref[i] = None
+                history.clear()
                 continue
-            if ref is None or abs(wrap_angle(cmd - ref[2])) > p.servo_tolerance_rad:  # a new command: start over
-                self._servo_ref[i] = (t_s, gap, cmd)
-                continue
-            t0, gap0, _ = ref
+            if last_cmd is None or abs(wrap_angle(cmd - last_cmd)) > p.servo_tolerance_rad:  # a new command
+                history.clear()
+                self._servo_cmd[i] = cmd
+            history.append((t_s, gap))
+            while len(history) > 1 and t_s - history[1][0] >= p.servo_window_s:  # oldest sample a window old
+                history.popleft()
+            t0, gap0 = history[0]
             window = t_s - t0
-            if window < p.servo_window_s:
-                continue
-            if gap0 - gap < p.servo_min_progress * rate * window:
+            if window >= p.servo_window_s and gap0 - gap < p.servo_min_progress * rate * window:
                 self.failed_servo[i] = True
                 found.append(Failure(SERVO, i + 1, t_s, f"bevel {math.degrees(gap):.0f} deg off, not moving"))
-            else:
-                self._servo_ref[i] = (t_s, gap, cmd)
         return found
