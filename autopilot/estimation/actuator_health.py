@@ -49,9 +49,12 @@ class ActuatorHealth:
         self._motor_cmd = np.zeros(N_UNITS)
         self._bevel_cmd: np.ndarray | None = None
         self._cmd_role: tuple[int, ...] = (int(DriveRole.TRANSITION),) * N_UNITS
+        self._roles: tuple[int, ...] | None = None  # the roles `_role_cache` is for
+        self._role_cache = (np.zeros(N_UNITS),) * 3
+        self._motor_low = False  # some motor's speed is below the ratio (`_motor_low_since` has a time)
         self._expected = np.zeros(N_UNITS)  # rad/s, magnitude
         self._t_last_s: float | None = None
-        self._motor_low_since: list[float | None] = [None] * N_UNITS
+        self._motor_low_since = np.full(N_UNITS, np.nan)  # vehicle time a motor's speed fell below the ratio
         self._servo_cmd: list[float | None] = [None] * N_UNITS  # the command the gap history below is about
         self._servo_gaps: list[deque[tuple[float, float]]] = [deque() for _ in range(N_UNITS)]  # (t, gap) history
         self.failed_motor = np.zeros(N_UNITS, dtype=bool)
@@ -72,55 +75,61 @@ class ActuatorHealth:
         if dt_s <= 0.0:
             return []
         self._advance_motors(dt_s, submerged)
-        found = self._judge_motors(t_s, np.abs(np.asarray(speed_rad_s, dtype=float))) if esc_fresh else []
+        found = self._judge_motors(t_s, np.abs(speed_rad_s)) if esc_fresh else []
         if self._bevel_cmd is not None:
             found += self._judge_servos(t_s, np.asarray(bevel_rad, dtype=float))
         return found
 
-    def _top_speed(self, role: int, submerged: float) -> float:
-        d = self.drives
-        if role == DriveRole.ROTOR:
-            return (1.0 - submerged) * d.rotor_max_speed_rad_s + submerged * d.water_max_speed_rad_s
-        return d.water_max_speed_rad_s if role == DriveRole.THRUSTER else 0.0
+    def _role_arrays(self, role: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rotor mask, speed at command 1, top speed of the role) per unit for the roles `role`, built on change."""
+        if role != self._roles:
+            d = self.drives
+            rotor = np.array([r == DriveRole.ROTOR for r in role], dtype=float)
+            thruster = np.array([r == DriveRole.THRUSTER for r in role], dtype=float)
+            self._roles = role
+            self._role_cache = (rotor, rotor * d.rotor_max_speed_rad_s + thruster * d.water_max_speed_rad_s,
+                                thruster * d.water_max_speed_rad_s)
+        return self._role_cache
 
     def _advance_motors(self, dt_s: float, submerged: float) -> None:
-        """Nominal first-order lag towards each commanded speed (magnitude, rad/s; docs/drives.md §3)."""
+        """Nominal first-order lag towards each commanded speed (magnitude, rad/s; docs/drives.md §3), within the
+        role's top speed (a rotor's blended with the submerged fraction, as the plant's). A rotor's command is in
+        [0, 1] (`motor_command_from_thrust`), a thruster's in [-1, 1]."""
         d = self.drives
-        decay = math.exp(-dt_s / d.motor_time_constant_s)
-        for i, (u, role) in enumerate(zip(self._motor_cmd.tolist(), self._cmd_role)):
-            if role == DriveRole.ROTOR:
-                setpoint = min(max(u, 0.0), 1.0) * d.rotor_max_speed_rad_s
-            elif role == DriveRole.THRUSTER:
-                setpoint = abs(u) * d.water_max_speed_rad_s
-            else:
-                setpoint = 0.0
-            target = min(setpoint, self._top_speed(role, submerged))
-            self._expected[i] = target + (self._expected[i] - target) * decay
+        rotor, full, thruster_top = self._role_arrays(self._cmd_role)
+        top = rotor * ((1.0 - submerged) * d.rotor_max_speed_rad_s + submerged * d.water_max_speed_rad_s) \
+            + thruster_top
+        target = np.minimum(np.abs(self._motor_cmd) * full, top)
+        self._expected = target + (self._expected - target) * math.exp(-dt_s / d.motor_time_constant_s)
 
     def _judge_motors(self, t_s: float, measured: np.ndarray) -> list[Failure]:
-        p, found = self.params, []
-        for i, (expected, speed, role) in enumerate(zip(self._expected.tolist(), measured.tolist(), self._cmd_role)):
-            if self.failed_motor[i] or role not in (DriveRole.ROTOR, DriveRole.THRUSTER):
-                self._motor_low_since[i] = None
-                continue
-            full = self.drives.rotor_max_speed_rad_s if role == DriveRole.ROTOR else self.drives.water_max_speed_rad_s
-            low = expected >= p.min_command * full and speed < p.speed_ratio_min * expected
-            if not low:
-                self._motor_low_since[i] = None
-                continue
-            since = self._motor_low_since[i]
-            if since is None:
-                self._motor_low_since[i] = t_s
-            elif t_s - since >= p.motor_timeout_s:
+        p, expected = self.params, self._expected
+        full = self._role_arrays(self._cmd_role)[1]  # 0 for wheels and turning units: never judged
+        low = (expected >= p.min_command * full) & (measured < p.speed_ratio_min * expected) & (full > 0.0)
+        if not low.any():
+            if self._motor_low:
+                self._motor_low_since[:] = np.nan
+                self._motor_low = False
+            return []
+        since = self._motor_low_since
+        since[~low] = np.nan
+        since[low & np.isnan(since)] = t_s
+        self._motor_low = True
+        found = []
+        for i in np.flatnonzero(low & (t_s - since >= p.motor_timeout_s)).tolist():
+            if not self.failed_motor[i]:
                 self.failed_motor[i] = True
-                found.append(Failure(MOTOR, i + 1, t_s, f"speed {speed:.0f} of {expected:.0f} rad/s"))
+                found.append(Failure(MOTOR, i + 1, t_s, f"speed {measured[i]:.0f} of {expected[i]:.0f} rad/s"))
         return found
 
     def _judge_servos(self, t_s: float, measured: np.ndarray) -> list[Failure]:
         p, found = self.params, []
         rate = self.drives.servo_rate_rad_s
-        gaps = np.abs(wrap_angle(self._bevel_cmd - measured)).tolist()
-        for i, (gap, cmd) in enumerate(zip(gaps, self._bevel_cmd.tolist())):
+        difference = self._bevel_cmd - measured
+        if np.abs(difference).max() <= p.servo_tolerance_rad and not any(self._servo_gaps):
+            return found  # every bevel where it is commanded (the usual case; wrapping only shrinks a difference)
+        gap_array = np.abs(wrap_angle(difference))
+        for i, (gap, cmd) in enumerate(zip(gap_array.tolist(), self._bevel_cmd.tolist())):
             history, last_cmd = self._servo_gaps[i], self._servo_cmd[i]
             if self.failed_servo[i] or gap <= p.servo_tolerance_rad:
                 history.clear()

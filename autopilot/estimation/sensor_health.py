@@ -15,8 +15,9 @@ Stuck and garbage failures are latched; the EKF then leaves the sensor out (`Ekf
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
+
+import numpy as np
 
 from autopilot.estimation.base import ACCEL, BARO, DVL, GPS, GYRO, MAG, Failure
 from mav_bridge.hil import FIELDS_ACCEL, FIELDS_BARO, FIELDS_GYRO, FIELDS_MAG, SensorFrame
@@ -40,98 +41,106 @@ class SensorHealthParams:
 
 
 _NO_DATA = "no data"
+_IMU_GROUPS = (GYRO, ACCEL, MAG, BARO)  # the order of the per-group arrays below
+_GROUP_START = np.array([0, 3, 6, 9])  # where each group starts in the 10 HIL_SENSOR values (`_imu_values`)
 
 
-class _JumpCounter:
-    """How many of the last `n` samples jumped from their predecessor by more than `bound` on some axis."""
-
-    def __init__(self, n: int, bound: float):
-        self.bound = bound
-        self.window: deque[bool] = deque(maxlen=n)
-        self.count = 0
-        self.prev: list[float] | None = None
-
-    def add(self, sample: list[float]) -> int:
-        prev, self.prev = self.prev, sample
-        if prev is None:
-            return self.count
-        jump = any(abs(a - b) > self.bound for a, b in zip(sample, prev))
-        if len(self.window) == self.window.maxlen:
-            self.count -= self.window[0]
-        self.window.append(jump)
-        self.count += jump
-        return self.count
+def _imu_values(frame: SensorFrame) -> np.ndarray:
+    """gyro (3), accel (3), mag (3), pressure (1) of the frame's HIL_SENSOR, in `_IMU_GROUPS` order."""
+    imu = frame.imu
+    return np.concatenate((imu.gyro_frd, imu.accel_frd, imu.mag_frd_gauss, (imu.abs_pressure_pa,)))
 
 
 class SensorHealth:
-    """Per-frame sensor checks (`check_frame`, before the filter step)."""
+    """Per-frame sensor checks (`check_frame`, before the filter step): three array operations and a few scalar
+    ones per frame, the per-sensor rules only when a counter trips."""
 
     def __init__(self, control_period_s: float, params: SensorHealthParams | None = None):
-        self.params = params or SensorHealthParams()
-        self._frames_window = max(2, round(self.params.jump_window_s / control_period_s))
+        p = self.params = params or SensorHealthParams()
+        self._frames_window = max(2, round(p.jump_window_s / control_period_s))
+        self._jump_bound = (p.gyro_jump_rad_s, p.accel_jump_m_s2, p.mag_jump_gauss, p.baro_jump_pa)
+        self._all_bits = sum(FIELD_GROUPS.values())
         self.reset()
 
     def reset(self) -> None:
-        p, n = self.params, self._frames_window
         self.failed: dict[str, Failure] = {}
         self._last_heard: dict[str, float] = {}
-        self._prev: dict[str, list[float]] = {}
-        self._same_since: dict[str, float] = {}
-        self._jumps = {ACCEL: _JumpCounter(n, p.accel_jump_m_s2), GYRO: _JumpCounter(n, p.gyro_jump_rad_s),
-                       MAG: _JumpCounter(n, p.mag_jump_gauss), BARO: _JumpCounter(n, p.baro_jump_pa)}
+        self._prev: np.ndarray | None = None  # the last frame's `_imu_values`
+        groups = len(_IMU_GROUPS)
+        self._same_since: list[float | None] = [None] * groups  # vehicle time a group's values began to repeat
+        self._jumps = [[False] * groups for _ in range(self._frames_window)]  # ring of the frames' jumps per group
+        self._jump_count = [0] * groups  # jumps in the ring per group
+        self._ring = 0
 
     def check_frame(self, frame: SensorFrame, t_s: float) -> tuple[list[Failure], list[Failure]]:
         """(failures found, failures cleared) by this frame's timeouts, repeats and jumps."""
-        imu = frame.imu
-        samples = {GYRO: imu.gyro_frd.tolist(), ACCEL: imu.accel_frd.tolist(), MAG: imu.mag_frd_gauss.tolist(),
-                   BARO: [float(imu.abs_pressure_pa)]}
-        found, cleared = [], []
-        p, updated = self.params, imu.fields_updated
-        heard = [(GPS, frame.gps is not None, p.timeout_s), (DVL, frame.dvl is not None, p.timeout_s)]
-        heard += [(sensor, updated & bits == bits, p.imu_timeout_s) for sensor, bits in FIELD_GROUPS.items()]
-        for sensor, present, timeout_s in heard:
-            found_or_cleared = self._timeout(sensor, present, t_s, timeout_s)
-            if found_or_cleared is not None:
-                (found if sensor in self.failed else cleared).append(found_or_cleared)
-        for sensor, sample in samples.items():
-            if sensor in self.failed or updated & FIELD_GROUPS[sensor] != FIELD_GROUPS[sensor]:
-                continue
-            failure = self._stuck(sensor, sample, t_s)
-            if failure is None:
-                failure = self._jumping(sensor, sample, t_s)
-            if failure is not None:
-                self.failed[sensor] = failure
-                found.append(failure)
+        found: list[Failure] = []
+        cleared: list[Failure] = []
+        p, updated = self.params, frame.imu.fields_updated
+        self._heard(GPS, frame.gps is not None, t_s, p.timeout_s, found, cleared)
+        self._heard(DVL, frame.dvl is not None, t_s, p.timeout_s, found, cleared)
+        if updated & self._all_bits != self._all_bits or self._last_heard.keys() & FIELD_GROUPS.keys():
+            for sensor, bits in FIELD_GROUPS.items():
+                self._heard(sensor, updated & bits == bits, t_s, p.imu_timeout_s, found, cleared)
+        values = _imu_values(frame)
+        prev, self._prev = self._prev, values
+        if prev is None or values.shape != prev.shape:
+            return found, cleared
+        change = np.maximum.reduceat(np.abs(values - prev), _GROUP_START).tolist()  # per group; NaN: a change
+        ring, k, n = self._jumps, self._ring, self._frames_window
+        self._ring = (k + 1) % n
+        trips = False
+        for i, (delta, bound) in enumerate(zip(change, self._jump_bound)):
+            since = self._same_since[i]
+            if delta == 0.0:
+                if since is None:
+                    self._same_since[i] = since = t_s
+                trips |= t_s - since >= p.stuck_s
+            elif since is not None:
+                self._same_since[i] = None
+            jumped = delta > bound
+            self._jump_count[i] += jumped - ring[k][i]
+            ring[k][i] = jumped
+            trips |= 2 * self._jump_count[i] > n
+        if trips:
+            self._judge_imu(updated, values, t_s, found)
         return found, cleared
 
-    def _timeout(self, sensor: str, heard: bool, t_s: float, timeout_s: float) -> Failure | None:
-        """The failure when `sensor` times out, the cleared failure when it is heard again after a timeout, else
-        None (a stuck or garbage failure stays)."""
+    def _judge_imu(self, updated: int, values: np.ndarray, t_s: float, found: list[Failure]) -> None:
+        """The stuck or garbage IMU-frame sensors (the per-frame counters tripped)."""
+        for i, sensor in enumerate(_IMU_GROUPS):
+            bits = FIELD_GROUPS[sensor]
+            if sensor in self.failed or updated & bits != bits:
+                continue
+            since = self._same_since[i]
+            if since is not None and t_s - since >= self.params.stuck_s:
+                reason = f"stuck at {values[_GROUP_START[i]]:.4g} for {t_s - since:.2f} s"
+            elif 2 * self._jump_count[i] > self._frames_window:
+                reason = f"{self._jump_count[i]} jumps > {self._jump_bound[i]:g} in {self._frames_window} samples"
+            else:
+                continue
+            self.failed[sensor] = Failure(sensor, 1, t_s, reason)
+            found.append(self.failed[sensor])
+
+    def _heard(self, sensor: str, heard: bool, t_s: float, timeout_s: float, found: list[Failure],
+               cleared: list[Failure]) -> None:
+        """Note whether `sensor` was heard: a failure when it times out, a clearance when it is heard again after
+        a timeout (a stuck or garbage failure stays). Sensors never heard are not judged."""
         if heard:
-            self._last_heard[sensor] = t_s
+            if sensor in FIELD_GROUPS:
+                self._last_heard.pop(sensor, None)  # a group is timed from its first missing frame
+            else:
+                self._last_heard[sensor] = t_s
             failure = self.failed.get(sensor)
             if failure is not None and failure.reason.startswith(_NO_DATA):
-                return self.failed.pop(sensor)
-            return None
+                cleared.append(self.failed.pop(sensor))
+            return
         last = self._last_heard.get(sensor)
-        if last is None or sensor in self.failed or t_s - last < timeout_s:
-            return None
+        if last is None:
+            if sensor not in FIELD_GROUPS:
+                return
+            last = self._last_heard[sensor] = t_s
+        if sensor in self.failed or t_s - last < timeout_s:
+            return
         self.failed[sensor] = Failure(sensor, 1, t_s, f"{_NO_DATA} for {t_s - last:.2f} s")
-        return self.failed[sensor]
-
-    def _stuck(self, sensor: str, sample: list[float], t_s: float) -> Failure | None:
-        prev = self._prev.get(sensor)
-        self._prev[sensor] = sample
-        if sample != prev:
-            self._same_since.pop(sensor, None)
-            return None
-        since = self._same_since.setdefault(sensor, t_s)
-        if t_s - since < self.params.stuck_s:
-            return None
-        return Failure(sensor, 1, t_s, f"stuck at {sample[0]:.4g} for {t_s - since:.2f} s")
-
-    def _jumping(self, sensor: str, sample: list[float], t_s: float) -> Failure | None:
-        counter = self._jumps[sensor]
-        if 2 * counter.add(sample) <= counter.window.maxlen:
-            return None
-        return Failure(sensor, 1, t_s, f"{counter.count} jumps > {counter.bound:g} in {counter.window.maxlen} samples")
+        found.append(self.failed[sensor])
