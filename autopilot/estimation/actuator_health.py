@@ -3,8 +3,9 @@
 Motor: the speed a motor command should give through the nominal motor model (first-order lag, docs/drives.md §3,
 `motor_time_constant_s`) is compared with the ESC's measured speed; a motor whose speed stays below
 `speed_ratio_min` of it for `motor_timeout_s` while the command asks for at least `min_command` of the role's top
-speed has failed (PX4's failure detector: FD_ACT_MOT_THR, FD_ACT_MOT_TOUT). Only rotors and thrusters are checked:
-a wheel's speed is set by the ground as much as by its motor.
+speed has failed (PX4's failure detector: FD_ACT_MOT_THR, FD_ACT_MOT_TOUT). Only rotors and thrusters are checked (a
+wheel's speed is set by the ground as much as by its motor), with their role settled and, for rotors, out of the
+water.
 Servo: a bevel commanded more than `servo_tolerance_rad` away from its encoder must close that gap at the servo's
 rate (`servo_rate_rad_s`); one that closed less than `servo_min_progress` of what that rate gives over
 the last `servo_window_s` has failed (stuck). A failure is latched: a failed unit is commanded to rest, which hides it.
@@ -32,6 +33,7 @@ class ActuatorHealthParams:
     min_command: float = 0.2  # fraction of the role's top speed below which a motor is not judged (FD_ACT_MOT_THR)
     speed_ratio_min: float = 0.75  # measured / expected speed below this = failed (thrust below 56 %)
     motor_timeout_s: float = 0.1  # the residual must persist this long (FD_ACT_MOT_TOUT)
+    role_settle_s: float = 0.2  # a unit's role unchanged this long before its motor is judged (~11 lag constants)
     servo_tolerance_rad: float = 0.05  # a bevel this close to its command is not judged (100 encoder noise sigmas)
     servo_window_s: float = 0.25  # progress measured over this window
     servo_min_progress: float = 0.5  # fraction of servo_rate x window the gap must close
@@ -52,7 +54,9 @@ class ActuatorHealth:
         self._roles: tuple[int, ...] | None = None  # the roles `_role_cache` is for
         self._role_cache = (np.zeros(N_UNITS),) * 3
         self._motor_low = False  # some motor's speed is below the ratio (`_motor_low_since` has a time)
-        self._expected = np.zeros(N_UNITS)  # rad/s, magnitude
+        self._settled_role: tuple[int, ...] | None = None  # the measured roles and since when (s) they hold
+        self._role_changed_s = math.inf
+        self._expected = np.zeros(N_UNITS)  # rad/s, signed as the command
         self._t_last_s: float | None = None
         self._motor_low_since = np.full(N_UNITS, np.nan)  # vehicle time a motor's speed fell below the ratio
         self._servo_cmd: list[float | None] = [None] * N_UNITS  # the command the gap history below is about
@@ -67,15 +71,21 @@ class ActuatorHealth:
         self._cmd_role = role
 
     def update(self, t_s: float, speed_rad_s: np.ndarray, esc_fresh: bool, bevel_rad: np.ndarray,
-               submerged: float) -> list[Failure]:
+               submerged: float, role: tuple[int, ...]) -> list[Failure]:
         """Advance the expected motor speeds over the period since the last frame under the last command, then
-        judge the motors (on a fresh ESC reading) and the servos; the failures found at this frame."""
+        judge the motors (on a fresh ESC reading) and the servos; the failures found at this frame. `role`: the
+        roles measured now; a unit whose role changed within `role_settle_s` is not judged (a motor changing role
+        changes its speed setpoint and limit), nor a rotor while the hull touches the water (`submerged` > 0: the
+        rotor's limit drops with its own, unknown, submerged fraction)."""
         dt_s = 0.0 if self._t_last_s is None else t_s - self._t_last_s
         self._t_last_s = t_s
         if dt_s <= 0.0:
             return []
+        if role != self._settled_role:
+            self._settled_role, self._role_changed_s = role, t_s
         self._advance_motors(dt_s, submerged)
-        found = self._judge_motors(t_s, np.abs(speed_rad_s)) if esc_fresh else []
+        judge = esc_fresh and t_s - self._role_changed_s >= self.params.role_settle_s and role == self._cmd_role
+        found = self._judge_motors(t_s, np.abs(speed_rad_s), submerged > 0.0) if judge else []
         if self._bevel_cmd is not None:
             found += self._judge_servos(t_s, np.asarray(bevel_rad, dtype=float))
         return found
@@ -92,20 +102,22 @@ class ActuatorHealth:
         return self._role_cache
 
     def _advance_motors(self, dt_s: float, submerged: float) -> None:
-        """Nominal first-order lag towards each commanded speed (magnitude, rad/s; docs/drives.md §3), within the
-        role's top speed (a rotor's blended with the submerged fraction, as the plant's). A rotor's command is in
-        [0, 1] (`motor_command_from_thrust`), a thruster's in [-1, 1]."""
+        """Nominal first-order lag towards each commanded speed (signed, rad/s; docs/drives.md §3: a thruster
+        reversing passes through zero), within the role's top speed (a rotor's blended with the submerged fraction,
+        as the plant's). A rotor's command is in [0, 1] (`motor_command_from_thrust`), a thruster's in [-1, 1]."""
         d = self.drives
         rotor, full, thruster_top = self._role_arrays(self._cmd_role)
         top = rotor * ((1.0 - submerged) * d.rotor_max_speed_rad_s + submerged * d.water_max_speed_rad_s) \
             + thruster_top
-        target = np.minimum(np.abs(self._motor_cmd) * full, top)
+        target = np.clip(self._motor_cmd * full, -top, top)
         self._expected = target + (self._expected - target) * math.exp(-dt_s / d.motor_time_constant_s)
 
-    def _judge_motors(self, t_s: float, measured: np.ndarray) -> list[Failure]:
-        p, expected = self.params, self._expected
-        full = self._role_arrays(self._cmd_role)[1]  # 0 for wheels and turning units: never judged
+    def _judge_motors(self, t_s: float, measured: np.ndarray, wet: bool) -> list[Failure]:
+        p, expected = self.params, np.abs(self._expected)
+        rotor, full, _ = self._role_arrays(self._cmd_role)  # full: 0 for wheels and turning units, never judged
         low = (expected >= p.min_command * full) & (measured < p.speed_ratio_min * expected) & (full > 0.0)
+        if wet:
+            low &= rotor == 0.0
         if not low.any():
             if self._motor_low:
                 self._motor_low_since[:] = np.nan

@@ -145,7 +145,8 @@ class EkfEstimator:
         accel = np.asarray(frame.imu.accel_frd, dtype=float) - data.accel_bias
         rates = np.asarray(frame.imu.gyro_frd, dtype=float) - data.gyro_bias
         ground, submerged = self._detect(frame, data, t_s, accel, rates)
-        found = self.actuator_health.update(t_s, self._motor, frame.esc is not None, self._bevel, submerged)
+        found = self.actuator_health.update(t_s, self._motor, frame.esc is not None, self._bevel, submerged,
+                                            self._role)
         if found:
             self._failures_changed(found, [])
         rot = data.rot.tolist()  # body FRD -> NED

@@ -43,7 +43,7 @@ def run_motors(health: ActuatorHealth, rotors: Rotors, seconds: float, t0: float
         u = 0.55 + 0.15 * np.sin(2 * np.pi * 1.5 * t + np.arange(6))
         health.command_sent(u, bevel, ROTORS)
         speed = rotors.step(u)
-        found += health.update(t + DT, speed, k % 5 == 0, bevel, 0.0)  # ESC telemetry at 25 Hz
+        found += health.update(t + DT, speed, k % 5 == 0, bevel, 0.0, ROTORS)  # ESC telemetry at 25 Hz
     return found
 
 
@@ -65,7 +65,7 @@ def test_low_commands_are_not_judged():
     health = ActuatorHealth(DRIVES, ActuatorHealthParams())
     for k in range(200):  # 10 % command, motor dead: below FD_ACT_MOT_THR's 20 %
         health.command_sent(np.full(6, 0.1), np.zeros(6), ROTORS)
-        assert health.update((k + 1) * DT, np.zeros(6), True, np.zeros(6), 0.0) == []
+        assert health.update((k + 1) * DT, np.zeros(6), True, np.zeros(6), 0.0, ROTORS) == []
 
 
 def run_servos(health: ActuatorHealth, seconds: float, target: np.ndarray, stuck_at: float = math.inf) -> list:
@@ -79,7 +79,7 @@ def run_servos(health: ActuatorHealth, seconds: float, target: np.ndarray, stuck
         if t >= stuck_at:
             moving[2] = 0.0
         beta = beta + moving
-        found += health.update(t + DT, np.zeros(6), False, beta, 0.0)
+        found += health.update(t + DT, np.zeros(6), False, beta, 0.0, ROTORS)
     return found
 
 
