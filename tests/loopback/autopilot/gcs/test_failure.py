@@ -1,11 +1,13 @@
 """MAV_CMD_INJECT_FAILURE over loopback (docs/faults.md §1): DENIED + STATUSTEXT while SYS_FAILURE_EN = 0,
 UNSUPPORTED + STATUSTEXT for what the vehicle cannot fail, DENIED for NaN / inf parameters, ACCEPTED and forwarded
-(one FaultInjection, the command's fields and vehicle time) once enabled."""
+(one FaultInjection, the command's fields and vehicle time) once enabled; the HIL client's queue to a real plant."""
 
 from __future__ import annotations
 
 import math
+import threading
 
+import numpy as np
 import pytest
 
 from avvms.bench.gcs_harness import Harness
@@ -85,3 +87,33 @@ def test_no_plant_link_is_unsupported(tmp_path):
         assert ack.result == m.MAV_RESULT_UNSUPPORTED
     finally:
         h.close()
+
+
+def test_hil_client_forwards_a_queued_injection_to_the_plant(tmp_path):
+    """`HilClient.send_fault` (from another thread, as the GCS side may) reaches a real `avvms sitl`: the plant
+    applies it from its next step (its fault log) and its HIL_GPS stops."""
+    from autopilot.hil_client import HilClient
+    from sitl.faults import FAULT_LOG_NAME, read_fault_log
+    from tests.support.processes import start_sitl
+
+    plant = start_sitl(["--speed", "0", "--domain", "fly", "--log-dir", str(tmp_path)], tmp_path)
+    client = HilClient(plant.url)
+    frames, gps_after = [], []
+
+    def step(frame):
+        frames.append(frame.time_usec)
+        if len(frames) == 50:
+            threading.Thread(target=client.send_fault, args=(FaultInjection(frame.time_usec, GPS, m.FAILURE_TYPE_OFF,
+                                                                             0),)).start()
+        if len(frames) > 60 and frame.gps is not None:
+            gps_after.append(frame.time_usec)
+        return np.zeros(6), np.zeros(6), np.zeros(6)
+
+    try:
+        client.run(step, lambda: len(frames) >= 120)
+    finally:
+        plant.stop()
+    rows = read_fault_log(tmp_path / FAULT_LOG_NAME)
+    assert [(r.unit, r.failure_type) for r in rows] == [(GPS, m.FAILURE_TYPE_OFF)] and client.faults_sent == 1
+    assert frames[49] * 1e-6 < rows[0].t_s <= frames[52] * 1e-6  # sent before the answer to frame 50 or 51
+    assert gps_after == []  # 60 steps without HIL_GPS (it comes every 12th otherwise)
