@@ -186,7 +186,9 @@ class AutopilotLoop:
                 transition.abort()
                 self._announce(SEVERITY_CRITICAL, f"Transition to {transition.target.name} aborted: {f.name} stuck")
             self._announce(SEVERITY_CRITICAL, f"Failure: {f.name} ({f.reason}) at t={f.t_s:.3f} s")
-        for f in back:
+        for f in back:  # a sensor heard again, or every finding forgotten by an estimator restart (a new run)
+            if f.part in (MOTOR, SERVO):
+                self.stack.failed[f.instance - 1] = False
             self._announce(SEVERITY_INFO, f"Recovered: {f.name}")
 
     def _announce(self, severity: int, text: str) -> None:

@@ -139,6 +139,9 @@ class EkfEstimator:
                 self._last = None
                 self.land.reset()
                 self.water.reset()
+                self.sensor_health.reset()  # a new run: its failures are the new plant's to show
+                self.actuator_health.reset()
+                self._failures_changed([], list(self._failures))
             return self._last
         self._read_aux(frame)
         data = self.filter.data

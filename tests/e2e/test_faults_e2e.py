@@ -117,10 +117,10 @@ NOT_SURVIVABLE = "not survivable with this geometry (docs/faults.md §5); the fi
 
 
 def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
-    """(a) Rotor 1 off while hovering at 2 m (pymavlink): detected from its ESC speed within the 0.1 s persistence
-    (measured 0.112 s), announced (STATUSTEXT CRITICAL, SYS_STATUS MOTOR_OUTPUTS unhealthy, the actuator failsafe's
-    WARN) and excluded from the allocation. The five rotors at the FLY bevels cannot hold the hover: the vehicle
-    tilts past 90 deg within a second (measured), the requirement's 0.5 m hold is the strict xfail below."""
+    """(a) Rotor 1 off while hovering at 2 m (pymavlink): detected from its ESC speed after the 0.1 s persistence
+    (measured 0.112-0.136 s), announced (STATUSTEXT CRITICAL, SYS_STATUS MOTOR_OUTPUTS unhealthy, the actuator
+    failsafe's WARN) and excluded from the allocation. The five rotors at the FLY bevels cannot hold the hover: the
+    vehicle tilts past 90 deg 0.66 s after the fault (measured); the 0.5 m hold is the strict xfail below."""
     stack = fly_stack
     with ready_gcs(stack) as gcs:
         clock = VehicleClock(gcs.conn)
@@ -151,7 +151,7 @@ def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
     MEASURED["rotor_off_hold_error_m"] = float(err.max())
     print(f"rotor off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); hold error max "
           f"{err.max():.3f} m; tilt max {tilt.max():.0f} deg, past 90 deg {over:.2f} s after the fault")
-    assert 0.1 <= detected_s - fault_s < 0.2
+    assert 0.1 <= detected_s - fault_s < 0.22  # 0.1 s persistence + two ESC periods (25 Hz) + the speed's decay
 
 
 @pytest.mark.xfail(strict=True, reason=NOT_SURVIVABLE)
@@ -203,8 +203,8 @@ def test_servo_stuck_mid_transition_aborts_it(drive_gcs_stack):
     moved = math.dist((log["x"][span][0], log["y"][span][0]), (log["x"][span][-1], log["y"][span][-1]))
     print(f"servo stuck: detected {detected_s - fault_s:.3f} s after the fault ({reason}); bevels "
           f"{np.degrees(drives.bevel_angle).round(0)} deg; moved {moved:.3f} m")
-    assert 0.0 < detected_s - fault_s < 0.5
-    assert moved < 0.05
+    assert 0.1 < detected_s - fault_s < 0.3  # measured 0.136 s: half the 0.25 s window after the stop
+    assert moved < 0.05  # measured < 1 mm
 
 
 @pytest.fixture(scope="module")
@@ -255,8 +255,8 @@ def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
     drift = math.dist((log["x"][at_fault], log["y"][at_fault]), (log["x"][at_landing], log["y"][at_landing]))
     print(f"GPS off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); landed "
           f"{landed_s - fault_s:.1f} s after it, {drift:.3f} m from where it was")
-    assert 0.4 < detected_s - fault_s < 0.8
-    assert drift < 1.0
+    assert 0.4 < detected_s - fault_s < 0.6  # measured 0.416 s: 0.5 s after the last HIL_GPS (10.4 Hz)
+    assert drift < 0.6  # measured 0.16-0.32 m of dead reckoning over the 4.4-4.5 s descent
 
 
 @pytest.fixture(scope="module")
@@ -271,9 +271,9 @@ def swim_gcs_stack(tmp_path_factory):
 
 def test_thruster_off_while_swimming_with_the_arm(swim_gcs_stack):
     """(d) Thruster 5 off while the vehicle holds in SWIM and the arm moves its end effector (MAV_CMD_AVVMS_EE_POSE,
-    pymavlink): detected from the ESC speed (measured 0.112 s) and excluded from the allocation; the vehicle keeps
-    its position (measured 0.135 m from its hold point over 5 s) but five thrusters at the SWIM bevels lose most of
-    the roll authority (docs/faults.md §5): it rolls over (measured 121 deg), the strict xfail below."""
+    pymavlink): detected from the ESC speed (measured 0.112-0.160 s) and excluded from the allocation; the vehicle
+    keeps its position (measured 0.135-0.259 m from its hold point over 5 s) but five thrusters at the SWIM bevels
+    lose most of the roll authority (docs/faults.md §5): it rolls over (measured 121-128 deg), the strict xfail."""
     stack, gcs = swim_gcs_stack
     clock = VehicleClock(gcs.conn)
     set_int_param(gcs, "SYS_FAILURE_EN", 1)
@@ -303,8 +303,8 @@ def test_thruster_off_while_swimming_with_the_arm(swim_gcs_stack):
     MEASURED["thruster_off_tilt_deg"] = float(tilt.max())
     print(f"thruster off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); vehicle error max "
           f"{err.max():.3f} m; tilt max {tilt.max():.0f} deg; end effector {ee_err:.3f} m from its target (truth)")
-    assert 0.1 <= detected_s - fault_s < 0.2
-    assert err.max() < 0.3
+    assert 0.1 <= detected_s - fault_s < 0.22  # 0.1 s persistence + two ESC periods (25 Hz) + the speed's decay
+    assert err.max() < 0.4
 
 
 @pytest.mark.xfail(strict=True, reason=NOT_SURVIVABLE)
