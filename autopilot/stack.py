@@ -5,6 +5,10 @@ FLY runs the vehicle controller with the arm locked (air nominal model, rotors, 
 SWIM runs the full vehicle + arm controller (water nominal model, bidirectional thrusters).
 The effectiveness is always computed from the *measured* bevel angles (PX4 split: effectiveness ->
 allocator; the controller only asks for a wrench). During a domain transition the units give no thrust.
+Failed units (`failed`, set by the autopilot from the failure detectors, docs/faults.md §3) get zero thrust bounds,
+so the allocator shares their load among the others. In FLY five rotors cannot hold the hover at the FLY bevels
+(docs/faults.md §5): the healthy rotors then creep upright (`DEGRADED_FLY_BEVEL_RAD`) and the allocator puts roll
+and pitch before lift (`DEGRADED_FLY_AXIS_GROUP`, as PX4 keeps attitude authority before thrust when saturated).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from autopilot.allocation.allocator import AllocationWeights
 from autopilot.allocation.effectiveness import (
     ThrustLimits,
     compute_effectiveness,
@@ -33,6 +38,7 @@ from autopilot.control.smc import SmcController
 from autopilot.dynamics.nominal import build_nominal_model
 from autopilot.estimation.base import VehicleEstimate
 from autopilot.modes.navigation import Domain
+from autopilot.modes.transition import TransitionSettings
 from autopilot.vehicle.angles import wrap_angle
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.geometry import unit_axes_frd
@@ -41,6 +47,9 @@ log = logging.getLogger(__name__)
 
 CONTROLLERS = CONTROLLER_KINDS
 EFFECTIVENESS_CACHE_SIZE = 64  # B(beta) kept for the last measured bevel sets (the encoders are quantised)
+DEGRADED_FLY_BEVEL_RAD = 0.0  # FLY with a failed rotor: axes vertical, hover at 62 % of the rotors' top thrust
+BEVEL_CREEP_RAD = TransitionSettings().tolerance_rad  # per-step lead of a bevel turned under thrust (stays a rotor)
+DEGRADED_FLY_AXIS_GROUP = (1, 1, 1, 0, 0, 1)  # FLY with a failed rotor: roll and pitch first, then the forces, yaw
 
 
 def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
@@ -83,6 +92,7 @@ class ControlStack:
         self._q0 = np.r_[np.zeros(3), 0.0, 0.0, 0.0, 1.0, np.array(desc.arm.stow_rad)]
         self._nominal = {m: build_nominal_model(desc, m) for m in ("air", "water", "land")}
         self.allocator = QpAllocator()
+        self.degraded_fly_allocator = QpAllocator(weights=AllocationWeights(axis_group=DEGRADED_FLY_AXIS_GROUP))
         self._saturated = False
         self._effectiveness: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
         self._limits: dict[tuple[str, bytes], ThrustLimits] = {}
@@ -122,6 +132,9 @@ class ControlStack:
         """One control step in `domain` (not during a transition: see `idle`)."""
         ctrl = self.controllers[domain].compute(reference, estimate.state, saturated=self._saturated)
         bevel = self.wrapped_bevel(bevel_command_rad)
+        degraded_fly = domain == Domain.FLY and bool(self.failed.any())
+        if degraded_fly:
+            bevel = self._degraded_fly_bevels(estimate.bevel_rad)
         if domain == Domain.DRIVE:
             return self._wheels(ctrl, bevel)
         if reference.force_body_n is not None:  # offboard collective thrust: the force is commanded, not controlled
@@ -130,11 +143,20 @@ class ControlStack:
         drives = self.desc.drives
         b = self.effectiveness(role, estimate.bevel_rad)
         limits = self.thrust_limits(role)
-        result = self.allocator.allocate(b, limits.min_n, limits.max_n, ctrl.wrench_body)
+        allocator = self.degraded_fly_allocator if degraded_fly else self.allocator
+        result = allocator.allocate(b, limits.min_n, limits.max_n, ctrl.wrench_body)
         self._saturated = result.saturated
         motor = motor_command_from_thrust(drives, role, result.thrust_n)
         return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
                            result.unallocated, result.saturated)
+
+    def _degraded_fly_bevels(self, measured_rad: np.ndarray) -> np.ndarray:
+        """Bevel commands (rad) with failed rotors: the healthy ones creep towards `DEGRADED_FLY_BEVEL_RAD`, each
+        command within BEVEL_CREEP_RAD of the measured angle, so that no unit counts as turning (a turning unit
+        gives no thrust, docs/drives.md §1); the failed ones hold where they are (docs/faults.md §3)."""
+        measured = np.asarray(measured_rad, dtype=float)
+        step = np.clip(wrap_angle(DEGRADED_FLY_BEVEL_RAD - measured), -BEVEL_CREEP_RAD, BEVEL_CREEP_RAD)
+        return wrap_angle(np.where(self.failed, measured, measured + step))
 
     def wrapped_bevel(self, bevel_command_rad: np.ndarray) -> np.ndarray:
         """`wrap_angle` of a bevel command (rad); a read-only command array (the commander's per-domain targets) is

@@ -119,8 +119,10 @@ NOT_SURVIVABLE = "not survivable with this geometry (docs/faults.md §5); the fi
 def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
     """(a) Rotor 1 off while hovering at 2 m (pymavlink): detected from its ESC speed after the 0.1 s persistence
     (measured 0.112-0.136 s), announced (STATUSTEXT CRITICAL, SYS_STATUS MOTOR_OUTPUTS unhealthy, the actuator
-    failsafe's WARN) and excluded from the allocation. The five rotors at the FLY bevels cannot hold the hover: the
-    vehicle tilts past 90 deg 0.66 s after the fault (measured); the 0.5 m hold is the strict xfail below."""
+    failsafe's WARN) and excluded from the allocation. The five rotors at the FLY bevels cannot hold the hover; the
+    healthy ones creep upright with roll and pitch first (docs/faults.md §3): the vehicle tilts up to 67-76 deg, comes
+    down within a second and ends on its wheels, 1.0-1.2 m from its hold point (measured): the 0.5 m hold is the
+    strict xfail below."""
     stack = fly_stack
     with ready_gcs(stack) as gcs:
         clock = VehicleClock(gcs.conn)
@@ -147,11 +149,11 @@ def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
     after = between(log, fault_s, end_s)
     err = np.linalg.norm(np.stack([log[k][after] for k in "xyz"], axis=1) - hold, axis=1)
     tilt = tilt_deg(log, after)
-    over = log["t_s"][after][np.argmax(tilt > 90.0)] - fault_s if tilt.max() > 90.0 else math.inf
     MEASURED["rotor_off_hold_error_m"] = float(err.max())
     print(f"rotor off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); hold error max "
-          f"{err.max():.3f} m; tilt max {tilt.max():.0f} deg, past 90 deg {over:.2f} s after the fault")
+          f"{err.max():.3f} m; tilt max {tilt.max():.0f} deg, at the end {tilt[-1]:.0f} deg")
     assert 0.1 <= detected_s - fault_s < 0.22  # 0.1 s persistence + two ESC periods (25 Hz) + the speed's decay
+    assert tilt.max() < 85.0 and tilt[-1] < 5.0  # never inverted (measured 67-76 deg), upright at the end
 
 
 @pytest.mark.xfail(strict=True, reason=NOT_SURVIVABLE)
