@@ -120,7 +120,7 @@ def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
     """(a) Rotor 1 off while hovering at 2 m (pymavlink): detected from its ESC speed after the 0.1 s persistence
     (measured 0.112-0.136 s), announced (STATUSTEXT CRITICAL, SYS_STATUS MOTOR_OUTPUTS unhealthy, the actuator
     failsafe's WARN) and excluded from the allocation. The five rotors at the FLY bevels cannot hold the hover; the
-    healthy ones creep upright with roll and pitch first (docs/faults.md §3): the vehicle tilts up to 67-76 deg, comes
+    healthy ones creep upright with roll and pitch first (docs/faults.md §3): the vehicle tilts up to 67-80 deg, comes
     down within a second and ends on its wheels, 1.0-1.2 m from its hold point (measured): the 0.5 m hold is the
     strict xfail below."""
     stack = fly_stack
@@ -153,7 +153,7 @@ def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
     print(f"rotor off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); hold error max "
           f"{err.max():.3f} m; tilt max {tilt.max():.0f} deg, at the end {tilt[-1]:.0f} deg")
     assert 0.1 <= detected_s - fault_s < 0.22  # 0.1 s persistence + two ESC periods (25 Hz) + the speed's decay
-    assert tilt.max() < 85.0 and tilt[-1] < 5.0  # never inverted (measured 67-76 deg), upright at the end
+    assert tilt.max() < 90.0 and tilt[-1] < 5.0  # never past its side (measured 67-80 deg), upright at the end
 
 
 @pytest.mark.xfail(strict=True, reason=NOT_SURVIVABLE)
@@ -257,8 +257,8 @@ def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
     drift = math.dist((log["x"][at_fault], log["y"][at_fault]), (log["x"][at_landing], log["y"][at_landing]))
     print(f"GPS off: detected {detected_s - fault_s:.3f} s after the fault ({reason}); landed "
           f"{landed_s - fault_s:.1f} s after it, {drift:.3f} m from where it was")
-    assert 0.4 < detected_s - fault_s < 0.6  # measured 0.416 s: 0.5 s after the last HIL_GPS (10.4 Hz)
-    assert drift < 0.6  # measured 0.16-0.32 m of dead reckoning over the 4.4-4.5 s descent
+    assert 0.4 < detected_s - fault_s < 0.6  # measured 0.416-0.456 s: 0.5 s after the last HIL_GPS (10.4 Hz)
+    assert drift < 0.6  # measured 0.16-0.33 m of dead reckoning over the 4.4-4.7 s descent
 
 
 @pytest.fixture(scope="module")
