@@ -22,13 +22,15 @@ from zenoh import ext
 from mav_bridge.codec import encode_json, message_source, message_to_dict
 from mav_bridge.keys import KeySpace
 from mav_bridge.streams import VehicleStreams, is_vehicle_heartbeat
+from mav_bridge.vehicle_input import VehicleInput
 
 log = logging.getLogger(__name__)
 
 HIGH_RATE_STREAMS = frozenset({"pose", "joints", "ee", "drives"})
-LATCHED_STREAMS = {"status": 1, "statustext": 10}  # stream -> cache depth for late joiners
+LATCHED_STREAMS = {"status": 1, "statustext": 10, "input": 1}  # stream -> cache depth for late joiners
 TICK_PERIOD_S = 0.1
 STATUS_HEARTBEAT_S = 0.5  # sporadic miss-detection heartbeat of latched streams (rmw_zenoh's TRANSIENT_LOCAL choice)
+BRIDGE = "bridge"  # [<ns>/]avvms/bridge/<zid>/input: the input status of the bridge with that Zenoh session id
 LOG_EVERY = 100  # log the 1st, 101st, ... bad frame, not every one
 
 
@@ -60,18 +62,15 @@ class ZenohBridge:
         self.latest_raw: dict[str, tuple[Any, int]] = {}  # mavlink/* nobody subscribed to: (message, seq)
         self.tokens: dict[int, zenoh.LivelinessToken] = {}
         self.counts: Counter[str] = Counter()
+        self.input_key = f"{keys.base}/{BRIDGE}/{session.zid()}/input"
+        self._input_sent: tuple[dict[str, Any] | None, float] = (None, -float("inf"))  # last input status, when
         self._lock = threading.Lock()
         self._queryable = session.declare_queryable(keys.everything(), self._on_query)
 
     # --- input ----------------------------------------------------------------------------------------
     def handle(self, msg: Any, now: float) -> None:
-        """Publish one received message and whatever streams it updates; never raises."""
+        """Publish one admitted message (`VehicleInput.read`) and whatever streams it updates; never raises."""
         name = msg.get_type()
-        if name == "BAD_DATA":
-            self.counts["bad_data"] += 1
-            if self.counts["bad_data"] % LOG_EVERY == 1:
-                log.warning("bad MAVLink data (%d so far): %s", self.counts["bad_data"], getattr(msg, "reason", "?"))
-            return
         self.counts["received"] += 1
         try:
             sysid = message_source(msg)[0]
@@ -113,6 +112,13 @@ class ZenohBridge:
             except Exception:
                 self.counts["errors"] += 1
                 log.exception("timer of vehicle %d", sysid)
+
+    def publish_input(self, status: dict[str, Any], now: float) -> None:
+        """Publish the input's status (`VehicleInput.status`) when it changed, at most once per status period."""
+        last, sent_at = self._input_sent
+        if status != last and now - sent_at >= self.status_period_s:
+            self._input_sent = (status, now)
+            self._publish(self.input_key, dict(status), stream="input")
 
     # --- output ---------------------------------------------------------------------------------------
     def _publisher(self, key: str, stream: str | None) -> Any:
@@ -182,31 +188,21 @@ class ZenohBridge:
             self.egress.close()
 
 
-def run(connection: Any, bridge: ZenohBridge, stop: threading.Event) -> None:
-    """Read `connection` (a pymavlink mavfile) until `stop` is set, feeding the bridge and its timers."""
+def run(vehicle_input: VehicleInput, bridge: ZenohBridge, stop: threading.Event) -> None:
+    """Read the vehicle's link until `stop` is set, feeding the bridge and the timers (the input's binding, the
+    vehicles' status and the input status)."""
     next_tick = 0.0
-    pending = False  # the last read stopped for the timers with frames maybe left in pymavlink's buffer
     while not stop.is_set():
-        # a datagram can carry several frames (the autopilot sends one per link per step): after a timer break
-        # the rest is read at once, not after the next datagram arrives (a partial frame does not count: the
-        # read below returns None for it and the loop waits in select again)
-        ready, _, _ = select.select([connection.fd], [], [], 0.0 if pending else TICK_PERIOD_S)
-        pending = False
-        if ready or connection.mav.buf_len() > 0:
-            while True:
-                try:
-                    msg = connection.recv_msg()
-                except Exception:  # pymavlink raising on a frame it cannot parse: count, keep reading
-                    bridge.counts["parse_errors"] += 1
-                    log.exception("MAVLink parser error")
-                    break
-                if msg is None:
-                    break
-                bridge.handle(msg, time.monotonic())
-                if time.monotonic() >= next_tick:  # a flood must not starve the timers
-                    pending = True
-                    break
+        # a stream link may hold parsed-ahead bytes select cannot see; a read takes a bounded number of datagrams,
+        # so a flood cannot starve the timers
+        ready, _, _ = select.select([vehicle_input], [], [], 0.0 if vehicle_input.pending() else TICK_PERIOD_S)
+        if ready or vehicle_input.pending():
+            now = time.monotonic()
+            for msg in vehicle_input.read(now):
+                bridge.handle(msg, now)
         now = time.monotonic()
         if now >= next_tick:
+            vehicle_input.expire(now)
             bridge.tick(now)
+            bridge.publish_input(vehicle_input.status(), now)
             next_tick = now + TICK_PERIOD_S

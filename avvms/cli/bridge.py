@@ -31,6 +31,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also publish ROS 2 CDR (PoseStamped, Imu, JointState, NavSatFix; ENU/FLU) on the keys "
                              "of zenoh-bridge-ros2dds or rmw_zenoh")
     parser.add_argument("--ros2-domain", type=int, default=0, metavar="N", help="ROS_DOMAIN_ID for --ros2 rmw_zenoh")
+    parser.add_argument("--vehicle-source", default=None, metavar="HOST:PORT",
+                        help="accept MAVLink only from this UDP source (default: bind to the source of the first "
+                             "vehicle heartbeat heard)")
+    parser.add_argument("--trust-sysid", type=int, default=None, metavar="N",
+                        help="accept only frames of system id N (and bind only to its heartbeat)")
+    parser.add_argument("--source-timeout", type=float, default=5.0, metavar="S",
+                        help="release an automatic source binding after S s without vehicle heartbeat (default 5)")
+    parser.add_argument("--signing-key", default=None, metavar="FILE",
+                        help="accept only frames signed with this MAVLink 2 key: the vehicle's "
+                             "mavlink-signing-key.bin (32-byte key + 8-byte timestamp) or 64 hex characters")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
 
 
@@ -49,6 +59,7 @@ def main(args: argparse.Namespace) -> int:
 
     from mav_bridge import dialect, links, zenoh_config
     from mav_bridge.keys import KeySpace
+    from mav_bridge.vehicle_input import VehicleInput, parse_source, read_signing_key
     from mav_bridge.zenoh_bridge import ZenohBridge, run
 
     try:
@@ -57,8 +68,12 @@ def main(args: argparse.Namespace) -> int:
         config = zenoh_config.build_config(args.zenoh_config, args.zenoh_listen, args.zenoh_connect, mode="peer",
                                            default_listen=[zenoh_config.default_endpoint(args.instance)],
                                            default_extra=zenoh_config.PUBLISHER_DROP_WAIT)
-        if args.heartbeat_timeout <= 0 or args.status_period <= 0:
-            raise ValueError("--heartbeat-timeout and --status-period must be > 0")
+        if args.heartbeat_timeout <= 0 or args.status_period <= 0 or args.source_timeout <= 0:
+            raise ValueError("--heartbeat-timeout, --status-period and --source-timeout must be > 0")
+        if args.trust_sysid is not None and not 1 <= args.trust_sysid <= 255:
+            raise ValueError(f"--trust-sysid {args.trust_sysid}: a MAVLink system id is 1..255")
+        vehicle_source = parse_source(args.vehicle_source) if args.vehicle_source else None
+        signing_key = read_signing_key(args.signing_key) if args.signing_key else None
     except ValueError as exc:
         print(f"avvms bridge: error: {exc}", file=sys.stderr)
         return 2
@@ -73,6 +88,14 @@ def main(args: argparse.Namespace) -> int:
     except OSError as exc:
         session.close()
         print(f"avvms bridge: error: MAVLink input {url}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        vehicle_input = VehicleInput(connection, vehicle_source=vehicle_source, trust_sysid=args.trust_sysid,
+                                     release_after_s=args.source_timeout, signing_key=signing_key)
+    except ValueError as exc:
+        connection.close()
+        session.close()
+        print(f"avvms bridge: error: {exc}", file=sys.stderr)
         return 2
     egress = None
     if args.ros2:
@@ -89,16 +112,21 @@ def main(args: argparse.Namespace) -> int:
         stop.set()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
-    print(f"{BRIDGE_READY} {url}; Zenoh {zenoh_config.describe(config)}; keys {keys.everything()}"
+    admits = ("signed frames" if signing_key else "frames") + (
+        f" of sysid {args.trust_sysid}" if args.trust_sysid is not None else "")
+    source = args.vehicle_source or "the first vehicle heartbeat's source"
+    print(f"{BRIDGE_READY} {url} ({admits} from {source}); Zenoh {zenoh_config.describe(config)}; "
+          f"keys {keys.everything()}; input status {bridge.input_key}"
           + (f"; ROS 2 egress {args.ros2}" if args.ros2 else ""), flush=True)
     try:
-        run(connection, bridge, stop)
+        run(vehicle_input, bridge, stop)
     finally:
         bridge.close()
         session.close()
         connection.close()
-        counts = dict(bridge.counts)
-        log.info("stopped: %s", ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "nothing received")
+        counts = ", ".join(f"{k} {v}" for k, v in sorted(bridge.counts.items())) or "nothing received"
+        dropped = ", ".join(f"{k} {v}" for k, v in sorted(vehicle_input.dropped.items())) or "none"
+        log.info("stopped: %s; dropped: %s", counts, dropped)
         logging.shutdown()
     return 0
 

@@ -84,6 +84,7 @@ def test_sigterm_stops_telemetry_blocked_on_a_full_stdout_pipe():
         cwd=REPO_ROOT, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     try:
         mav = sender.mav(1)
+        send_heartbeat(mav)  # binds the bridge's input to this sender (else it admits nothing)
         for i in range(1000):  # ~300 kB of JSON lines, several times a pipe buffer
             mav.attitude_quaternion_send(i, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             time.sleep(0.002)
