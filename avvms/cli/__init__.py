@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "scenario": ("avvms.cli.scenario", "run a scripted scenario end to end (report.json, CSV, plots)"),
     "campaign": ("avvms.cli.campaign", "run a scenario for many seeds x controllers, locally or on Ray"),
     "bridge": ("avvms.cli.bridge", "MAVLink -> Zenoh telemetry bridge (avvms/<sysid>/**)"),
+    "router": ("avvms.cli.router", "Zenoh router (TLS, user/password, ACL from --zenoh-config; no zenohd needed)"),
     "telemetry": ("avvms.cli.telemetry", "Zenoh subscriber: live table of the avvms streams, --json, --record"),
     "kernels": ("avvms.cli.kernels", "compile the numba kernels now (first run after an install: ~1 min)"),
 }

@@ -21,14 +21,16 @@ from tests.support.processes import REPO_ROOT, subprocess_env
 
 
 class BridgeProcess:
-    """`python -m avvms bridge` on free ports; `stop()` returns (exit code, stderr text)."""
+    """`python -m avvms bridge` on free ports (`zenoh_listen=False`: no `--zenoh-listen`, e.g. a client of a router
+    set up by `--zenoh-config`); `stop()` returns (exit code, stderr text)."""
 
-    def __init__(self, *extra: str) -> None:
+    def __init__(self, *extra: str, zenoh_listen: bool = True) -> None:
         self.udp_port = free_port(socket.SOCK_DGRAM)
         self.zenoh_endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+        listen = ["--zenoh-listen", self.zenoh_endpoint] if zenoh_listen else []
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "avvms", "bridge", "--mavlink", f"udpin://127.0.0.1:{self.udp_port}",
-             "--zenoh-listen", self.zenoh_endpoint, *extra],
+            [sys.executable, "-m", "avvms", "bridge", "--mavlink", f"udpin://127.0.0.1:{self.udp_port}", *listen,
+             *extra],
             cwd=REPO_ROOT, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.banner = self.proc.stdout.readline()  # printed once the session is open and the port bound
         if "avvms bridge:" not in self.banner:
