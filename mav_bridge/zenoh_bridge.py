@@ -3,7 +3,8 @@ a liveliness token per vehicle while its heartbeat is fresh, a queryable answeri
 
 Works for any MAVLink 2 vehicle: every message goes to `mavlink/<MSGNAME>`; the named streams appear when the
 vehicle sends what they are made of. Vehicles on one link are kept apart by sysid. Holds the side effects only:
-payloads come from `codec` and `streams`.
+payloads come from `codec` and `streams`, the admitted frames from `vehicle_input` (whose status the bridge
+publishes on `[<ns>/]avvms/bridge/<zid>/input`, docs/zenoh.md §4.1).
 """
 
 from __future__ import annotations

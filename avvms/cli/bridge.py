@@ -1,7 +1,8 @@
 """`avvms bridge`: MAVLink (any URL) -> Zenoh key space of docs/interfaces.md §5, optionally mirrored to ROS 2 CDR.
 
-Also the entry for a companion computer running the bridge alone. Prints `avvms bridge: MAVLink in URL; ...`
-on stdout once the Zenoh session is open and the MAVLink input bound.
+Also the entry for a companion computer running the bridge alone. Prints `avvms bridge: MAVLink in URL (...)`
+on stdout once the Zenoh session is open and the MAVLink input socket bound. The input admits only the vehicle's
+frames (source binding, `--trust-sysid`, `--signing-key`: docs/zenoh.md §4.1).
 """
 
 from __future__ import annotations
