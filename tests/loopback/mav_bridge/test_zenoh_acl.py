@@ -180,3 +180,29 @@ def test_a_viewer_cannot_publish_only_the_bridge_user_can(secured):
         as_bridge.close()
         other.close()
         viewer.close()
+
+
+def test_avvms_telemetry_reads_through_the_router_with_the_viewer_config(secured, tmp_path):
+    out = (tmp_path / "stdout").open("w+")
+    tele = subprocess.Popen(  # stdout to a file: a full pipe would block the CLI
+        [sys.executable, "-m", "avvms", "telemetry", "--zenoh-config", str(secured.dir / "viewer.json5"), "--json",
+         "--duration", "2"], cwd=REPO_ROOT, env=subprocess_env(), stdout=out, stderr=subprocess.PIPE, text=True)
+    try:
+        mav, t_ms = secured.vehicle.mav(1), 200_000
+        deadline = time.monotonic() + 20.0
+        while tele.poll() is None and time.monotonic() < deadline:
+            send_heartbeat(mav)
+            for _ in range(10):
+                t_ms += 10
+                mav.attitude_quaternion_send(t_ms, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                time.sleep(0.01)
+        _, err = tele.communicate(timeout=10)
+        out.seek(0)
+        keys = {json.loads(line)["key"] for line in out.read().splitlines()}
+    finally:
+        if tele.poll() is None:
+            tele.kill()
+            tele.wait()
+        out.close()
+    assert tele.returncode == 0, err
+    assert {"avvms/1/pose", "avvms/1/status", "avvms/1/alive"} <= keys, keys
