@@ -259,8 +259,10 @@ class VehicleInput:
         last = self._last_log.get(reason)
         if last is None or now - last >= LOG_PERIOD_S:
             self._last_log[reason] = now
-            log.warning("MAVLink input dropped %s (%d so far; %s): %s", reason, self.dropped[reason],
-                        DROP_REASONS[reason], detail)
+            # frames before the first heartbeat are normal at a vehicle's start: not a warning
+            log.log(logging.INFO if reason == "unbound" else logging.WARNING,
+                    "MAVLink input dropped %s (%d so far; %s): %s", reason, self.dropped[reason],
+                    DROP_REASONS[reason], detail)
 
     # --- timers and status ------------------------------------------------------------------------------
     def expire(self, now: float) -> None:
