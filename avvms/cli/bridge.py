@@ -115,7 +115,8 @@ def main(args: argparse.Namespace) -> int:
         signal.signal(sig, on_signal)
     admits = ("signed frames" if signing_key else "frames") + (
         f" of sysid {args.trust_sysid}" if args.trust_sysid is not None else "")
-    source = args.vehicle_source or "the first vehicle heartbeat's source"
+    source = args.vehicle_source or ("the first vehicle heartbeat's source" if vehicle_input.datagrams
+                                     else "the TCP peer")
     print(f"{BRIDGE_READY} {url} ({admits} from {source}); Zenoh {zenoh_config.describe(config)}; "
           f"keys {keys.everything()}; input status {bridge.input_key}"
           + (f"; ROS 2 egress {args.ros2}" if args.ros2 else ""), flush=True)
