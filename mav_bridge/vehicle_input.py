@@ -28,6 +28,7 @@ from typing import Any
 from pymavlink import mavutil
 
 from mav_bridge.codec import message_source
+from mav_bridge.signing_key import KEY_BYTES, KEY_FILE_BYTES, signing_now, unpack_key_file
 from mav_bridge.streams import is_vehicle_heartbeat
 
 log = logging.getLogger(__name__)
@@ -41,10 +42,6 @@ DROP_REASONS = {
     "bad_data": "bytes pymavlink could not decode as a frame (bad CRC, length, prefix, partial frame)",
     "undecodable": "datagram on which pymavlink raised",
 }
-SIGNING_KEY_LEN = 32  # bytes (MAVLink 2 signing secret)
-SIGNING_FILE_LEN = SIGNING_KEY_LEN + 8  # key + little-endian uint64 timestamp (PX4's mavlink-signing-key.bin)
-SIGNING_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00 UTC: origin of the signing timestamp
-SIGNING_TICKS_PER_S = 100_000  # the timestamp counts 10 us units
 SIGNED_FLAG = 0x01  # MAVLINK_IFLAG_SIGNED in incompat_flags (byte 2 of a MAVLink 2 header)
 V2_MARKER = 0xFD
 UDP_MAX_DATAGRAM = 65_535
@@ -69,27 +66,22 @@ def read_signing_key(path: str | Path) -> SigningKey:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise ValueError(f"signing key {path}: {exc.strerror or exc}") from None
-    if len(data) == SIGNING_FILE_LEN:
-        secret, timestamp = data[:SIGNING_KEY_LEN], int.from_bytes(data[SIGNING_KEY_LEN:], "little")
+    if len(data) == KEY_FILE_BYTES:
+        secret, timestamp = unpack_key_file(data)
     else:
         text = data.decode("ascii", errors="replace").strip()
         try:
-            secret = bytes.fromhex(text) if len(text) == 2 * SIGNING_KEY_LEN else b""
+            secret = bytes.fromhex(text) if len(text) == 2 * KEY_BYTES else b""
         except ValueError:
             secret = b""
         if not secret:
-            raise ValueError(f"signing key {path}: expected {SIGNING_FILE_LEN} bytes ({SIGNING_KEY_LEN}-byte key + "
-                             f"8-byte little-endian timestamp) or {2 * SIGNING_KEY_LEN} hex characters, "
+            raise ValueError(f"signing key {path}: expected {KEY_FILE_BYTES} bytes ({KEY_BYTES}-byte key + "
+                             f"8-byte little-endian timestamp) or {2 * KEY_BYTES} hex characters, "
                              f"got {len(data)} bytes")
         timestamp = None
-    if secret == bytes(SIGNING_KEY_LEN):
+    if secret == bytes(KEY_BYTES):
         raise ValueError(f"signing key {path}: the key is all zeros (that means signing off)")
     return SigningKey(secret, timestamp)
-
-
-def signing_now() -> int:
-    """The signing timestamp of the wall clock now (10 us units since 2015-01-01)."""
-    return int((max(time.time(), SIGNING_EPOCH_UNIX_S) - SIGNING_EPOCH_UNIX_S) * SIGNING_TICKS_PER_S)
 
 
 def parse_source(text: str) -> tuple[str, int]:

@@ -23,7 +23,7 @@ from autopilot.gcs.manual import ManualService
 from autopilot.gcs.missions import MissionService
 from autopilot.gcs.offboard import OffboardService
 from autopilot.gcs.params import ParamService
-from autopilot.gcs.signing import KEY_FILE_NAME, SigningKey, refusal_text
+from autopilot.gcs.signing import SigningKey, refusal_text
 from autopilot.gcs.streams import StreamService
 from autopilot.gcs.tlog import TlogWriter
 from autopilot.mission.store import MissionStore
@@ -40,6 +40,7 @@ from autopilot.params.store import ParamStore, default_specs
 from autopilot.vehicle_api import Outcome, Result, VehicleCommander, VehicleSnapshot
 from mav_bridge import dialect
 from mav_bridge.hil import FaultInjection
+from mav_bridge.signing_key import KEY_FILE_NAME
 
 log = logging.getLogger(__name__)
 

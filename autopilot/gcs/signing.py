@@ -24,6 +24,13 @@ from typing import Any
 from autopilot.persistence import atomic_write_bytes
 from mav_bridge import dialect
 from mav_bridge.hil.wire import crc16
+from mav_bridge.signing_key import (
+    KEY_BYTES,
+    TICKS_PER_S,
+    pack_key_file,
+    signing_timestamp,
+    unpack_key_file,
+)
 
 log = logging.getLogger(__name__)
 mavlink = dialect.load()
@@ -31,12 +38,7 @@ mavlink = dialect.load()
 # forged frames would flood the log. `LinkSigning` counts them and logs the first of each reason instead.
 logging.getLogger(mavlink.__name__).setLevel(logging.WARNING)
 
-KEY_FILE_NAME = "mavlink-signing-key.bin"  # PX4: /mavlink/mavlink-signing-key.bin on the SD card
 KEY_FILE_MODE = 0o600
-KEY_BYTES = 32
-_KEY_FILE = struct.Struct("<32sQ")  # PX4 docs/en/mavlink/message_signing.md "Key Storage": key, uint64 LE timestamp
-EPOCH_UNIX_S = 1420070400  # 2015-01-01 00:00:00 UTC, the signing timestamp's origin
-TICKS_PER_S = 100_000  # signing timestamp units (10 us) per second
 MAX_TIMESTAMP = (1 << 48) - 1  # the signature block carries 48 bits of timestamp
 SAVE_PERIOD_S = 10.0  # the timestamp is written to the key file this often (wall s), and at close
 # On start the timestamp jumps this far past the stored one: a crash up to SAVE_PERIOD_S after the last save cannot
@@ -54,26 +56,6 @@ UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_
 UNSIGNED = "unsigned"
 BAD_SIGNATURE = "bad signature"
 REPLAY = "replay"  # a timestamp at or below the stream's last one, or a new stream more than 1 min behind ours
-
-
-def signing_timestamp(unix_s: float) -> int:
-    """The signing timestamp (10 us units since 2015-01-01 UTC) of the Unix time `unix_s` (s); 0 before 2015."""
-    return max(0, int((unix_s - EPOCH_UNIX_S) * TICKS_PER_S))
-
-
-def pack_key_file(key: bytes, timestamp: int) -> bytes:
-    """The 40 bytes of the key file: `key` (32 bytes), then `timestamp` as uint64 little-endian."""
-    if len(key) != KEY_BYTES:
-        raise ValueError(f"a signing key has {KEY_BYTES} bytes, not {len(key)}")
-    return _KEY_FILE.pack(key, timestamp)
-
-
-def unpack_key_file(data: bytes) -> tuple[bytes, int]:
-    """(key, timestamp) of a key file's bytes; ValueError unless it has exactly 40 bytes."""
-    if len(data) != _KEY_FILE.size:
-        raise ValueError(f"{len(data)} bytes, expected {_KEY_FILE.size} (32-byte key + 8-byte timestamp)")
-    key, timestamp = _KEY_FILE.unpack(data)
-    return key, timestamp
 
 
 def sign_frame(frame: bytes, crc_extra: int, key: bytes, link_id: int, timestamp: int) -> bytes:

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from autopilot.gcs.signing import KEY_FILE_NAME, unpack_key_file
 from avvms.launcher import AUTOPILOT_READY
 from avvms.scenarios.gcs_client import GcsClient
+from mav_bridge.signing_key import KEY_FILE_NAME, unpack_key_file
 from tests.e2e.conftest import Stack, start_stack
 from tests.e2e.test_mavproxy_e2e import MAVPROXY
 

@@ -11,7 +11,7 @@ import numpy as np
 import zenoh
 
 from avvms.ports import free_port
-from mav_bridge.vehicle_input import signing_now
+from mav_bridge.signing_key import signing_now
 from tests.loopback.mav_bridge.conftest import BridgeProcess, Collector, Sender, client_session, send_heartbeat, warm_up
 
 SPOOF_FRAMES = 20_000

@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from mav_bridge.vehicle_input import SigningKey, read_signing_key, signing_now
+from mav_bridge.signing_key import signing_now
+from mav_bridge.vehicle_input import SigningKey, read_signing_key
 
 KEY = bytes(range(1, 33))
 

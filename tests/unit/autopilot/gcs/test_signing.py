@@ -11,7 +11,6 @@ import pytest
 
 from autopilot.gcs.signing import (
     BAD_SIGNATURE,
-    KEY_FILE_NAME,
     REPLAY,
     RESTART_MARGIN_TICKS,
     SAVE_PERIOD_S,
@@ -19,11 +18,9 @@ from autopilot.gcs.signing import (
     LinkSigning,
     SigningKey,
     mavlink,
-    pack_key_file,
     sign_frame,
-    signing_timestamp,
-    unpack_key_file,
 )
+from mav_bridge.signing_key import KEY_FILE_NAME, pack_key_file, signing_timestamp, unpack_key_file
 
 KEY = bytes(range(1, 33))
 OTHER_KEY = bytes(range(101, 133))
