@@ -94,8 +94,9 @@ def read_logs(autopilot: Path | None, plants: Sequence[Path], bridge: Path | Non
             for name, counts in _LINK_REJECTED.findall(text):
                 found.links[name] = ast.literal_eval(counts)
         elif path == bridge:
-            for match in _BRIDGE_STOPPED.findall(text):
-                found.bridge = _counts(match, " ")
+            for match in _BRIDGE_STOPPED.findall(text):  # "stopped: <published counts>; dropped: <drops>"
+                published, _, dropped = match.partition("; dropped: ")
+                found.bridge = {**_counts(published, " "), **_counts(dropped, " ")}
         else:
             found.hil_refused += text.count("refused a second client")
             for _reason, counts in _HIL_COUNTS.findall(text):

@@ -29,4 +29,5 @@ def test_every_port_survives_hostile_frames(tmp_path):
     assert any(c.get("bad:Bad prefix", 0) > 100 and "controls:non-finite" in c for c in report.logs.hil_connections), \
         summary
     assert report.logs.hil_refused >= 20, summary  # each second client refused (measured 58)
-    assert report.logs.bridge.get("bad_data", 0) > 1000, summary  # measured 4 838
+    # the bridge binds to its vehicle's source: every hostile datagram from the fuzzer's socket is dropped unread
+    assert report.logs.bridge.get("foreign_source", 0) == by_name["bridge"].sent.writes, summary

@@ -263,7 +263,9 @@ def test_namespace_prefixes_every_key():
             assert time.monotonic() < deadline
             send_heartbeat(sender.mav(2))
             c.wait_for(lambda: bool(c.of("fleet/a/avvms/2/mavlink/HEARTBEAT")), timeout=0.05)
-        assert all(k.startswith("fleet/a/avvms/2/") for k, _ in c.samples)
+        # the vehicle's keys, and the bridge's own input status (docs/zenoh.md §4), all under the namespace
+        assert all(k.startswith(("fleet/a/avvms/2/", "fleet/a/avvms/bridge/")) for k, _ in c.samples)
+        assert any(k.startswith("fleet/a/avvms/2/") for k, _ in c.samples)
         assert alive_keys(session, "**", 1) == ["fleet/a/avvms/2/alive"]
     finally:
         session.close()
