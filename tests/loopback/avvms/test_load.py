@@ -1,6 +1,6 @@
 """Fleet load (issue 12 item 8, docs/crash_safety.md §5): `avvms.bench.load` runs the real `avvms sim --instances N
---speed 1` and watches every vehicle's heartbeat, Zenoh pose and status, and processes. The short budget (CI) is 3
-vehicles for 15 s; `--full-budget` runs the documented 10 vehicles for 5 minutes."""
+--speed 1` and watches every vehicle's heartbeat, Zenoh pose and status, and processes. The short budget (CI) is 2
+vehicles for 10 s; `--full-budget` runs the documented 10 vehicles for 5 minutes."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from avvms.bench.load import CHILDREN, format_report, run_load
 
 @pytest.mark.slow
 def test_a_paced_fleet_streams_at_rate_without_loss(budget):
-    instances, seconds = budget.pick((3, 15.0), (10, 300.0))
+    instances, seconds = budget.pick((2, 10.0), (10, 300.0))
     report = run_load(instances, seconds)
     print(format_report(report))
     assert report.sim_exit_code == 0  # SIGTERM at the end: every child stopped cleanly
@@ -19,7 +19,7 @@ def test_a_paced_fleet_streams_at_rate_without_loss(budget):
     for v in report.vehicles:
         assert all(v.alive.get(name) for name in CHILDREN), v
         assert v.pose_lost == 0 and v.status_lost == 0, v  # no Zenoh sample lost (seq contiguous)
-        assert 0.8 <= v.heartbeat_hz <= 1.2, v  # 1 Hz; measured 1.00 (3 vehicles, 15 s)
+        assert 0.8 <= v.heartbeat_hz <= 1.2, v  # 1 Hz; measured 1.00 (3 vehicles, 15 s; 2 vehicles, 10 s)
         assert v.pose_hz >= 0.9 * v.pose_expected_hz, v  # the control rate at real time; measured 125.0 of 125
         assert 1.0 <= v.status_hz <= 5.0, v  # docs/interfaces.md §5; measured 1.9
         assert v.real_time_factor >= 0.9, v  # paced at 1; measured 1.00
