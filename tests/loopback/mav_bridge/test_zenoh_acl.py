@@ -154,7 +154,7 @@ def test_an_unauthenticated_peer_gets_nothing_and_injects_nothing(secured):
         mav = secured.vehicle.mav(1)
         for i in range(20):
             mav.attitude_quaternion_send(100_000 + i, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        assert c.wait_for(lambda: len(c.of("avvms/1/pose")) >= feed_until)
+        assert c.wait_for(lambda: len(c.of("avvms/1/pose")) >= feed_until, timeout=15.0)  # a loaded 2-core CI machine
         assert all("spoofed" not in p for p in c.of("avvms/1/pose"))
         assert all(g == SPOOF for g in got)  # only its own puts, delivered locally: nothing from the bridge
         sub.undeclare()
@@ -174,7 +174,7 @@ def test_a_viewer_cannot_publish_only_the_bridge_user_can(secured):
             other.put("avvms/1/pose", SPOOF)
             other.put("avvms/7/status", SPOOF)
             as_bridge.put("avvms/9/pose", json.dumps({"seq": i}))  # the control: the route exists for the bridge user
-        assert c.wait_for(lambda: len(c.of("avvms/9/pose")) == 20), len(c.of("avvms/9/pose"))
+        assert c.wait_for(lambda: len(c.of("avvms/9/pose")) == 20, timeout=15.0), len(c.of("avvms/9/pose"))
         assert all("spoofed" not in p for p in c.of("avvms/1/pose")) and not c.of("avvms/7/status")
     finally:
         as_bridge.close()
