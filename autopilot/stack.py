@@ -9,6 +9,8 @@ Failed units (`failed`, set by the autopilot from the failure detectors, docs/fa
 so the allocator shares their load among the others. In FLY five rotors cannot hold the hover at the FLY bevels
 (docs/faults.md §5): the healthy rotors then creep upright (`DEGRADED_FLY_BEVEL_RAD`) and the allocator puts roll
 and pitch before lift (`DEGRADED_FLY_AXIS_GROUP`, as PX4 keeps attitude authority before thrust when saturated).
+In SWIM five thrusters at the SWIM bevels lose roll; with one thruster failed the healthy bevels creep to that
+unit's `DEGRADED_SWIM_BEVEL_DEG`, where the wrench direction lost is yaw (given up) instead of roll.
 """
 
 from __future__ import annotations
@@ -50,6 +52,17 @@ EFFECTIVENESS_CACHE_SIZE = 64  # B(beta) kept for the last measured bevel sets (
 DEGRADED_FLY_BEVEL_RAD = 0.0  # FLY with a failed rotor: axes vertical, hover at 62 % of the rotors' top thrust
 BEVEL_CREEP_RAD = TransitionSettings().tolerance_rad  # per-step lead of a bevel turned under thrust (stays a rotor)
 DEGRADED_FLY_AXIS_GROUP = (1, 1, 1, 0, 0, 1)  # FLY with a failed rotor: roll and pitch first, then the forces, yaw
+# SWIM with thruster i+1 off (row i; its own bevel stays at SWIM's): the other five bevels (deg) make Fx, Fy, Fz, Mx,
+# My fully actuated and leave yaw as the one wrench direction lost (docs/faults.md §5: smallest singular value of
+# those five rows of B 0.34-0.35, against 0.03-0.07 at the SWIM bevels, where the lost direction is mostly roll)
+DEGRADED_SWIM_BEVEL_DEG = (
+    (90.0, 2.2, -74.0, 4.2, -180.0, 4.5),
+    (-3.3, 90.0, -3.5, 73.3, -1.7, -83.1),
+    (84.9, -0.6, -90.0, -2.2, 179.9, 0.3),
+    (-0.2, 179.8, 2.1, -90.0, 0.5, -84.4),
+    (83.2, 1.7, -73.6, 3.5, 90.0, 3.4),
+    (-4.4, 180.0, -4.1, 73.8, -2.2, 90.0),
+)
 
 
 def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
@@ -134,7 +147,10 @@ class ControlStack:
         bevel = self.wrapped_bevel(bevel_command_rad)
         degraded_fly = domain == Domain.FLY and bool(self.failed.any())
         if degraded_fly:
-            bevel = self._degraded_fly_bevels(estimate.bevel_rad)
+            bevel = self._creep_bevels(estimate.bevel_rad, np.full(6, DEGRADED_FLY_BEVEL_RAD))
+        elif domain == Domain.SWIM and int(self.failed.sum()) == 1:
+            target = np.radians(DEGRADED_SWIM_BEVEL_DEG[int(np.flatnonzero(self.failed)[0])])
+            bevel = self._creep_bevels(estimate.bevel_rad, target)
         if domain == Domain.DRIVE:
             return self._wheels(ctrl, bevel)
         if reference.force_body_n is not None:  # offboard collective thrust: the force is commanded, not controlled
@@ -150,12 +166,12 @@ class ControlStack:
         return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
                            result.unallocated, result.saturated)
 
-    def _degraded_fly_bevels(self, measured_rad: np.ndarray) -> np.ndarray:
-        """Bevel commands (rad) with failed rotors: the healthy ones creep towards `DEGRADED_FLY_BEVEL_RAD`, each
-        command within BEVEL_CREEP_RAD of the measured angle, so that no unit counts as turning (a turning unit
-        gives no thrust, docs/drives.md §1); the failed ones hold where they are (docs/faults.md §3)."""
+    def _creep_bevels(self, measured_rad: np.ndarray, target_rad: np.ndarray) -> np.ndarray:
+        """Bevel commands (rad) with failed units: the healthy ones creep towards `target_rad` (6,), each command
+        within BEVEL_CREEP_RAD of the measured angle, so that no unit counts as turning (a turning unit gives no
+        thrust, docs/drives.md §1); the failed ones hold where they are (docs/faults.md §3)."""
         measured = np.asarray(measured_rad, dtype=float)
-        step = np.clip(wrap_angle(DEGRADED_FLY_BEVEL_RAD - measured), -BEVEL_CREEP_RAD, BEVEL_CREEP_RAD)
+        step = np.clip(wrap_angle(target_rad - measured), -BEVEL_CREEP_RAD, BEVEL_CREEP_RAD)
         return wrap_angle(np.where(self.failed, measured, measured + step))
 
     def wrapped_bevel(self, bevel_command_rad: np.ndarray) -> np.ndarray:

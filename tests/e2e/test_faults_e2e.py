@@ -273,9 +273,9 @@ def swim_gcs_stack(tmp_path_factory):
 
 def test_thruster_off_while_swimming_with_the_arm(swim_gcs_stack):
     """(d) Thruster 5 off while the vehicle holds in SWIM and the arm moves its end effector (MAV_CMD_AVVMS_EE_POSE,
-    pymavlink): detected from the ESC speed (measured 0.112-0.160 s) and excluded from the allocation; the vehicle
-    keeps its position (measured 0.135-0.259 m from its hold point over 5 s) but five thrusters at the SWIM bevels
-    lose most of the roll authority (docs/faults.md §5): it rolls over (measured 121-128 deg), the strict xfail."""
+    pymavlink): detected from the ESC speed (measured 0.112-0.160 s) and excluded from the allocation; the healthy
+    bevels creep to the motor-out set where yaw, not roll, is the direction lost (docs/faults.md §5): the vehicle
+    keeps its position (measured 0.26-0.27 m from its hold point over 5 s) and stays level (the test below)."""
     stack, gcs = swim_gcs_stack
     clock = VehicleClock(gcs.conn)
     set_int_param(gcs, "SYS_FAILURE_EN", 1)
@@ -309,7 +309,7 @@ def test_thruster_off_while_swimming_with_the_arm(swim_gcs_stack):
     assert err.max() < 0.4
 
 
-@pytest.mark.xfail(strict=True, reason=NOT_SURVIVABLE)
 def test_thruster_off_while_swimming_stays_level():
-    """The attitude in (d), on the figure measured above: within 20 deg of level, not met (docs/faults.md §5)."""
+    """The attitude in (d), on the figure measured above: the roll while the bevels creep to the motor-out set
+    (measured 9-16 deg at most; without that set it rolled over, 121-128 deg), then level within 1 deg."""
     assert MEASURED.get("thruster_off_tilt_deg", math.inf) < 20.0
