@@ -1,13 +1,13 @@
 """Issue 11 items 3, 4, 7: `avvms campaign run`, real processes over the real links, on the local pool and on a
 real local Ray cluster (127.0.0.1 only).
 
-Local: one campaign of 3 seeds x 2 controllers of the shortened paper scenario (`--duration`, the land phase) with
+Local: one campaign of 2 seeds x 2 controllers of the shortened paper scenario (`--duration`, the land phase) with
 two workers; the test SIGKILLs one run's autopilot mid-flight: that run is recorded as failed with its reason, the
 others finish, and `--resume` reruns only it. Then campaign.json and campaign.csv are complete and the statistics
 are those of the per-run figures. Ray: the test starts a head node (`ray start --head --block` on 127.0.0.1, free
 ports, a temporary directory and token), runs 2 seeds as Ray tasks and stops it; the seed flown by both executors
 gives the same campaign row. Measured on the shared 2-core machine (other sessions running): local campaign
-~66 s, resume ~23 s, Ray start ~5 s, Ray campaign ~23 s.
+~66 s (3 seeds; 2 seeds since issue 12, for the suite's time: ~45 s), resume ~23 s, Ray start ~5 s, Ray campaign ~23 s.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ from tests.loopback.avvms.campaign.support import (
 )
 from tests.loopback.avvms.conftest import pids_mentioning, proc_cmdline, wait_until
 
-SEEDS, CONTROLLERS = (1, 2, 3), ("smc", "pid")
+SEEDS, CONTROLLERS = (1, 2), ("smc", "pid")
+SEED_RANGE = f"{SEEDS[0]}-{SEEDS[-1]}"
 KILLED = "pid-seed1"  # a run of the first wave: its slot frees early
 
 
@@ -58,7 +59,7 @@ def _autopilot_pid(run_dir: Path) -> int | None:
 def killed_then_resumed(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("campaign") / "out"
     t0 = time.monotonic()
-    proc = start_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2")
+    proc = start_campaign(out, "--seeds", SEED_RANGE, "--controller", ",".join(CONTROLLERS), "--workers", "2")
     pid = wait_until(lambda: _autopilot_pid(out / "runs" / "pid" / "seed1"), timeout=300.0, poll=0.1)
     assert pid, f"no autopilot of {KILLED} mid-flight:\n{proc.log_path.read_text()[-3000:]}"
     os.kill(pid, signal.SIGKILL)
@@ -66,7 +67,7 @@ def killed_then_resumed(tmp_path_factory) -> dict:
     first = {"code": proc.returncode, "output": proc.log_path.read_text(), "wall_s": time.monotonic() - t0,
              "campaign": load(out), "results_mtime": {p.name: p.stat().st_mtime_ns
                                                       for p in (out / "results").glob("*.json")}}
-    code, text, wall = run_campaign(out, "--seeds", "1-3", "--controller", ",".join(CONTROLLERS), "--workers", "2",
+    code, text, wall = run_campaign(out, "--seeds", SEED_RANGE, "--controller", ",".join(CONTROLLERS), "--workers", "2",
                                     "--resume")
     print(f"campaign {first['wall_s']:.1f} s wall, resume {wall:.1f} s wall")
     return {"out": out, "killed_pid": pid, "first": first,
@@ -119,7 +120,7 @@ def test_campaign_json_and_csv_are_complete(killed_then_resumed):
         worker_pids.add(r["worker_pid"])
         report = json.loads((Path(r["run_dir"]) / "report.json").read_text())
         assert report["controllers"][r["controller"]]["phases_not_scored"] == ["air", "water"]
-    assert len(worker_pids) == 6  # one worker process per run
+    assert len(worker_pids) == len(SEEDS) * len(CONTROLLERS)  # one worker process per run
     with open(killed_then_resumed["out"] / "campaign.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(int(r["seed"]), r["controller"]) for r in rows] == [(s, c) for s in SEEDS for c in CONTROLLERS]
@@ -137,16 +138,16 @@ def test_statistics_are_those_of_the_runs(killed_then_resumed):
     for controller in CONTROLLERS:
         runs = [r for r in campaign["runs"] if r["controller"] == controller]
         summary = campaign["summary"][controller]
-        assert summary["runs"] == summary["ok"] == 3 and summary["failed"] == 0
+        assert summary["runs"] == summary["ok"] == len(SEEDS) and summary["failed"] == 0
         for name, stats in summary["figures"].items():
             values = np.array([r["figures"][name] for r in runs])
-            assert stats["n"] == 3
+            assert stats["n"] == len(SEEDS)
             assert stats["median"] == pytest.approx(np.median(values), rel=1e-12)
             assert stats["p95"] == pytest.approx(np.percentile(values, 95), rel=1e-12)
             assert stats["worst"] == values.max()
         bounds = PAPER_BOUNDS["land"]
         ok = [all(r["figures"][f"land.{k}"] <= b for k, b in bounds.items()) for r in runs]
-        assert summary["success_rate"] == pytest.approx(sum(ok) / 3)
+        assert summary["success_rate"] == pytest.approx(sum(ok) / len(SEEDS))
         for k, b in bounds.items():
             assert summary["figures"][f"land.{k}"]["success_rate"] == pytest.approx(
                 np.mean([r["figures"][f"land.{k}"] <= b for r in runs]))
