@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Callable
 
 KEY_FILE_NAME = "mavlink-signing-key.bin"  # PX4: /mavlink/mavlink-signing-key.bin on the SD card
 KEY_BYTES = 32
@@ -17,6 +18,7 @@ _KEY_FILE = struct.Struct("<32sQ")
 KEY_FILE_BYTES = _KEY_FILE.size
 EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00:00 UTC, the signing timestamp's origin
 TICKS_PER_S = 100_000  # signing timestamp units (10 us) per second
+SIGNATURE_BLOCK_BYTES = 13  # a signed frame ends with link id (1), timestamp (6), signature (6)
 
 
 def signing_timestamp(unix_s: float) -> int:
@@ -42,3 +44,22 @@ def unpack_key_file(data: bytes) -> tuple[bytes, int]:
         raise ValueError(f"{len(data)} bytes, expected {_KEY_FILE.size} (32-byte key + 8-byte timestamp)")
     key, timestamp = _KEY_FILE.unpack(data)
     return key, timestamp
+
+
+def check_keeping_streams(check: Callable[[bytearray, int, int], bool], streams: dict,
+                          msgbuf: bytearray, src_system: int, src_component: int) -> tuple[bool, bool]:
+    """pymavlink's signature `check` (its `MAVLink.check_signature`) of one signed frame, with the stream's
+    timestamp in `streams` (its `signing.stream_timestamps`) left as it was when the check fails: pymavlink records
+    a stream's timestamp before it compares the signature, so one forged frame with a far-future timestamp would
+    make the real sender's frames look replayed. Returns (accepted, replay): `replay` when the check failed with
+    the stream's timestamp unmoved (the frame's timestamp did not pass it), else a bad signature."""
+    stream = (msgbuf[-SIGNATURE_BLOCK_BYTES], src_system, src_component)  # (link id, sysid, compid)
+    before = streams.get(stream)
+    if check(msgbuf, src_system, src_component):
+        return True, False
+    replay = streams.get(stream) == before
+    if before is None:
+        streams.pop(stream, None)
+    else:
+        streams[stream] = before
+    return False, replay

@@ -28,7 +28,7 @@ from typing import Any
 from pymavlink import mavutil
 
 from mav_bridge.codec import message_source
-from mav_bridge.signing_key import KEY_BYTES, KEY_FILE_BYTES, signing_now, unpack_key_file
+from mav_bridge.signing_key import KEY_BYTES, KEY_FILE_BYTES, check_keeping_streams, signing_now, unpack_key_file
 from mav_bridge.streams import is_vehicle_heartbeat
 
 log = logging.getLogger(__name__)
@@ -130,26 +130,11 @@ class VehicleInput:
         if signing_key is not None:
             connection.setup_signing(signing_key.secret, sign_outgoing=False, allow_unsigned_callback=None,
                                      initial_timestamp=max(signing_now(), signing_key.timestamp or 0))
-            mav.check_signature = self._keep_stream_on_failure(mav.check_signature)
+            check, streams = mav.check_signature, mav.signing.stream_timestamps
+            mav.check_signature = lambda buf, sysid, compid: check_keeping_streams(check, streams, buf, sysid,
+                                                                                   compid)[0]
         if self.pinned:
             log.info("MAVLink input pinned to %s", _endpoint(self.source))
-
-    def _keep_stream_on_failure(self, check: Any) -> Any:
-        """pymavlink's check stores a new stream's timestamp before comparing the signature, so one forged frame
-        with a far-future timestamp would make the vehicle's own frames look replayed: undo that on failure."""
-        streams = self.connection.mav.signing.stream_timestamps
-
-        def checked(msgbuf: bytearray, sysid: int, compid: int) -> bool:
-            stream = (msgbuf[-13], sysid, compid)  # (link id, sysid, compid)
-            before = streams.get(stream)
-            ok = check(msgbuf, sysid, compid)
-            if not ok:
-                if before is None:
-                    streams.pop(stream, None)
-                else:
-                    streams[stream] = before
-            return ok
-        return checked
 
     def fileno(self) -> int:
         return self.connection.fd

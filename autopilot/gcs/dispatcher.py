@@ -19,12 +19,13 @@ from typing import Any
 
 from pymavlink import mavutil
 
-from autopilot.gcs.signing import SIGNATURE_BLOCK_BYTES, LinkSigning
+from autopilot.gcs.signing import LinkSigning
 from autopilot.gcs.tlog import TlogWriter
 from mav_bridge import dialect
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
 from mav_bridge.hil.wire import MessageType, crc16, frame
 from mav_bridge.links import DEFAULT_API, DEFAULT_BRIDGE_OUT, DEFAULT_GCS, parse_url
+from mav_bridge.signing_key import SIGNATURE_BLOCK_BYTES
 
 log = logging.getLogger(__name__)
 

@@ -27,6 +27,7 @@ from mav_bridge.hil.wire import crc16
 from mav_bridge.signing_key import (
     KEY_BYTES,
     TICKS_PER_S,
+    check_keeping_streams,
     pack_key_file,
     signing_timestamp,
     unpack_key_file,
@@ -45,7 +46,6 @@ SAVE_PERIOD_S = 10.0  # the timestamp is written to the key file this often (wal
 # make the vehicle reuse a timestamp, even with a clock that went back. Under the 1 min a receiver allows a new
 # stream to lag its own timestamp (pymavlink `check_signature`), so a GCS with a correct clock still accepts us.
 RESTART_MARGIN_TICKS = int(2 * SAVE_PERIOD_S * TICKS_PER_S)
-SIGNATURE_BLOCK_BYTES = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN  # link id (1), timestamp (6), signature (6)
 IFLAG_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 # Accepted unsigned (or wrongly signed) while signing is on: PX4's allowlist (message_signing.md "Unsigned Message
 # Allowlist"); the spec names RADIO_STATUS as an example.
@@ -217,17 +217,11 @@ class LinkSigning:
         return signed
 
     def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
-        streams = self.mav.signing.stream_timestamps
-        stream = (msgbuf[-SIGNATURE_BLOCK_BYTES], src_system, src_component)
-        before = streams.get(stream)
-        if self._pymavlink_check(msgbuf, src_system, src_component):
-            return True
-        self._failure = BAD_SIGNATURE if streams.get(stream) != before else REPLAY  # moved: the timestamp passed
-        if before is None:
-            streams.pop(stream, None)
-        else:
-            streams[stream] = before
-        return False
+        ok, replay = check_keeping_streams(self._pymavlink_check, self.mav.signing.stream_timestamps, msgbuf,
+                                           src_system, src_component)
+        if not ok:
+            self._failure = REPLAY if replay else BAD_SIGNATURE
+        return ok
 
     def _accept_unsigned(self, _mav: Any, msgid: int) -> bool:
         """pymavlink's `allow_unsigned_callback`: called for unsigned frames and for failed signature checks."""
