@@ -42,8 +42,8 @@ DROP_REASONS = {
     "bad_data": "bytes pymavlink could not decode as a frame (bad CRC, length, prefix, partial frame)",
     "undecodable": "datagram on which pymavlink raised",
 }
-SIGNED_FLAG = 0x01  # MAVLINK_IFLAG_SIGNED in incompat_flags (byte 2 of a MAVLink 2 header)
-V2_MARKER = 0xFD
+SIGNED_FLAG = mavutil.mavlink.MAVLINK_IFLAG_SIGNED  # in incompat_flags (byte 2 of a MAVLink 2 header)
+V2_MARKER = mavutil.mavlink.PROTOCOL_MARKER_V2
 UDP_MAX_DATAGRAM = 65_535
 RECEIVE_BUFFER_BYTES = 1 << 20  # absorbs a flood's bursts so the vehicle's datagrams are not lost in the kernel
 # (Linux caps it at net.core.rmem_max; its default buffer of 208 KiB holds a few hundred small datagrams)
