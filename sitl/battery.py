@@ -7,8 +7,9 @@ Model (an equivalent circuit with one series resistance, no RC branches; [assume
 - terminal voltage V = OCV(s) - R I, with the current I drawn for the electrical power P = V I:
   R I^2 - OCV I + P = 0, I = (OCV - sqrt(OCV^2 - 4 R P)) / (2 R) (the smaller root; P above the pack's
   maximum OCV^2 / (4 R) is capped there);
-- P = PlantData.motor_power_w (shaft, wheel and joint power over the motor efficiency, already electrical)
-  + a constant idle draw of the avionics;
+- P = PlantData.motor_power_w (the actuators' electrical power: propellers, wheels, arm joints and bevel servos,
+  `sitl.power`, docs/power.md (1.9)) + the avionics' constant base load `idle_power_w` (docs/power.md (1.8), its one
+  definition);
 - charge: ds/dt = -I / capacity (explicit Euler over the control period); s stays in [0, 1].
 
 `BatteryModel` holds the constants, `BatteryData` the state (an immutable snapshot: `step` returns a new one,
@@ -44,7 +45,7 @@ class BatteryModel:
     capacity_mah: float = 10000.0
     cells: int = 4
     internal_resistance_ohm: float = 0.016  # 4 mOhm per cell [assume]
-    idle_power_w: float = 8.0  # flight computer, radios, servos holding [assume]
+    idle_power_w: float = 8.0  # avionics base load: flight computer, radios, sensors [assume, docs/power.md (1.8)]
     current_average_s: float = 10.0
     low_fraction: float = 0.15
     critical_fraction: float = 0.07

@@ -35,25 +35,17 @@ from mav_bridge.defaults import DEFAULT_CONTROL_PERIOD_S
 from sitl import _kernels
 from sitl.contact import GroundContact
 from sitl.drives import DriveUnits, JointMotors, UnitCoefficients
-from sitl.drives.unit import MOTOR_EFFICIENCY, THRUSTER_FRACTION, TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD
+from sitl.drives.unit import THRUSTER_FRACTION, TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD
 from sitl.dynamics import RigidBodyDynamics
 from sitl.integrator import METHODS
 from sitl.media import AirMedium, Media, WaterMedium
 from sitl.model import ActuatorCommand, PlantData, PlantModel
+from sitl.power import PowerModel
 from sitl.world import World
 
 __all__ = ["ActuatorCommand", "PhysicsError", "Plant", "PlantData", "PlantModel"]
 
 log = logging.getLogger(__name__)
-
-def _sum_abs_products(a: list[float], b: list[float]) -> float:
-    """sum_i |a_i b_i| of two short float lists, added left to right from 0.0: np.sum(np.abs(a * b))'s value for
-    fewer than 8 terms (numpy adds those in order), without numpy's per-call cost."""
-    total = 0.0
-    for x, y in zip(a, b, strict=True):
-        total += abs(x * y)
-    return total
-
 
 class PhysicsError(RuntimeError):
     """The integration produced a non-finite state; the plant keeps the state from before the step."""
@@ -88,6 +80,7 @@ class Plant:
         self.media = Media(WaterMedium(model.hydro, env.water_density_kg_m3, env.gravity_m_s2, sw.buoyancy,
                                        sw.damping, sw.added_mass), AirMedium(model.hydro, sw.damping))
         self.contact = GroundContact(desc.drives, model.contact, self.units.positions_m)
+        self.power = PowerModel.build(desc.drives, env, self.units.coefficients)  # docs/power.md
         self.data = PlantData()
         self._unit_extent_m = 2.0 * desc.drives.wheel_radius_m  # vertical extent of a unit for its submersion
         mid = (np.arange(self.substeps) + 0.5) / self.substeps - 0.5  # substep midpoints from mid-period (periods)
@@ -161,7 +154,7 @@ class Plant:
         self._near = self._contact_frames(q, rot, self._axes, d.role)
         self._capture = True  # the start state's loads for the outputs (and the kernels compiled or loaded here)
         self._acceleration(q, d.v)
-        self._record(*self._captured)
+        self._record(*self._captured, beta_before_rad=beta)
 
     def _resting_z(self, x: float, y: float) -> float:
         """Base z with the contact points pressed in by their static share m g / (6 k)."""
@@ -211,7 +204,7 @@ class Plant:
             raise PhysicsError(f"non-finite state after the step at t = {d.t_s:.3f} s")
         d.v_dot = v_dot
         d.step_count += 1
-        self._record(*self._captured, shaft_power_w=float(np.sum(self._shaft)))
+        self._record(*self._captured, beta_before_rad=start[2])
 
     def _fine_period(self, d: PlantData) -> np.ndarray:
         """`substeps` steps of the fine method, drives and contact frames updated at each; returns the mean
@@ -319,11 +312,13 @@ class Plant:
         return self.dynamics.acceleration(q, v, buffers[8], buffers[9] if flags & 256 else None)
 
     def _record(self, submerged: np.ndarray, normal_force_n: np.ndarray, wheel_torque_n_m: np.ndarray,
-                contact_mask: int, shaft_power_w: float = 0.0) -> None:
+                contact_mask: int, beta_before_rad: np.ndarray) -> None:
         """Fill the derived outputs of PlantData: body submerged fractions (7,), contact normal forces (6,) and
         wheel torques (6,), contact bits, from the start of the last integration step (at most one step old, no
         extra evaluation: a physics substep near the ground, the control period clear of it); accel_body is the
-        mean acceleration of the base origin over that step."""
+        mean acceleration of the base origin over that step; motor_power_w the actuators' electrical power
+        (`sitl.power.PowerModel`, docs/power.md (1.9)) at the step's end, the servos moving if their angle changed
+        from `beta_before_rad` (rad)."""
         d = self.data
         v = d.v
         d.body_submerged_fraction = submerged
@@ -332,9 +327,10 @@ class Plant:
         d.contact_mask = int(contact_mask)
         d.wheel_torque = wheel_torque_n_m
         d.accel_body = d.v_dot[:3] + cross3(v[3:6], v[:3])
-        wheel_power = _sum_abs_products(wheel_torque_n_m.tolist(), d.motor_speed.tolist())
-        joint_power = _sum_abs_products(d.joint_effort.tolist(), v[6:].tolist())
-        d.motor_power_w = (shaft_power_w + wheel_power + joint_power) / MOTOR_EFFICIENCY
+        d.motor_power_w = self.power.electrical_w(d.role.tolist(), d.motor_speed.tolist(),
+                                                  d.unit_submerged_fraction.tolist(), wheel_torque_n_m.tolist(),
+                                                  d.joint_effort.tolist(), v[6:].tolist(), beta_before_rad.tolist(),
+                                                  d.beta.tolist())
 
     # ----------------------------------------------------------------------------------------- helpers
     def position_ned(self) -> np.ndarray:

@@ -138,7 +138,7 @@ class PlantStepper:
             self._step_battery()
         if self._row_due:
             self._row_due = False
-            self.truth_log.write(self.time_usec, self.plant.data)
+            self.truth_log.write(self.time_usec, self.plant.data, self.battery_data)
 
     def close(self) -> None:
         """Finish the current step (`finish_step`), then flush and close the truth log, if any."""

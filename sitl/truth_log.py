@@ -13,6 +13,13 @@ Columns (SI units; docs/hil.md §8):
                              autopilot.vehicle.rigid_body.end_effector_pose computes it
     contact_mask             ground-contact bit mask, bit i = drive unit i touching
     submerged_fraction       submerged fraction of the hull (0..1)
+    beta0 ... beta5          true bevel angles of the drive units (rad, wrapped to [-pi, pi))
+    power_w                  electrical power the battery delivers over the step, terminal voltage x current (W;
+                             the actuators' power of sitl.power plus the avionics' base load, docs/power.md)
+    energy_j                 electrical energy the battery has delivered since the plant started (J)
+
+The last eight columns came with issue 13, after the others (a reader of the older 29 columns finds them in
+place); without a battery model power_w and energy_j are nan.
 
 Rows are kept in memory and written as whole lines, one write and flush per FLUSH_PERIOD_US of vehicle time (and by
 `close`, which the CLI calls on exit, also after SIGTERM / SIGINT): a SIGKILLed plant leaves a file readable up to
@@ -22,6 +29,7 @@ its last flush, every line whole (docs/hil.md §8). The failure injections appli
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +39,12 @@ import pinocchio as pin
 from autopilot.vehicle.rigid_body import end_effector_pose
 from sitl.sensors import contact_state
 
-COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
-           "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
-           "contact_mask", "submerged_fraction")
+MOTION_COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
+                  "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
+                  "contact_mask", "submerged_fraction")  # the columns of the truth logs before issue 13
+BEVEL_COLUMNS = tuple(f"beta{i}" for i in range(6))
+ENERGY_COLUMNS = ("power_w", "energy_j")
+COLUMNS = MOTION_COLUMNS + BEVEL_COLUMNS + ENERGY_COLUMNS
 FLUSH_PERIOD_US = 1_000_000  # vehicle time between writes of the rows kept (us): 1 s, 125 rows at 125 Hz
 
 
@@ -52,14 +63,19 @@ class TruthLog:
         self._flush_at_usec = 0  # write the kept rows once a row is at or past this vehicle time
         self.rows = 0
 
-    def write(self, time_usec: int, data: Any) -> None:
-        """One row for the plant snapshot `data` (PlantData) at vehicle time `time_usec` (us)."""
+    def write(self, time_usec: int, data: Any, battery: Any = None) -> None:
+        """One row for the plant snapshot `data` (PlantData) at vehicle time `time_usec` (us) with the battery's
+        state `battery` after the step (`sitl.battery.BatteryData`; None: no battery, power and energy nan)."""
         q = np.asarray(data.q, dtype=float)
         ee = end_effector_pose(self._model, self._data, q)
         contact = contact_state(data)
         values = [time_usec / 1e6, *q[0:7].tolist(), *np.asarray(data.v[0:6], dtype=float).tolist(),
                   *q[7:13].tolist(), *ee.tolist()]
-        self._kept.append(",".join(map(repr, values)) + f",{contact.contact_mask},{contact.submerged_fraction!r}\n")
+        power, energy = (battery.voltage_v * battery.current_a, battery.energy_j) if battery is not None \
+            else (math.nan, math.nan)
+        tail = [*np.asarray(data.beta, dtype=float).tolist(), power, energy]
+        self._kept.append(",".join(map(repr, values)) + f",{contact.contact_mask},{contact.submerged_fraction!r},"
+                          + ",".join(map(repr, tail)) + "\n")
         self.rows += 1
         if time_usec >= self._flush_at_usec:
             self._flush_at_usec = time_usec + FLUSH_PERIOD_US

@@ -27,7 +27,6 @@ from sitl.drives.servo import BevelServo
 TRANSITION_TOLERANCE_RAD = np.deg2rad(2.0)  # servo error above which the unit is "in transition"
 WHEEL_TOLERANCE_RAD = np.deg2rad(10.0)
 THRUSTER_FRACTION = 0.5
-MOTOR_EFFICIENCY = 0.7  # shaft power / electrical power, for the battery estimate [assume]
 _TRANSITION, _ROTOR, _WHEEL, _THRUSTER = (int(r) for r in (DriveRole.TRANSITION, DriveRole.ROTOR, DriveRole.WHEEL,
                                                            DriveRole.THRUSTER))
 
