@@ -8,13 +8,13 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from avvms.campaign.aggregate import campaign_summary, csv_text, run_success
 from avvms.campaign.plots import write_campaign_plots
 from avvms.campaign.progress import Progress
-from avvms.campaign.tasks import RunTask
+from avvms.campaign.tasks import SETTING_DEFAULTS, RunTask
 from avvms.campaign.worker import STATUS_OK, write_atomic, write_json_atomic
 from avvms.scenarios.report import DRAWN_FACTORS_KEY, PAPER_BOUNDS
 
@@ -26,8 +26,9 @@ RUNS_DIR = "runs"
 
 @dataclass(frozen=True)
 class CampaignConfig:
-    """A campaign: `scenario` for every seed x controller with `estimator`, cut at `duration_s` vehicle seconds
-    (None: the whole scenario), each flight bounded by `timeout_wall_s`; outputs under `out_dir`."""
+    """A campaign: `scenario` for every seed x controller with `estimator` and the autopilot parameters `params`
+    (checked, `avvms.param_overrides.check_params`), cut at `duration_s` vehicle seconds (None: the whole scenario),
+    each flight bounded by `timeout_wall_s`; outputs under `out_dir`."""
 
     scenario: str
     seeds: list[int]
@@ -39,11 +40,13 @@ class CampaignConfig:
     resume: bool = False
     pin_cpu: bool = True
     run_plots: bool = False
+    params: dict[str, int | float] = field(default_factory=dict)
 
     def tasks(self) -> list[RunTask]:
         """The runs, controller-major within each seed (seed 1 of every controller first)."""
         return [RunTask(self.scenario, seed, c, self.estimator, self.duration_s, self.timeout_wall_s,
-                        str((self.out_dir / RUNS_DIR / c / f"seed{seed}").resolve()), self.pin_cpu, self.run_plots)
+                        str((self.out_dir / RUNS_DIR / c / f"seed{seed}").resolve()), self.pin_cpu, self.run_plots,
+                        dict(self.params))
                 for seed in self.seeds for c in self.controllers]
 
 
@@ -57,7 +60,7 @@ def _reusable(path: Path, task: RunTask) -> dict | None:
         result = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    same = all(result.get(k) == v for k, v in task.settings().items())
+    same = all(result.get(k, SETTING_DEFAULTS.get(k)) == v for k, v in task.settings().items())
     return result if same and result.get("status") == STATUS_OK else None
 
 
@@ -88,6 +91,7 @@ def run_campaign(config: CampaignConfig, executor) -> dict:
     ordered = [results[t.key] for t in tasks]
     campaign = {"executor": executor.name, **executor.describe(), "scenario": config.scenario,
                 "seeds": config.seeds, "controllers": config.controllers, "estimator": config.estimator,
+                "params": config.params,
                 "duration_s": config.duration_s, "timeout_wall_s": config.timeout_wall_s,
                 "wall_s": time.monotonic() - t0, "bounds": PAPER_BOUNDS, "factors_key": DRAWN_FACTORS_KEY,
                 "summary": campaign_summary(ordered, config.controllers),

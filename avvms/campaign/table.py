@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from avvms.campaign.worker import TOTAL_PREFIX
+
 
 @dataclass(frozen=True)
 class Row:
@@ -16,7 +18,7 @@ class Row:
     phase: str
     label: str
     figure: str
-    unit: str  # "m" (printed in mm below 1 m), "deg", "N", "N m", "N/s", "N m/s", "%"
+    unit: str  # "m" (printed in mm below 1 m), "deg", "N", "N m", "N/s", "N m/s", "%", "Wh", "W"
 
     @property
     def key(self) -> str:
@@ -48,8 +50,11 @@ EFFORT_ROWS = tuple(
         Row(phase, "steps with a unit at its thrust bound", "saturation_frac", "%"),
         Row(phase, "chattering: thrust total variation", "chatter_thrust_n_s", "N/s"),
         Row(phase, "chattering: joint-torque total variation", "chatter_joint_n_m_s", "N m/s"),
+        Row(phase, "battery energy (plant)", "energy_wh", "Wh"),
+        Row(phase, "mean electrical power (plant)", "mean_power_w", "W"),
     )
-)
+) + (Row(TOTAL_PREFIX, "battery energy (plant), whole run", "energy_wh", "Wh"),
+     Row(TOTAL_PREFIX, "mean electrical power (plant), whole run", "mean_power_w", "W"))
 
 
 def format_value(value: float, unit: str) -> str:

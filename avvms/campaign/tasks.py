@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 
 @dataclass(frozen=True)
@@ -12,7 +12,8 @@ class RunTask:
 
     `duration_s`: vehicle seconds to fly (None: the whole scenario); `timeout_wall_s`: the wall-time bound of the
     flight; `run_dir`: where the run's logs, time series, truth log and report.json go; `pin_cpu`: run the plant
-    and the autopilot on the first CPU of the executing process's affinity set; `plots`: write the run's own plots."""
+    and the autopilot on the first CPU of the executing process's affinity set; `plots`: write the run's own plots;
+    `params`: autopilot parameters set for the run (`avvms.param_overrides`, checked)."""
 
     scenario: str
     seed: int
@@ -23,6 +24,7 @@ class RunTask:
     run_dir: str
     pin_cpu: bool = True
     plots: bool = False
+    params: dict[str, int | float] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -32,7 +34,11 @@ class RunTask:
     def settings(self) -> dict:
         """The fields that decide the run's figures (a result is reused by `--resume` only if they match)."""
         return {k: v for k, v in asdict(self).items() if k in ("scenario", "seed", "controller", "estimator",
-                                                                 "duration_s")}
+                                                                 "duration_s", "params")}
+
+
+# a result written before a setting existed was flown with the setting's default (--resume compares it so)
+SETTING_DEFAULTS: dict[str, object] = {"params": {}}
 
 
 def parse_seeds(text: str) -> list[int]:

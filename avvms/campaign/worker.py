@@ -20,6 +20,8 @@ log = logging.getLogger(__name__)
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
 REASON_CHARS = 4000  # a failure reason keeps the last this many characters (the child's log tail)
+TOTAL_PREFIX = "total"  # figures of the whole run (not of one phase): "total.<figure>"
+TOTAL_FIGURES = ("energy_wh", "mean_power_w")  # report.json controller keys the figures carry as "total.<key>"
 
 
 def flatten(tree: dict, prefix: str = "") -> dict[str, float]:
@@ -50,7 +52,8 @@ def failed_result(task: RunTask, reason: str, wall_s: float | None = None, **whe
 
 
 def result_of_report(task: RunTask, report: dict, wall_s: float) -> dict:
-    """An ok run's result from its report.json: the phase figures under "phase.figure" keys, the run's own numbers
+    """An ok run's result from its report.json: the phase figures under "phase.figure" keys and the whole run's
+    energy and mean power under `TOTAL_FIGURES` ("total.energy_wh", when the report has them), the run's own numbers
     (simulated time, real-time factor, truth join), the phases scored and the drawn factors (None if absent)."""
     from avvms.scenarios.report import DRAWN_FACTORS_KEY
 
@@ -59,7 +62,9 @@ def result_of_report(task: RunTask, report: dict, wall_s: float) -> dict:
     return base_result(task) | {
         "status": STATUS_OK, "wall_s": wall_s, "sim_s": section["sim_s"],
         "real_time_factor": section["real_time_factor"], "truth_join": section["truth_join"],
-        "phases_scored": list(section["phases"]), "figures": flatten(section["phases"]),
+        "phases_scored": list(section["phases"]),
+        "figures": flatten(section["phases"]) | flatten({k: section[k] for k in TOTAL_FIGURES if k in section},
+                                                        f"{TOTAL_PREFIX}."),
         "factors": flatten(factors) if isinstance(factors, dict) else None}
 
 
@@ -74,7 +79,7 @@ def execute(task: RunTask) -> dict:
         spec = dataclasses.replace(SCRIPTED[task.scenario], timeout_wall_s=task.timeout_wall_s)
         report = run_scenario(spec, [task.controller], task.run_dir, seed=task.seed, progress=log.info,
                               estimator=task.estimator, cpu_layout="shared" if task.pin_cpu else "free",
-                              duration_s=task.duration_s, plots=task.plots)
+                              duration_s=task.duration_s, plots=task.plots, params=task.params)
     except Exception as exc:  # noqa: BLE001 - every failure of a run is recorded, none stops the campaign
         return failed_result(task, f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
     return result_of_report(task, report, time.monotonic() - t0)

@@ -2,8 +2,9 @@
 
 The flags become an `autopilot.loop.AutopilotConfig` (and, with `--script paper`, the paper's script); `--estimator`
 (default ekf) picks the state estimator and `--world` tells it the world (water surface); `--lockstep-spin-us`
-sets the HIL client's spin before each blocking receive (`HilClient.spin_s`); prints
-`autopilot: connecting to URL ...` on stdout once built.
+sets the HIL client's spin before each blocking receive (`HilClient.spin_s`); `--param NAME=VALUE` (repeatable,
+`avvms.param_overrides`) stores a parameter in the parameter file before the autopilot is built, as a PARAM_SET would;
+prints `autopilot: connecting to URL ...` on stdout once built.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import TYPE_CHECKING
 from autopilot.control.kinds import CONTROLLER_KINDS
 from avvms.cli.flags import add_flags
 from avvms.launcher import AUTOPILOT_READY
+from avvms.param_overrides import add_param_flag, params_of
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
 
 if TYPE_CHECKING:
@@ -44,6 +46,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lockstep-spin-us", type=float, default=0.0, metavar="US",
                         help="poll the HIL socket this long (us) before each blocking receive (for an autopilot on a "
                              "CPU of its own; default 0: block at once)")
+    add_param_flag(parser, "in the parameter file (--params, else params.json in --log-dir) before the start")
+
+
+def params_path(args: argparse.Namespace) -> Path | None:
+    """The parameter file: --params, else params.json in --log-dir, else none (parameters in memory)."""
+    if args.params:
+        return Path(args.params)
+    return Path(args.log_dir) / "params.json" if args.log_dir else None
+
+
+def store_param_flags(args: argparse.Namespace) -> bool:
+    """Store the `--param` values in the parameter file before the autopilot reads it (each logged); False (logged)
+    when there are values but no file to put them in."""
+    params = params_of(args.param)
+    if not params:
+        return True
+    path = params_path(args)
+    if path is None:
+        logging.error("--param needs a parameter file: give --params FILE or --log-dir DIR")
+        return False
+    from autopilot.params.store import ParamStore, default_specs
+
+    store = ParamStore(default_specs(), path)
+    for name, value in params.items():
+        store.set(name, value)  # checked by params_of: stored and persisted
+        logging.info("parameter %s = %s (--param, stored in %s)", name, value, path)
+    return True
 
 
 def autopilot_config(args: argparse.Namespace) -> AutopilotConfig:
@@ -55,7 +84,7 @@ def autopilot_config(args: argparse.Namespace) -> AutopilotConfig:
     from mav_bridge.links import instance_url
 
     log_dir = Path(args.log_dir) if args.log_dir else None
-    params = Path(args.params) if args.params else (log_dir / "params.json" if log_dir else None)
+    params = params_path(args)
     controller = args.controller
     if controller is None:
         from autopilot.params.store import ParamStore, default_specs
@@ -99,6 +128,8 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if not args.lockstep_spin_us >= 0:
         logging.error("--lockstep-spin-us must be >= 0")
+        return 2
+    if not store_param_flags(args):
         return 2
     config = autopilot_config(args)
     script = None

@@ -1,5 +1,6 @@
 """`avvms campaign run SCENARIO --seeds 1-100 --controller smc,pid`: a robustness campaign, every (seed,
-controller) run the real processes over the real links as `avvms scenario run`; on a local pool of worker
+controller) run the real processes over the real links as `avvms scenario run` (with the `--param` autopilot
+parameters, if any); on a local pool of worker
 processes (`--workers N`, default the CPU count) or as Ray tasks (`--ray auto|HOST:PORT`). Writes per-run results,
 campaign.json, campaign.csv and plots into `--out` (docs/campaign.md). Exit code 0 when every run finished, 1 when
 a run failed (recorded with its reason), 2 on a usage error or no Ray cluster at `--ray`.
@@ -18,6 +19,7 @@ import sys
 from pathlib import Path
 
 from avvms.cli.flags import add_flags
+from avvms.param_overrides import add_param_flag, check_run_params, params_of
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="fly only the first S s of vehicle time; score the phases completed by then")
     run.add_argument("--timeout", type=float, default=900.0, metavar="S", help="wall-time bound of one flight")
     run.add_argument("--run-plots", action="store_true", help="also write each run's own plots")
+    add_param_flag(run, "for every run (CTRL_TYPE is --controller's; recorded in campaign.json `params`)")
     table = sub.add_parser("table", help="print a campaign's comparison table (Markdown)")
     table.add_argument("campaign", type=Path, metavar="DIR", help="a campaign's --out directory (or its campaign.json)")
     one = sub.add_parser("run-one", help="one run (the local pool's worker process)")
@@ -93,7 +96,7 @@ def main(args: argparse.Namespace) -> int:
                                                                                           CONTROLLER_KINDS),
                                 Path(args.out), estimator=args.estimator, duration_s=args.duration,
                                 timeout_wall_s=args.timeout, resume=args.resume, pin_cpu=args.pin_cpu,
-                                run_plots=args.run_plots)
+                                run_plots=args.run_plots, params=check_run_params(params_of(args.param)))
         executor = RayExecutor(args.ray) if args.ray else LocalPool(args.workers)
     except ValueError as exc:
         print(f"campaign: {exc}", file=sys.stderr)

@@ -1,7 +1,8 @@
 """`avvms scenario run NAME`: run a scenario end to end over the real links; writes report.json, CSV, PNGs.
 
 `--estimator` (default ekf) is the autopilot's estimator (truth: the plant runs with --truth-link); the report
-names it and scores every error against the plant's truth log.
+names it and scores every error against the plant's truth log. `--param NAME=VALUE` (repeatable) sets an autopilot
+parameter for the run (`avvms.param_overrides`: checked before anything starts; recorded in report.json `params`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 from autopilot.control.kinds import CONTROLLER_HELP, CONTROLLER_KINDS
 from avvms.campaign.tasks import parse_controllers
 from avvms.cli.flags import add_flags
+from avvms.param_overrides import add_param_flag, params_of
 
 # the scripted scenarios (avvms.scenarios.specs.SCRIPTED) and the mission file
 SCENARIOS = ("paper", "paper-full", "mission")
@@ -32,16 +34,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run.add_argument("--speed", type=float, default=0.0, help="pacing (0 = free-run, the default)")
     run.add_argument("--mission", default="examples/drive_fly_swim.plan", metavar="FILE",
                      help="scenario `mission`: the QGC .plan or WPL 110 file to fly")
+    add_param_flag(run, "for the run (a scripted scenario; CTRL_TYPE is --controller's)")
     sub.add_parser("list", help="list the scenarios")
 
 
 def summary(report: dict) -> str:
     lines = [f"estimator {report['estimator']}; every error against the plant's truth"]
     for name, ctrl in report["controllers"].items():
+        energy = f", {ctrl['energy_wh']:.3g} Wh at {ctrl['mean_power_w']:.4g} W" if "energy_wh" in ctrl else ""
         lines.append(f"{name}: {ctrl['sim_s']:.1f} s sim in {ctrl['wall_s']:.1f} s wall "
-                     f"(x{ctrl['real_time_factor']:.1f})")
+                     f"(x{ctrl['real_time_factor']:.1f}){energy}")
         for phase, m in ctrl["phases"].items():
-            parts = [f"{k}={v:.4g}" for k, v in m.items() if k.endswith(("_max_m", "_max_deg"))]
+            parts = [f"{k}={v:.4g}" for k, v in m.items() if k.endswith(("_max_m", "_max_deg", "energy_wh"))]
             lines.append(f"  {phase:5s} " + " ".join(parts))
     return "\n".join(lines)
 
@@ -79,6 +83,10 @@ def main(args: argparse.Namespace) -> int:
         print("\n".join(SCENARIOS))
         return 0
     if args.name == "mission":
+        if args.param:
+            print("scenario mission: --param is for the scripted scenarios (a mission's parameters travel in its "
+                  "file or over MAVLink)", file=sys.stderr)
+            return 2
         return _run_mission(args)
     from avvms.scenarios.runner import run_scenario
     from avvms.scenarios.specs import SCRIPTED
@@ -86,7 +94,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         report = run_scenario(SCRIPTED[args.name], args.controller, args.out, seed=args.seed,
                               speed=args.speed, progress=lambda text: print(text, flush=True), estimator=args.estimator,
-                              cpu_layout=args.cpu_layout)
+                              cpu_layout=args.cpu_layout, params=params_of(args.param))
     except (RuntimeError, TimeoutError, ValueError) as exc:
         print(f"scenario {args.name} failed: {exc}", file=sys.stderr)
         return 1

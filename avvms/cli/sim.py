@@ -7,7 +7,7 @@ when every child exited 0 (docs/crash_safety.md §4). `--estimator` goes to ever
 every plant with `--truth-link`. `--instances N` runs a fleet: instance i offsets every port by i, its sysid is
 sysid + i (so its Zenoh keys are avvms/<sysid + i>/...), and bridge i > 0 joins bridge 0's Zenoh peer, so one
 subscriber on the first endpoint sees the whole fleet. `--scenario NAME` runs that scenario and exits with
-its report instead.
+its report instead. `--param NAME=VALUE` (repeatable, checked before anything starts) goes to every autopilot.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pathlib import Path
 from autopilot.control.kinds import CONTROLLER_KINDS
 from avvms.cli.flags import add_flags
 from avvms.launcher import ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
+from avvms.param_overrides import add_param_flag, autopilot_param_args, check_run_params, params_of
 from mav_bridge.links import instance_url
 
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
@@ -49,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-bridge", action="store_true", help="do not start the Zenoh bridge")
     parser.add_argument("--scenario", default=None, metavar="NAME", help="run a scenario and exit with its report")
     parser.add_argument("--out", default=None, metavar="DIR", help="scenario output directory (with --scenario)")
+    add_param_flag(parser, "in every autopilot (and for --scenario's run)")
 
 
 def _flag_args(args: argparse.Namespace, names: tuple[str, ...]) -> list[str]:
@@ -86,7 +88,8 @@ def vehicle_launch(args: argparse.Namespace, i: int, run_dir: Path) -> VehicleLa
     for name in ("current", "wind"):
         if getattr(args, name):
             sitl.append(f"--{name}={getattr(args, name)}")  # '=' so that a leading minus parses
-    autopilot = ["--controller", args.controller, *rate, *_flag_args(args, AUTOPILOT_FLAGS)]
+    autopilot = ["--controller", args.controller, *rate, *_flag_args(args, AUTOPILOT_FLAGS),
+                 *autopilot_param_args(params_of(args.param))]
     for url in args.mavlink_out:
         autopilot += ["--mavlink-out", url]
     bridge: list[str] | None = None
@@ -132,7 +135,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
     speed = args.speed if args.speed != 1.0 else 0.0
     ns = parser.parse_args(["run", args.scenario, "--controller", args.controller, "--estimator", args.estimator,
                             "--seed", str(args.seed), "--speed", str(speed), "--out", args.out or "scenario-out",
-                            "--cpu-layout", args.cpu_layout])
+                            "--cpu-layout", args.cpu_layout, *autopilot_param_args(params_of(args.param))])
     return scenario_cli.main(ns)
 
 
@@ -144,7 +147,8 @@ def main(args: argparse.Namespace) -> int:
         return 2
     try:
         place_vehicle(0, args.cpu_layout, args.instances)
-    except ValueError as exc:  # e.g. a split layout without two CPUs per vehicle
+        check_run_params(params_of(args.param))  # CTRL_TYPE: the sim's --controller decides
+    except ValueError as exc:  # e.g. a split layout without two CPUs per vehicle, CTRL_TYPE in --param
         print(f"avvms sim: {exc}", file=sys.stderr)
         return 2
     run_dir = Path(args.log_dir or Path("runs") / datetime.now(UTC).strftime("%Y%m%d-%H%M%S"))

@@ -1,6 +1,7 @@
 """PNG plots of a scenario time series joined with the plant's truth (`avvms.scenarios.report.join_truth`), in the
 spirit of the paper's Figures 6-11: the plant's true motion ("true") against the commanded one, and the
-estimation errors (estimate vs truth) over the run."""
+estimation errors (estimate vs truth) over the run; with a truth log that has them, the true bevel angles per unit
+and the battery's electrical power over time, every phase of the script marked (`<label>_bevels_power.png`)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,38 @@ def _shade_phases(ax, series: dict[str, np.ndarray]) -> None:
         m = phase == name
         if np.any(m):
             ax.axvspan(t[m][0], t[m][-1], color=color, alpha=0.08)
+
+
+def _mark_phase_starts(ax, series: dict[str, np.ndarray]) -> None:
+    """A dotted line at the start of every phase of the series, named at the top of the axes."""
+    t, phase = series["t"], series["phase"]
+    starts = np.flatnonzero(np.r_[True, phase[1:] != phase[:-1]])
+    for i in starts:
+        ax.axvline(t[i], color="0.5", lw=0.5, ls=":")
+        ax.text(t[i], 1.0, f" {phase[i]}", transform=ax.get_xaxis_transform(), rotation=90, va="top", ha="left",
+                fontsize=6, color="0.35")
+
+
+def _bevels_and_power(path: Path, series: dict[str, np.ndarray], title: str) -> None:
+    """True bevel angle of each unit (deg, in [0, 360): the wheel's 180, the rotor's 70 / 290 and the thruster's
+    90 / 270 without a wrap between them) and the battery's electrical power (W) over the run, phases marked."""
+    import matplotlib.pyplot as plt
+
+    t = series["t"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for i in range(6):
+        axes[0].plot(t, np.mod(np.degrees(series[f"beta{i}"]), 360.0), lw=0.9, label=f"unit {i}")
+    axes[1].plot(t, series["power_w"], "k", lw=0.7)
+    for ax, unit in zip(axes, ("bevel angle (deg)", "battery power (W)"), strict=True):
+        ax.set_ylabel(unit)
+        _shade_phases(ax, series)
+        _mark_phase_starts(ax, series)
+    axes[0].legend(ncol=6, fontsize=7, loc="lower right")
+    axes[0].set_title(f"{title}: true bevel angles and the plant's electrical power (docs/power.md)", pad=28)
+    axes[1].set_xlabel("vehicle time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def _measured_vs_commanded(path: Path, t, meas, cmd, labels, title, unit, series) -> None:
@@ -122,6 +155,10 @@ def write_plots(series: dict[str, np.ndarray], out_dir: str | Path, label: str) 
     if "est_p0" in series:
         p = out / f"{label}_estimation.png"
         _estimation_errors(p, series, title)
+        paths.append(p)
+    if "power_w" in series and "beta0" in series:
+        p = out / f"{label}_bevels_power.png"
+        _bevels_and_power(p, series, title)
         paths.append(p)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     w, tau = _cols(series, "wrench", 6), _cols(series, "tau_q", 6)

@@ -3,7 +3,8 @@
 Inputs: the autopilot's time series (autopilot/recorder.py columns: references, commands and its estimate) and
 the plant's truth log (`avvms sitl --log-dir DIR` writes DIR/truth.csv, `TRUTH_COLUMNS`). `join_truth` pairs
 their rows by exact vehicle time (the step's time_usec) and drops rows without a partner; the joined series
-carries the truth in the measured columns (p, quat, q, ee, ee_quat, vel_body) and the estimate under `est_`.
+carries the truth in the measured columns (p, quat, q, ee, ee_quat, vel_body) and the estimate under `est_`, and the
+truth log's true bevels, pack power and energy under their own names (`TRUTH_EXTRA_COLUMNS`) when it has them.
 
 Tracking errors per phase (docs/interfaces.md §2 report keys, truth vs reference): land — planar vehicle position
 (x, y) and heading error (the ground holds z, roll and pitch); air — 3-D vehicle position and the rotation angle
@@ -11,7 +12,9 @@ of R^T R_d; water — end-effector position and rotation angle, the largest join
 error. Estimation errors per phase (estimate vs truth): position, NED velocity, attitude; in water also joints and
 end effector. Max and RMS of each, plus control effort: RMS, peak and 99th percentile of the commanded force,
 moment and joint torques, the fraction of the phase's steps with a unit at its thrust bound (air and water), and
-chattering as the total variation per second of the unit thrusts and the joint torques (`actuator_metrics`).
+chattering as the total variation per second of the unit thrusts and the joint torques (`actuator_metrics`), and
+the battery energy and mean electrical power from the plant's truth log (`energy_metrics`, docs/power.md §4): per
+phase, for the whole run and for every phase of the series including the transitions (`energy_by_phase_wh`).
 
 A shortened run (`duration_s`: both logs cut at that vehicle time) scores only the phases it flew to their end
 (`completed_phases`) and names the others under `phases_not_scored`. `PAPER_BOUNDS` are the paper's reported
@@ -35,6 +38,9 @@ from autopilot.scenarios.paper import SCORED_PHASES
 from autopilot.vehicle.angles import euler_of
 from autopilot.vehicle.domains import Domain
 from autopilot.vehicle.loader import load_description
+from sitl.truth_log import BEVEL_COLUMNS as TRUTH_BEVEL_COLUMNS
+from sitl.truth_log import ENERGY_COLUMNS as TRUTH_ENERGY_COLUMNS
+from sitl.truth_log import MOTION_COLUMNS as TRUTH_MOTION_COLUMNS
 
 log = logging.getLogger(__name__)
 
@@ -48,9 +54,9 @@ SATURATION_TOL = 1e-6  # a unit's thrust within this fraction of its range of a 
 ROLE_OF_DOMAIN = {int(Domain.FLY): "rotor", int(Domain.SWIM): "thruster"}  # units with a thrust bound (not wheels)
 DRAWN_FACTORS_KEY = "drawn_factors"  # report.json: the plant's seeded draw (name -> values), when the plant reports it
 PLANT_SETTINGS_KEY = "plant_draw"  # report.json: the draw's seed, spreads and the disturbances (current, wind)
-TRUTH_COLUMNS = ("t_s", "x", "y", "z", "qx", "qy", "qz", "qw", "vx", "vy", "vz", "wx", "wy", "wz",
-                 "q0", "q1", "q2", "q3", "q4", "q5", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy", "ee_qz", "ee_qw",
-                 "contact_mask", "submerged_fraction")
+TRUTH_COLUMNS = TRUTH_MOTION_COLUMNS  # every truth log has them; the bevel and energy columns came with issue 13
+TRUTH_EXTRA_COLUMNS = TRUTH_BEVEL_COLUMNS + TRUTH_ENERGY_COLUMNS
+J_PER_WH = 3600.0
 # measured recorder block <- truth columns (the joined series' measured columns are the plant's truth)
 TRUTH_OF_MEASURED = {"p": ("x", "y", "z"), "quat": ("qx", "qy", "qz", "qw"), "q": tuple(f"q{i}" for i in range(6)),
                      "ee": ("ee_x", "ee_y", "ee_z"), "ee_quat": ("ee_qx", "ee_qy", "ee_qz", "ee_qw"),
@@ -85,8 +91,11 @@ def load_series(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def load_truth(path: str | Path) -> dict[str, np.ndarray]:
-    """Columns of the plant's truth log (`TRUTH_COLUMNS`) as float arrays."""
-    return _read_csv(path, TRUTH_COLUMNS)
+    """Columns of the plant's truth log as float arrays: `TRUTH_COLUMNS`, and `TRUTH_EXTRA_COLUMNS` (true bevels,
+    pack power and energy) when the log has them (a log written before issue 13 has not)."""
+    with open(path, newline="") as f:
+        header = tuple(next(csv.reader(f), ()))
+    return _read_csv(path, TRUTH_COLUMNS + TRUTH_EXTRA_COLUMNS if header[len(TRUTH_COLUMNS):] else TRUTH_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -127,6 +136,9 @@ def join_truth(series: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> t
         for i, truth_name in enumerate(truth_names):
             joined[f"est_{block}{i}"] = joined[f"{block}{i}"]
             joined[f"{block}{i}"] = truth[truth_name][truth_rows]
+    for name in TRUTH_EXTRA_COLUMNS:  # the true bevels and the pack's power and energy, under their truth names
+        if name in truth:
+            joined[name] = truth[name][truth_rows]
     counts = JoinCounts(autopilot_rows=len(series["t"]), truth_rows=len(truth["t_s"]), joined_rows=len(rows),
                         autopilot_without_truth=len(ap_t) - len(rows), truth_not_finite=int(np.sum(~truth_ok)),
                         autopilot_not_finite=int(np.sum(~ap_ok)),
@@ -222,7 +234,38 @@ def phase_metrics(series: dict[str, np.ndarray], phase: str) -> dict[str, float]
     if "est_p0" in series:
         out |= estimation_metrics(series, phase, mask)
         out |= control_metrics(series, phase, mask)
-    return out | actuator_metrics(series, mask)
+    return out | actuator_metrics(series, mask) | energy_metrics(series, mask)
+
+
+def _step_energy(series: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per row of a joined series: the pack energy (J) and the vehicle time (s) of the step(s) since the previous row
+    (the first row: 0), from the truth log's cumulative `energy_j`; None when the truth log has no (finite) energy."""
+    energy = series.get("energy_j")
+    if energy is None or energy.size == 0 or not np.all(np.isfinite(energy)):
+        return None
+    return np.diff(energy, prepend=energy[0]), np.diff(series["t"], prepend=series["t"][0])
+
+
+def energy_metrics(series: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, float]:
+    """The battery energy of the rows in `mask` from the plant's truth log (docs/power.md §4): `energy_wh`, the
+    energy drawn over the steps that end at those rows (the pack's, so every row's step is counted once: the phases
+    and the steps between them add up to the controller's `energy_wh`), and `mean_power_w`, that energy over those
+    steps' time; absent when the truth log has no energy column (a log written before issue 13)."""
+    steps = _step_energy(series)
+    if steps is None:
+        return {}
+    energy_j, time_s = steps[0][mask].sum(), steps[1][mask].sum()
+    return {"energy_wh": float(energy_j / J_PER_WH), "mean_power_w": float(energy_j / time_s) if time_s > 0 else 0.0}
+
+
+def energy_by_phase_wh(series: dict[str, np.ndarray]) -> dict[str, float]:
+    """`energy_metrics`' energy (Wh) of every phase of the series (the scored ones and the transitions between them),
+    in the order the phases began; they add up to the whole run's energy. Empty without an energy column."""
+    steps = _step_energy(series)
+    if steps is None:
+        return {}
+    phases = list(dict.fromkeys(series["phase"].tolist()))
+    return {ph: float(steps[0][series["phase"] == ph].sum() / J_PER_WH) for ph in phases}
 
 
 def actuator_metrics(series: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, float]:
@@ -306,6 +349,11 @@ def controller_report(series: dict[str, np.ndarray], counts: JoinCounts, wall_s:
     sim_s = float(series["t"][-1] - series["t"][0]) if series["t"].size else 0.0
     out = {"sim_s": sim_s, "wall_s": wall_s, "real_time_factor": sim_s / wall_s if wall_s > 0 else 0.0,
            "phases": {ph: phase_metrics(series, ph) for ph in phases}, "truth_join": asdict(counts)}
+    if series["t"].size:
+        out |= energy_metrics(series, np.ones(series["t"].size, dtype=bool))
+    by_phase = energy_by_phase_wh(series)
+    if by_phase:
+        out["energy_by_phase_wh"] = by_phase
     if duration_s is not None:
         out |= {"run_duration_s": duration_s, "phases_not_scored": [ph for ph in SCORED_PHASES if ph not in phases]}
     return out

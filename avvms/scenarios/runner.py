@@ -3,7 +3,8 @@ link (started by `avvms.launcher.start_vehicle`), until the autopilot's script h
 
 Each controller gets its own run directory (logs, the autopilot's time-series CSV, the plant's truth log
 truth.csv, plots); `report.json` gathers them, every error scored against the plant's truth (docs/paper.md §4)
-and the estimator named.
+and the estimator named. `params` (autopilot parameters, `avvms.param_overrides`) are checked before anything
+starts, given to every autopilot with `--param` and recorded in report.json `params`.
 
 A shortened run (`duration_s`, vehicle seconds on the plant's clock): the processes are stopped once the
 autopilot's time series has passed that time, both logs are cut there (so the scores do not depend on when the
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from avvms.launcher import Child, ProcessGroup, VehicleLaunch, place_vehicle, start_vehicle
+from avvms.param_overrides import autopilot_param_args, check_run_params
 from avvms.scenarios.plots import write_plots
 from avvms.scenarios.report import (
     DRAWN_FACTORS_KEY,
@@ -60,14 +62,15 @@ class _Flight:
 
 def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, seed: int, speed: float,
                     progress: Callable[[str], None] = print, estimator: str = "ekf",
-                    cpu_layout: str = "shared", duration_s: float | None = None) -> dict[str, float]:
+                    cpu_layout: str = "shared", duration_s: float | None = None,
+                    params: dict[str, int | float] | None = None) -> dict[str, float]:
     """Run `spec` with every controller at the same time (one sitl + autopilot pair each, started one after the
     other from this thread, watched together) until each script has finished; returns each run's wall time (s).
     A pair steps in lockstep and keeps about one core busy, so two pairs on two cores take the wall time of one;
     each run is seeded and stepped by its plant, so its results do not depend on the other. `cpu_layout` places
     each pair (`place_vehicle`; ValueError before anything starts if the layout does not fit). With `duration_s`
-    a run ends once its time series has passed that vehicle time (s). Logs, time series and the plant's truth
-    log land in `out_dir/<controller>`."""
+    a run ends once its time series has passed that vehicle time (s). `params` (checked, `check_run_params`) go to every
+    autopilot. Logs, time series and the plant's truth log land in `out_dir/<controller>`."""
     walls: dict[str, float] = {}
     placements = [place_vehicle(i, cpu_layout, len(controllers)) for i in range(len(controllers))]
     with ExitStack() as stack:
@@ -77,7 +80,8 @@ def fly_controllers(spec: ScenarioSpec, controllers: list[str], out_dir: Path, s
             csv_path = run_dir / "timeseries.csv"
             launch = VehicleLaunch(run_dir, sitl_args=("--seed", str(seed), "--speed", str(speed), *spec.sitl_args),
                                    autopilot_args=("--controller", controller, "--record", str(csv_path),
-                                                   "--exit-when-done", *spec.autopilot_args),
+                                                   "--exit-when-done", *spec.autopilot_args,
+                                                   *autopilot_param_args(params or {})),
                                    wait_autopilot=False, estimator=estimator,
                                    placement=placement)
             group = stack.enter_context(ProcessGroup(run_dir))
@@ -153,16 +157,21 @@ def _last_phase(csv_path: Path) -> str:
 
 def run_scenario(spec: ScenarioSpec, controllers: list[str], out_dir: str | Path, seed: int = 1,
                  speed: float = 0.0, progress: Callable[[str], None] = print, estimator: str = "ekf",
-                 cpu_layout: str = "shared", duration_s: float | None = None, plots: bool = True) -> dict:
-    """Run every controller with `estimator` (at the same time: `fly_controllers`; shortened to `duration_s` vehicle
-    seconds if given), score each against the plant's truth (with plots unless `plots` is False), write
-    `<out_dir>/report.json` and return the report."""
+                 cpu_layout: str = "shared", duration_s: float | None = None, plots: bool = True,
+                 params: dict[str, float] | None = None) -> dict:
+    """Run every controller with `estimator` and the autopilot parameters `params` (at the same time:
+    `fly_controllers`; shortened to `duration_s` vehicle seconds if given), score each against the plant's truth
+    (with plots unless `plots` is False), write `<out_dir>/report.json` and return the report. A bad parameter, or
+    CTRL_TYPE (the controllers are `controllers`), is a ValueError before anything starts."""
+    checked = check_run_params(params or {})
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = {"scenario": spec.name, "seed": seed, "estimator": estimator, "notes": spec.notes, "controllers": {}}
+    report = {"scenario": spec.name, "seed": seed, "estimator": estimator, "params": checked, "notes": spec.notes,
+              "controllers": {}}
     if duration_s is not None:
         report["run_duration_s"] = duration_s
-    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, cpu_layout, duration_s)
+    walls = fly_controllers(spec, controllers, out, seed, speed, progress, estimator, cpu_layout, duration_s,
+                            checked)
     draw = plant_draw(out / controllers[0])  # one seed: every controller's plant drew the same
     if draw is not None:
         report[DRAWN_FACTORS_KEY] = draw.pop("factors")
