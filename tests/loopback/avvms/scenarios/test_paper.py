@@ -3,7 +3,9 @@
 Targets are the paper's reported bounds (docs/paper.md §2): land and air vehicle position <= 0.05 m and
 orientation <= 2 deg; in water end effector <= 0.15 m and <= 3 deg, joints <= 2 deg; SMC better than the paper's
 plain PID (`pid-plain`) in every phase. The fair PID baseline (`pid`) is compared over many seeds by the campaign
-(docs/campaign.md), not on one seed here. Every error is against the plant's truth log with the default EKF.
+(docs/campaign.md), not on one seed here. Every error is against the plant's truth log with the default EKF. The run
+also sets a parameter the mission does not use (`--param RTL_RETURN_ALT=12.5`: it reaches the autopilots and
+report.json) and reports the plant's energy (issue 13, docs/power.md §4).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import pytest
 from tests.support.processes import REPO_ROOT
 
 ROOT = REPO_ROOT
+PARAM = "RTL_RETURN_ALT=12.5"  # RTL only: the scripted mission flies the same with it
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +29,8 @@ def report(tmp_path_factory) -> dict:
     out = tmp_path_factory.mktemp("paper")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-m", "avvms", "scenario", "run", "paper", "--controller", "smc,pid-plain",
-                           "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
+                           "--out", str(out), "--param", PARAM], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=1500)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = json.loads((out / "report.json").read_text())
     data["_out"] = str(out)
@@ -41,8 +45,33 @@ def test_report_has_the_contract_keys_and_outputs(report):
         assert c["sim_s"] > 72.0 and c["wall_s"] > 0 and c["real_time_factor"] > 0
         assert set(c["phases"]) == {"land", "air", "water"}
         assert (out / ctrl / "timeseries.csv").stat().st_size > 0
-        for fig in ("vehicle_position", "vehicle_orientation", "end_effector", "joints", "control"):
+        for fig in ("vehicle_position", "vehicle_orientation", "end_effector", "joints", "control", "bevels_power"):
             assert (out / ctrl / f"{ctrl}_{fig}.png").stat().st_size > 1000
+
+
+def test_the_param_reaches_every_autopilot_and_the_report(report):
+    assert report["params"] == {"RTL_RETURN_ALT": 12.5}
+    for ctrl in ("smc", "pid-plain"):  # the autopilot's own parameter file: what it stored and flew with
+        assert json.loads((Path(report["_out"]) / ctrl / "params.json").read_text())["RTL_RETURN_ALT"] == 12.5
+
+
+def test_the_plants_energy_per_phase_adds_up_and_is_mean_power_over_time(report):
+    """Issue 13 item 1: the battery energy from the plant's truth log. Seed 1 measured (smc / pid-plain): whole run
+    23.7 / 19.1 Wh; mean power land 15.3 / 15.7 W (servos, avionics, wheels), air 1516 / 984 W (rotors at the fixed
+    70 deg bevels; the plain PID sits on the ground for the first 13 s of it), water 37.2 / 35.3 W."""
+    for ctrl in ("smc", "pid-plain"):
+        c = report["controllers"][ctrl]
+        by_phase = c["energy_by_phase_wh"]
+        assert sum(by_phase.values()) == pytest.approx(c["energy_wh"], rel=1e-9)
+        assert c["mean_power_w"] * c["sim_s"] / 3600.0 == pytest.approx(c["energy_wh"], rel=1e-9)
+        for phase, figures in c["phases"].items():
+            assert figures["energy_wh"] == by_phase[phase]
+            # mean power over the phase's steps: its duration_s is one 8 ms step shorter
+            assert figures["mean_power_w"] * figures["duration_s"] / 3600.0 == pytest.approx(figures["energy_wh"],
+                                                                                              rel=2e-3)
+        power = {phase: figures["mean_power_w"] for phase, figures in c["phases"].items()}
+        assert 12.0 < power["land"] < 20.0 and 28.0 < power["water"] < 48.0, (ctrl, power)
+        assert (1300.0 < power["air"] < 1750.0) if ctrl == "smc" else (800.0 < power["air"] < 1200.0), (ctrl, power)
 
 
 def test_smc_meets_the_papers_bounds(report):
