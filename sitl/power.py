@@ -23,15 +23,15 @@ from autopilot.vehicle.domains import DriveRole
 from sitl.drives.unit import UnitCoefficients
 
 _WHEEL = int(DriveRole.WHEEL)
-INCH_M = 0.0254
 
 
 @dataclass(frozen=True)
 class PowerConstants:
     """Constants of the power model (docs/power.md §2 gives the sources and the cross-checks).
 
-    rotor_prop_diameter_m: the AscTec Neo 11's 11-inch propeller (the rotor coefficients are RotorS's Neo 11);
-    thruster_prop_diameter_m: the Blue Robotics T200's 76 mm propeller (its published technical details);
+    rotor_prop_diameter_m: the AscTec Neo 11's 11-inch propeller, twice RotorS's `radius_rotor` 0.1397 m
+    (rotors_description/urdf/neo11.xacro, whence the rotor coefficients); thruster_prop_diameter_m: the Blue
+    Robotics T200's 76 mm propeller (its published technical details);
     rotor_figure_of_merit: small rotors reach 0.5-0.65 (Leishman 2006, §2.8; JAHS 55 025001); 0.55 is also what
     the plant's own k_f and kappa_r imply (docs/power.md (3.1): 0.549); thruster_figure_of_merit: fitted to the
     T200's published full-throttle power at 12 V (docs/power.md (3.2)); drive_motor_efficiency, esc_efficiency:
@@ -39,7 +39,7 @@ class PowerConstants:
     joint_motor_efficiency: a geared arm-joint servo motor [assume]; servo_hold_w, servo_moving_w: one bevel servo
     holding its angle under the unit's load, and slewing [assume]."""
 
-    rotor_prop_diameter_m: float = 11.0 * INCH_M
+    rotor_prop_diameter_m: float = 2 * 0.1397
     thruster_prop_diameter_m: float = 0.076
     rotor_figure_of_merit: float = 0.55
     thruster_figure_of_merit: float = 0.47
