@@ -75,12 +75,6 @@ def disc_area_m2(diameter_m: float) -> float:
     return math.pi * diameter_m * diameter_m / 4.0
 
 
-def ideal_power_w(thrust_n: float, density_kg_m3: float, disc_area: float) -> float:
-    """Momentum theory's ideal induced power (W) of a rotor in hover making `thrust_n` in a fluid of
-    `density_kg_m3` through a disc of `disc_area` (m^2): |T|^1.5 / sqrt(2 rho A), docs/power.md (1.1)."""
-    return abs(thrust_n) ** 1.5 / math.sqrt(2.0 * density_kg_m3 * disc_area)
-
-
 @dataclass(frozen=True)
 class PropulsionPower:
     """Electrical power of the six units' propellers: per unit P = [(1 - s) c_air + s c_water] |w|^3
