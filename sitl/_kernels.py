@@ -427,14 +427,14 @@ def contact_frames(rot, base_pos, unit_axes, roles, unit_positions, contact_para
 
 
 @numba.njit(cache=True)
-def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, role, unit_sub, thrust, shaft, wrench,
+def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, role, unit_sub, thrust, wrench,
                   unit_axes, unit_positions, spin, azimuth_trig, drive_params, unit_params, role_tolerances,
                   unit_extent, surface_z, want_frames, contact_params, xs, zs, slopes, force_map, cos_slope, wheel):
     """One physics step of the drives at time `t` (s) after the period start (q, v), the base twist and the hubs
     predicted to first order with the mean acceleration `v_dot` (t = 0: the state itself; sitl.plant.Plant):
     unit submersion, servos (sitl.drives.servo), roles, setpoints and limits (sitl.drives.unit.DriveUnits.targets),
     motor lag (sitl.drives.motor), unit axes and loads (DriveUnits.loads), in place into the state and output
-    arrays (beta, speed, role, unit_sub, thrust, shaft, wrench (6,), unit_axes (6, 3)). `wind` is NED (m/s).
+    arrays (beta, speed, role, unit_sub, thrust, wrench (6,), unit_axes (6, 3)). `wind` is NED (m/s).
     With `want_frames`, then the contact frames at (q, the new axes and roles) as `contact_frames`, whose
     result it returns (False otherwise)."""
     rotor_drag, rotor_max, water_max, wheel_max = drive_params[0], drive_params[1], drive_params[2], drive_params[3]
@@ -500,7 +500,7 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
         ca, sa = azimuth_trig[0, i], azimuth_trig[1, i]
         a_x, a_y, a_z = ca * lx - sa * ly, sa * lx + ca * ly, -lz
         unit_axes[i, 0], unit_axes[i, 1], unit_axes[i, 2] = a_x, a_y, a_z
-        thrust[i], shaft[i] = 0.0, 0.0
+        thrust[i] = 0.0
         if role[i] == WHEEL:
             continue
         dry = 1.0 - sub
@@ -508,7 +508,7 @@ def drive_substep(q, v, v_dot, t, dt, wind, beta, beta_cmd, motor_cmd, speed, ro
         k_air, k_water = unit_params[0, i], unit_params[1, i]
         th = (dry * k_air + sub * k_water) * w2  # thrust and drag torque, docs/drives.md (3.1)
         qm = (dry * k_air * unit_params[2, i] + sub * k_water * unit_params[3, i]) * w2
-        thrust[i], shaft[i] = th, abs(qm * omega)
+        thrust[i] = th
         f_x, f_y, f_z = a_x * th, a_y * th, a_z * th
         drag = rotor_drag * dry * abs(omega)
         if drag:  # RotorS rotor drag on the airspeed perpendicular to the axis, docs/drives.md (3.3)

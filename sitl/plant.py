@@ -126,7 +126,7 @@ class Plant:
                                  units.coefficients.packed(),
                                  np.array([TRANSITION_TOLERANCE_RAD, WHEEL_TOLERANCE_RAD, THRUSTER_FRACTION]),
                                  self._unit_extent_m)
-        self._drive_wrench, self._shaft = np.zeros(6), np.zeros(6)
+        self._drive_wrench = np.zeros(6)
 
     # ----------------------------------------------------------------------------------------- lifecycle
     def reset(self, domain: Domain | str) -> None:
@@ -263,12 +263,12 @@ class Plant:
     def _drive_substep(self, d: PlantData, t_s: float, want_frames: bool) -> bool:
         """Advance servos and motors by one physics step (dt_s) at t_s after the period start (inputs predicted
         from it, `sitl._kernels.drive_substep`): the drive fields of `d` (submersion, bevels, roles, speeds,
-        thrust), the unit axes, `_drive_wrench` and `_shaft` in place; with `want_frames` also the contact
+        thrust), the unit axes and `_drive_wrench` in place; with `want_frames` also the contact
         frames at d.q, returning whether a unit is within contact reach (False otherwise)."""
         world = self.world
         return _kernels.drive_substep(d.q, d.v, d.v_dot, t_s, self.dt_s, world.wind_velocity_ned, d.beta, d.beta_cmd,
                                       d.motor_cmd, d.motor_speed, d.role, d.unit_submerged_fraction, d.thrust,
-                                      self._shaft, self._drive_wrench, self._axes, *self._drive_constants,
+                                      self._drive_wrench, self._axes, *self._drive_constants,
                                       float(world.water_surface_z), want_frames, self._contact_params,
                                       *world.ground_profile, *self._frames)
 

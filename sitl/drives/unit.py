@@ -69,7 +69,6 @@ class UnitCoefficients:
 class UnitLoads:
     thrust_n: np.ndarray  # (6,) along each unit axis
     wrench_body: np.ndarray  # (6,) total [force; moment] on the body (FRD, about the base origin)
-    shaft_power_w: np.ndarray  # (6,) |Q w| of propellers/rotors
 
 
 @dataclass(frozen=True)
@@ -155,11 +154,11 @@ class DriveUnits:
         """
         role_list = roles.tolist()
         if role_list.count(_WHEEL) == 6:
-            return UnitLoads(np.zeros(6), np.zeros(6), np.zeros(6))
+            return UnitLoads(np.zeros(6), np.zeros(6))
         d, c = self.drives, self.coefficients
         v, w = twist_body[:3].tolist(), twist_body[3:6].tolist()
         air = air_velocity_body.tolist()
-        thrust, shaft = [0.0] * 6, [0.0] * 6
+        thrust = [0.0] * 6
         forces = [0.0] * 21  # force of unit i (FRD) at its centre, then the sum of the reaction torques s_i Q_i a_i
         for i, (role, omega, sub, (a_x, a_y, a_z), (r_x, r_y, r_z), spin, k_air, k_water, q_air, q_water) in \
                 enumerate(zip(role_list, speed.tolist(), submerged.tolist(), axes.tolist(), self.positions_m.tolist(),
@@ -172,7 +171,7 @@ class DriveUnits:
             w2 = omega * abs(omega)
             t = (dry * k_air + sub * k_water) * w2  # thrust and drag torque, docs/drives.md (3.1)
             q = (dry * k_air * q_air + sub * k_water * q_water) * w2
-            thrust[i], shaft[i] = t, abs(q * omega)
+            thrust[i] = t
             f_x, f_y, f_z = a_x * t, a_y * t, a_z * t
             drag = d.rotor_drag_coefficient * dry * abs(omega)
             if drag:  # RotorS rotor drag on the airspeed perpendicular to the axis, docs/drives.md (3.3)
@@ -188,7 +187,7 @@ class DriveUnits:
             forces[18] += sq * a_x
             forces[19] += sq * a_y
             forces[20] += sq * a_z
-        return UnitLoads(np.array(thrust), self._wrench_map.dot(np.array(forces)), np.array(shaft))
+        return UnitLoads(np.array(thrust), self._wrench_map.dot(np.array(forces)))
 
     def targets(self, beta_rad: np.ndarray, beta_cmd_rad: np.ndarray, motor_cmd: np.ndarray,
                 submerged: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -71,7 +71,9 @@ def test_thrust_and_drag_torque_scale_with_the_medium(units):
     single = units.loads(units.axes_frd(beta), one, roles, np.zeros(6), still, np.zeros(3))
     torque_z = -d.rotor_moment_constant_m * air.thrust_n[0] * units.spin[0]
     assert single.wrench_body[5] == pytest.approx(torque_z)
-    np.testing.assert_allclose(water.shaft_power_w, d.water_thrust_coefficient * d.water_moment_constant_m * 300.0**3)
+    single_water = units.loads(units.axes_frd(beta), one, roles, np.ones(6), still, np.zeros(3))
+    water_torque_z = -d.water_moment_constant_m * water.thrust_n[0] * units.spin[0]
+    assert single_water.wrench_body[5] == pytest.approx(water_torque_z)
 
 
 def test_rotor_drag_opposes_the_airspeed_across_the_axis(units):

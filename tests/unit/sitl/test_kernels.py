@@ -136,7 +136,7 @@ def test_drive_substep_equals_the_numpy_reference(plant, t_s):
     assert list(d.role) == list(roles)
     for got, want in ((d.unit_submerged_fraction, sub), (d.beta, beta), (d.motor_speed, speed),
                       (plant._axes, units.axes_frd(beta)), (d.thrust, loads.thrust_n),
-                      (plant._shaft, loads.shaft_power_w), (plant._drive_wrench, loads.wrench_body)):
+                      (plant._drive_wrench, loads.wrench_body)):
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
 
 
