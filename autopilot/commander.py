@@ -59,6 +59,7 @@ class Commander:
         self.q_stow = np.array(desc.arm.stow_rad)
         self._bevel_targets: dict[Domain, np.ndarray] = {}  # bevel angles (rad, read-only) per domain, built on use
         self._estimate: VehicleEstimate | None = None
+        self._last_bevel: np.ndarray | None = None  # the last bevel command (rad): where a transition starts from
 
     # --- actions -------------------------------------------------------------------------------------
     def arm(self) -> GuardResult:
@@ -118,8 +119,8 @@ class Commander:
             return guard
         est = self._estimate
         drives = self.desc.drives
-        self.transition = DomainTransition(self.domain, target, drives.bevel_for_domain(self.domain),
-                                           drives.bevel_for_domain(target), est.t,
+        start = drives.bevel_for_domain(self.domain) if self._last_bevel is None else self._last_bevel.copy()
+        self.transition = DomainTransition(self.domain, target, start, drives.bevel_for_domain(target), est.t,
                                            self.transition_settings)
         if self.transition.held:  # hold here, level, under the target's law from a fresh state
             self.stack.reset()
@@ -139,6 +140,11 @@ class Commander:
     # --- per step --------------------------------------------------------------------------------------
     def step(self, est: VehicleEstimate) -> tuple[StackOutput, Reference | None]:
         """Advance transitions and tasks, then run the control stack; returns the output and reference."""
+        out, reference = self._step(est)
+        self._last_bevel = out.bevel_rad
+        return out, reference
+
+    def _step(self, est: VehicleEstimate) -> tuple[StackOutput, Reference | None]:
         self._estimate = est
         t = est.t
         bevel_target = self.bevel_target(self.domain)
@@ -177,7 +183,7 @@ class Commander:
         """One step of a running transition: held, the target's law on the start bevels; else motors off."""
         tr = self.transition
         if tr.held:
-            return self.stack.step(tr.target, est, reference, tr.bevel_command(est.t))
+            return self.stack.step(tr.target, est, reference, tr.bevel_command(est.t), in_transition=True)
         return self.stack.idle(self.domain, est, reference, tr.bevel_command(est.t))
 
     def status(self) -> CommanderStatus:

@@ -42,7 +42,7 @@ from autopilot.navigation.navigator import Navigator
 from autopilot.params.store import ParamStore, default_specs
 from autopilot.recorder import Recorder
 from autopilot.snapshot import EndEffectorKinematics, SnapshotBuilder, battery_of, ee_state_of
-from autopilot.stack import ControlStack, StackOutput
+from autopilot.stack import BevelMode, ControlStack, StackOutput
 from autopilot.vehicle.description import VehicleDescription
 from autopilot.vehicle.rigid_body import build_model
 from autopilot.vehicle.worlds import DEFAULT_WORLD, world_geometry
@@ -97,6 +97,8 @@ class AutopilotLoop:
         self.commander = Commander(desc, self.stack, config.domain,
                                    swim_submerged_fraction=lambda: self.params.get("DOM_SWIM_SUBM"))
         self._gains_pending = False
+        self._bevel_mode_pending = False  # CA_BEVEL_OPT set while armed: applies at the next disarm
+        self._apply_bevel_params(mode_too=True)
         self._pending: tuple[VehicleEstimate, StackOutput, Reference | None] | None = None  # for `publish`
         self._controller_kind = config.controller  # --controller (or CTRL_TYPE at start); a CTRL_TYPE set changes it
         self.script = script
@@ -146,8 +148,11 @@ class AutopilotLoop:
                 log.info("estimator %s converged at t=%.3f s: the script starts", self.estimator.name, est.t)
                 self._script_started = True
             self.script.update(est, self.commander)
-        if self._gains_pending and not self.commander.armed and self.commander.transition is None:
-            self._rebuild_controllers()
+        if not self.commander.armed and self.commander.transition is None:
+            if self._gains_pending:
+                self._rebuild_controllers()
+            if self._bevel_mode_pending:
+                self._apply_bevel_params(mode_too=True)
         self.navigator.step(est)
         out, reference = self.commander.step(est)
         self.estimator.command_applied(out.thrust_n, out.motor, out.bevel_rad)
@@ -227,7 +232,12 @@ class AutopilotLoop:
         CTRL_TYPE and the SMC_*/PID_* gains rebuild the FLY/SWIM/DRIVE controllers (`ControlStack.rebuild`) at
         once when disarmed; armed (or turning bevels) the value is stored and applied at the next disarm, so a
         controller never changes under a flying vehicle. A CTRL_TYPE set overrides --controller from then on.
+        CA_BEVEL_OPT likewise (a switch to the fixed bevels would jump them); CA_BEVEL_MRG_* apply at once (the
+        optimiser's next constraints; its bevels creep at the servo rate whatever the margin).
         """
+        if name.startswith("CA_BEVEL"):
+            self._bevel_param_changed(name, value)
+            return
         if name != "CTRL_TYPE" and not name.startswith(("SMC_", "PID_")):
             return
         if name == "CTRL_TYPE":
@@ -237,6 +247,22 @@ class AutopilotLoop:
             self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next disarm")
         else:
             self._rebuild_controllers()
+
+    def _bevel_param_changed(self, name: str, value: float) -> None:
+        if name == "CA_BEVEL_OPT" and (self.commander.armed or self.commander.transition is not None):
+            self._bevel_mode_pending = True
+            if self.gcs is not None:
+                self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next disarm")
+        self._apply_bevel_params(mode_too=not self._bevel_mode_pending)
+
+    def _apply_bevel_params(self, *, mode_too: bool) -> None:
+        """CA_BEVEL_MRG_F/M to the stack's bevel optimisers, and CA_BEVEL_OPT when `mode_too` (disarmed)."""
+        mode = BevelMode(int(self.params.get("CA_BEVEL_OPT"))) if mode_too else self.stack.bevel_mode
+        self.stack.configure_bevels(mode, self.params.get("CA_BEVEL_MRG_F"), self.params.get("CA_BEVEL_MRG_M"))
+        if mode_too:
+            self._bevel_mode_pending = False
+            log.info("bevel mode %s, margins %.2f N, %.2f N m", mode.name, self.params.get("CA_BEVEL_MRG_F"),
+                     self.params.get("CA_BEVEL_MRG_M"))
 
     def _rebuild_controllers(self) -> None:
         self._gains_pending = False

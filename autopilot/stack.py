@@ -11,6 +11,10 @@ so the allocator shares their load among the others. In FLY five rotors cannot h
 and pitch before lift (`DEGRADED_FLY_AXIS_GROUP`, as PX4 keeps attitude authority before thrust when saturated).
 In SWIM five thrusters at the SWIM bevels lose roll; with one thruster failed the healthy bevels creep to that
 unit's `DEGRADED_SWIM_BEVEL_DEG`, where the wrench direction lost is yaw (given up) instead of roll.
+Bevel mode (`CA_BEVEL_OPT`, docs/allocation.md §7): FIXED passes the commander's per-domain bevels through (the
+reference); ENERGY lets `BevelOptimizer` choose the FLY/SWIM bevels for least shaft power with a margin of authority,
+crept towards (never during a domain transition, never with a failed unit: then the degraded rules above, or a creep
+back to the commanded set).
 """
 
 from __future__ import annotations
@@ -18,10 +22,12 @@ from __future__ import annotations
 import logging
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
+from enum import IntEnum
 
 import numpy as np
 
 from autopilot.allocation.allocator import AllocationWeights
+from autopilot.allocation.bevels import BevelOptimizer
 from autopilot.allocation.effectiveness import (
     ThrustLimits,
     compute_effectiveness,
@@ -63,6 +69,13 @@ DEGRADED_SWIM_BEVEL_DEG = (
     (83.2, 1.7, -73.6, 3.5, 90.0, 3.4),
     (-4.4, 180.0, -4.1, 73.8, -2.2, 90.0),
 )
+
+
+class BevelMode(IntEnum):
+    """`CA_BEVEL_OPT`: how the FLY/SWIM bevels are chosen."""
+
+    FIXED = 0  # the domain's fixed set (avvms.toml), the reference
+    ENERGY = 1  # `BevelOptimizer`: least shaft power with the authority margins
 
 
 def max_collective_n(desc: VehicleDescription, domain: Domain) -> float:
@@ -110,6 +123,9 @@ class ControlStack:
         self._effectiveness: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
         self._limits: dict[tuple[str, bytes], ThrustLimits] = {}
         self._wrapped_bevel: tuple[np.ndarray | None, np.ndarray] = (None, np.zeros(6))  # (command, wrapped)
+        self.bevel_mode = BevelMode.FIXED
+        self.bevel_optimizers = {role: BevelOptimizer(desc.drives, role, dt_s) for role in ("rotor", "thruster")}
+        self._optimizing: str | None = None  # the role whose optimiser ran at the last step (else None)
         self.rebuild(gains)
 
     def rebuild(self, gains: ControllerGains) -> None:
@@ -139,19 +155,32 @@ class ControlStack:
         for c in self.controllers.values():
             c.reset()
         self._saturated = False
+        self._optimizing = None
+
+    def configure_bevels(self, mode: BevelMode, margin_force_n: float, margin_moment_nm: float) -> None:
+        """The bevel mode and the optimiser's authority margins (N, N m); raises ValueError on a negative margin.
+        Safe at any time for the margins (the next outer step's constraints; the bevels still creep at the servo
+        rate); the autopilot changes the mode only while disarmed (a switch to FIXED would jump the bevels)."""
+        for optimizer in self.bevel_optimizers.values():
+            optimizer.configure(replace(optimizer.settings, margin_force_n=margin_force_n,
+                                        margin_moment_nm=margin_moment_nm))
+        self.bevel_mode = BevelMode(mode)
+        self._optimizing = None
 
     def step(self, domain: Domain, estimate: VehicleEstimate, reference: Reference,
-             bevel_command_rad: np.ndarray) -> StackOutput:
-        """One control step in `domain` (not during a transition: see `idle`)."""
+             bevel_command_rad: np.ndarray, *, in_transition: bool = False) -> StackOutput:
+        """One control step in `domain` (a held transition passes `in_transition`; motors off: see `idle`)."""
         ctrl = self.controllers[domain].compute(reference, estimate.state, saturated=self._saturated)
         bevel = self.wrapped_bevel(bevel_command_rad)
         degraded_fly = domain == Domain.FLY and bool(self.failed.any())
+        degraded_swim = domain == Domain.SWIM and int(self.failed.sum()) == 1
         if degraded_fly:
             bevel = self._creep_bevels(estimate.bevel_rad, np.full(6, DEGRADED_FLY_BEVEL_RAD))
-        elif domain == Domain.SWIM and int(self.failed.sum()) == 1:
+        elif degraded_swim:
             target = np.radians(DEGRADED_SWIM_BEVEL_DEG[int(np.flatnonzero(self.failed)[0])])
             bevel = self._creep_bevels(estimate.bevel_rad, target)
         if domain == Domain.DRIVE:
+            self._optimizing = None
             return self._wheels(ctrl, bevel)
         if reference.force_body_n is not None:  # offboard collective thrust: the force is commanded, not controlled
             ctrl = ControlOutput(np.concatenate((reference.force_body_n, ctrl.wrench_body[3:])), ctrl.joint_torque)
@@ -159,12 +188,27 @@ class ControlStack:
         drives = self.desc.drives
         b = self.effectiveness(role, estimate.bevel_rad)
         limits = self.thrust_limits(role)
+        if self.bevel_mode == BevelMode.ENERGY and not (degraded_fly or degraded_swim):
+            bevel = self._energy_bevels(role, estimate.bevel_rad, ctrl.wrench_body, limits, bevel, in_transition)
         allocator = self.degraded_fly_allocator if degraded_fly else self.allocator
         result = allocator.allocate(b, limits.min_n, limits.max_n, ctrl.wrench_body)
         self._saturated = result.saturated
         motor = motor_command_from_thrust(drives, role, result.thrust_n)
         return StackOutput(motor, bevel, ctrl.joint_torque, ctrl.wrench_body, result.thrust_n,
                            result.unallocated, result.saturated)
+
+    def _energy_bevels(self, role: str, measured_rad: np.ndarray, wrench: np.ndarray, limits: ThrustLimits,
+                       command_rad: np.ndarray, in_transition: bool) -> np.ndarray:
+        """ENERGY bevel commands (rad): the optimiser's target crept towards; during a transition the command as
+        given; with failed units (more than the degraded rules handle) a creep back to the commanded set."""
+        if in_transition or self.failed.any():
+            self._optimizing = None
+            return command_rad if in_transition else self._creep_bevels(measured_rad, command_rad)
+        optimizer = self.bevel_optimizers[role]
+        if self._optimizing != role:  # a new episode of this role: no stale filter, target or countdown
+            optimizer.reset()
+            self._optimizing = role
+        return self._creep_bevels(measured_rad, optimizer.update(measured_rad, wrench, limits.min_n, limits.max_n))
 
     def _creep_bevels(self, measured_rad: np.ndarray, target_rad: np.ndarray) -> np.ndarray:
         """Bevel commands (rad) with failed units: the healthy ones creep towards `target_rad` (6,), each command

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
 
+from autopilot.allocation.bevels import BevelOptimizerSettings
 from autopilot.control.gains import GAIN_PARAMETER_DEFAULTS
 from autopilot.persistence import atomic_write_text, discard_stale_temporaries
 
@@ -179,6 +180,7 @@ class ParamStore:
 
 _R, _I = ParamType.REAL32, ParamType.INT32
 _G = GAIN_PARAMETER_DEFAULTS  # the controllers' own defaults, one definition
+_B = BevelOptimizerSettings()  # the bevel optimiser's own defaults
 _ACTIONS = "0 warn, 1 hold, 2 return, 3 land"
 
 
@@ -205,6 +207,13 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("COM_ACT_FAIL_ACT", _I, 0, 0, 3, f"motor / servo failure action (docs/faults.md §4): {_ACTIONS}"),
         ParamSpec("COM_NAV_FAIL_ACT", _I, 3, 0, 3, f"navigation sensor failure action (docs/faults.md §4): {_ACTIONS}"),
         ParamSpec("SYS_FAILURE_EN", _I, 0, 0, 1, "1: MAV_CMD_INJECT_FAILURE accepted (docs/faults.md §1)"),
+        # energy-aware allocation (docs/allocation.md §7): the mode applies at the next disarm, the margins at once
+        ParamSpec("CA_BEVEL_OPT", _I, 0, 0, 1,
+                  "FLY/SWIM bevels: 0 fixed per domain (reference), 1 energy-optimal (applies disarmed)"),
+        ParamSpec("CA_BEVEL_MRG_F", _R, _B.margin_force_n, 0.0, 10.0,
+                  "bevel optimiser: force authority kept along each axis, N"),
+        ParamSpec("CA_BEVEL_MRG_M", _R, _B.margin_moment_nm, 0.0, 3.0,
+                  "bevel optimiser: moment authority kept about each axis, N m"),
         # controller selection and gains: defaults = the controllers' defaults (autopilot/control/gains.py);
         # applied by rebuilding the FLY/SWIM controllers when disarmed (armed: at the next disarm)
         ParamSpec("CTRL_TYPE", _I, _G["CTRL_TYPE"], 0, 2,
