@@ -65,7 +65,7 @@ class BevelOptimizerSettings:
     margin_moment_nm: float = 0.5  # ... and +-Mx, +-My, +-Mz (N m): the fixed FLY bevels' smallest at hover
     period_steps: int = 5  # control steps per outer step
     wrench_time_constant_s: float = 0.5  # low-pass of the demanded wrench (its mean and its variance)
-    spread_sigmas: float = 2.0  # (7.9): the margin covers this many standard deviations of the wrench about its mean
+    spread_sigmas: float = 2.5  # (7.9): the margin covers this many standard deviations of the wrench about its mean
     step_weight: float = 2000.0  # rho of (7.5), W/rad^2: the proximal term of the step
     slack_weight: float = 1e4  # W/N of margin violated: (7.5) stays feasible, violation first
 
