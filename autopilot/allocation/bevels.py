@@ -30,8 +30,9 @@ N_UNITS = 6
 N_WRENCH = 6
 WHEEL_BAND_RAD = math.radians(10.0)  # |beta - pi| below this is a WHEEL (docs/drives.md §2)
 ROTOR_WHEEL_CLEARANCE_RAD = math.radians(20.0)  # a rotor's bevel stays this far outside the WHEEL band
-MAX_CONDITION = 1e4  # cond(B) above this counts as singular: the bevels stay (7.1) cannot be trusted
+MAX_CONDITION = 1e4  # cond(B) above this counts as singular: (7.1) is not trusted, the bevels stay
 UNBOUNDED = 1e30  # OSQP_INFTY
+FEASIBLE_RESIDUAL = 0.05  # OSQP at max_iter, primal residual below this (N; the step is clipped to its box): taken
 SLACK_CURVATURE = 1e2  # W/N^2 on the margin slack of (7.5): keeps the QP strictly convex and well scaled
 
 
@@ -228,7 +229,7 @@ class BevelOptimizer:
         reach_in_box = np.abs(jac).sum(axis=1) * self._step_max  # |J dbeta| at most this within the step box
         lower = np.concatenate((np.where(g > reach_in_box, -UNBOUNDED, -g), box_lo, [0.0]))
         upper = np.concatenate((np.full(n_margin, UNBOUNDED), box_hi, [UNBOUNDED]))
-        q = np.r_[grad, self.settings.slack_weight]
+        q = np.r_[grad, self.settings.slack_weight] / self.settings.step_weight  # (7.5) over rho: O(1) numbers
         x = self._solve(q, a, lower, upper)
         if x is None:
             return None
@@ -243,15 +244,18 @@ class BevelOptimizer:
             n_rows, n_cols = a.shape
             indices = np.tile(np.arange(n_rows), n_cols)
             a_csc = sp.csc_matrix((values, indices, np.arange(0, n_rows * (n_cols + 1), n_rows)), shape=a.shape)
-            p = sp.diags(np.r_[np.full(N_UNITS, self.settings.step_weight), SLACK_CURVATURE], format="csc")
+            p = sp.diags(np.r_[np.ones(N_UNITS), SLACK_CURVATURE / self.settings.step_weight], format="csc")
             self._solver = osqp.OSQP()
             self._solver.setup(p, q, a_csc, lower, upper, verbose=False, warm_starting=True, polishing=True,
-                               eps_abs=1e-5, eps_rel=1e-5, max_iter=400)
+                               eps_abs=1e-5, eps_rel=1e-5, max_iter=1000)
         else:
             self._solver.update(q=q, l=lower, u=upper, Ax=values)
         res = self._solver.solve(raise_error=False)
         self.last_iterations = res.info.iter
-        if res.info.status_val not in (1, 2) or res.x is None or not np.isfinite(res.x).all():
+        status = osqp.SolverStatus(res.info.status_val)
+        feasible = status in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE) or (
+            status == osqp.SolverStatus.OSQP_MAX_ITER_REACHED and res.info.prim_res <= FEASIBLE_RESIDUAL)
+        if not feasible or res.x is None or not np.isfinite(res.x).all():
             self._warn_once("solver", f"bevel optimiser: OSQP {res.info.status}; the bevels stay")
             return None
         return np.asarray(res.x, dtype=float)

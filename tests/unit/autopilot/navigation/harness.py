@@ -36,7 +36,7 @@ class FakeStack:
     def reset(self) -> None:
         self.resets += 1
 
-    def step(self, domain, estimate, reference, bevel_command_rad) -> StackOutput:
+    def step(self, domain, estimate, reference, bevel_command_rad, *, in_transition: bool = False) -> StackOutput:
         self.steps += 1
         return StackOutput(np.zeros(6), np.asarray(bevel_command_rad, float), np.zeros(6))
 
