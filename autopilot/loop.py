@@ -249,11 +249,12 @@ class AutopilotLoop:
             self._rebuild_controllers()
 
     def _bevel_param_changed(self, name: str, value: float) -> None:
-        if name == "CA_BEVEL_OPT" and (self.commander.armed or self.commander.transition is not None):
+        busy = self.commander.armed or self.commander.transition is not None
+        if name == "CA_BEVEL_OPT" and busy:
             self._bevel_mode_pending = True
             if self.gcs is not None:
                 self.gcs.statustext(SEVERITY_INFO, f"{name} = {value:g}: applies at the next disarm")
-        self._apply_bevel_params(mode_too=not self._bevel_mode_pending)
+        self._apply_bevel_params(mode_too=not busy)
 
     def _apply_bevel_params(self, *, mode_too: bool) -> None:
         """CA_BEVEL_MRG_F/M to the stack's bevel optimisers, and CA_BEVEL_OPT when `mode_too` (disarmed)."""
