@@ -33,6 +33,8 @@ ROTOR_WHEEL_CLEARANCE_RAD = math.radians(20.0)  # a rotor's bevel stays this far
 MAX_CONDITION = 1e4  # cond(B) above this counts as singular: (7.1) is not trusted, the bevels stay
 UNBOUNDED = 1e30  # OSQP_INFTY
 FEASIBLE_RESIDUAL = 0.05  # OSQP at max_iter, primal residual below this (N; the step is clipped to its box): taken
+QP_TOLERANCE = 1e-4  # OSQP eps_abs = eps_rel: each step is one of many, re-linearised the next outer step
+QP_MAX_ITER = 200  # OSQP iterations per outer step (p99 cost); a feasible point at the cap is taken (FEASIBLE_RESIDUAL)
 SLACK_CURVATURE = 1e2  # W/N^2 on the margin slack of (7.5): keeps the QP strictly convex and well scaled
 
 
@@ -87,12 +89,15 @@ def shaft_power_w(drives: DrivesDescription, role: Role, thrust_n: np.ndarray) -
     return float(shaft_power_coefficient(drives, role) * np.sum(t * np.sqrt(t)))
 
 
-def effectiveness_derivative(drives: DrivesDescription, beta_rad: np.ndarray, kappa: float) -> np.ndarray:
-    """(7.6) dB/dbeta: column j = d b_j / d beta_j (6, 6), exact from three evaluations of (1.1)."""
+def effectiveness_derivative(drives: DrivesDescription, beta_rad: np.ndarray, kappa: float,
+                             effectiveness: np.ndarray | None = None) -> np.ndarray:
+    """(7.6) dB/dbeta: column j = d b_j / d beta_j (6, 6), exact from three evaluations of (1.1); `effectiveness`
+    is B(beta) when the caller has it."""
     beta = np.asarray(beta_rad, dtype=float)
+    b = compute_effectiveness(drives, beta, kappa) if effectiveness is None else effectiveness
     quarter = compute_effectiveness(drives, beta + 0.5 * math.pi, kappa)
     half = compute_effectiveness(drives, beta + math.pi, kappa)
-    return quarter - 0.5 * (compute_effectiveness(drives, beta, kappa) + half)
+    return quarter - 0.5 * (b + half)
 
 
 def authority(effectiveness: np.ndarray, thrust_n: np.ndarray, thrust_min_n: np.ndarray,
@@ -193,12 +198,13 @@ class BevelOptimizer:
     def _outer_step(self, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
         """One linearisation and QP (7.5): the bevel step (rad), or None (singular B, solver failure)."""
         b = compute_effectiveness(self.drives, beta, self._kappa)
-        if not np.isfinite(np.linalg.cond(b)) or np.linalg.cond(b) > MAX_CONDITION:
+        singular_values = np.linalg.svd(b, compute_uv=False)
+        if not singular_values[-1] * MAX_CONDITION > singular_values[0]:  # also NaN
             self._warn_once("singular", "bevel optimiser: B(beta) singular; the bevels stay")
             return None
         b_inv = np.linalg.inv(b)
         t = b_inv @ self._wrench  # (7.1)
-        u = b_inv @ effectiveness_derivative(self.drives, beta, self._kappa)  # column j: B^-1 db_j/dbeta_j
+        u = b_inv @ effectiveness_derivative(self.drives, beta, self._kappa, b)  # column j: B^-1 db_j/dbeta_j
         dt_db = -u * t[None, :]  # (7.7) dT_i/dbeta_j
         dp_dt = 1.5 * self._c * np.sign(t) * np.sqrt(np.abs(t))
         grad = dp_dt @ dt_db  # (7.8) dP/dbeta
@@ -246,8 +252,8 @@ class BevelOptimizer:
             a_csc = sp.csc_matrix((values, indices, np.arange(0, n_rows * (n_cols + 1), n_rows)), shape=a.shape)
             p = sp.diags(np.r_[np.ones(N_UNITS), SLACK_CURVATURE / self.settings.step_weight], format="csc")
             self._solver = osqp.OSQP()
-            self._solver.setup(p, q, a_csc, lower, upper, verbose=False, warm_starting=True, polishing=True,
-                               eps_abs=1e-5, eps_rel=1e-5, max_iter=1000)
+            self._solver.setup(p, q, a_csc, lower, upper, verbose=False, warm_starting=True, polishing=False,
+                               eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=QP_MAX_ITER)
         else:
             self._solver.update(q=q, l=lower, u=upper, Ax=values)
         res = self._solver.solve(raise_error=False)

@@ -225,6 +225,43 @@ def bench_allocation(desc, wrenches: dict, n: int, rng: np.random.Generator) -> 
         results[f"allocation {name}"] = stats_us(t, f"QpAllocator.allocate, {role}s; QP path {qp_share:.0%}")
     eff = time_calls(lambda k: compute_effectiveness(drives, beta, kappa), n)
     results["effectiveness B(beta)"] = stats_us(eff, "compute_effectiveness")
+    results.update(bench_bevel_optimizer(desc, wrenches, n))
+    return results
+
+
+def bench_bevel_optimizer(desc, wrenches: dict, n: int) -> dict:
+    """CA_BEVEL_OPT = 1 (docs/allocation.md §7): per control step `BevelOptimizer.update` (an outer step every
+    `period_steps` calls), B at the bevels it reached and `QpAllocator.allocate`, the SMC's wrenches; the bevels
+    follow the target at once (the servo within one outer step). Also the outer step alone."""
+    from autopilot.allocation.bevels import BevelOptimizer
+    from autopilot.allocation.effectiveness import compute_effectiveness, role_moment_constant, thrust_limits
+    from autopilot.allocation.qp import QpAllocator
+    from autopilot.modes.navigation import Domain
+
+    drives = desc.drives
+    results = {}
+    for name, domain, role in (("fly", Domain.FLY, "rotor"), ("swim", Domain.SWIM, "thruster")):
+        kappa = role_moment_constant(drives, role)
+        lim, alloc = thrust_limits(drives, role), QpAllocator()
+        optimizer = BevelOptimizer(drives, role, DT_S)
+        taus = wrenches[domain]
+        beta = [drives.bevel_for_domain(domain)]
+        outer_ns: list[int] = []
+
+        def step(k: int, o=optimizer, a=alloc, w=taus, lo=lim.min_n, hi=lim.max_n, kap=kappa, b=beta,
+                 outer=outer_ns) -> None:
+            t0 = time.perf_counter_ns()
+            target = o.update(b[0], w[k], lo, hi)
+            if k % o.settings.period_steps == 0:
+                outer.append(time.perf_counter_ns() - t0)
+            a.allocate(compute_effectiveness(drives, b[0], kap), lo, hi, w[k])
+            b[0] = target
+
+        t = time_calls(step, n)
+        period = optimizer.settings.period_steps
+        results[f"allocation {name}, energy bevels"] = stats_us(
+            t, f"BevelOptimizer.update + B + QpAllocator.allocate, {role}s; outer step every {period}")
+        results[f"bevel optimiser outer step {name}"] = stats_us(outer_ns, "linearisation + OSQP (7.5)")
     return results
 
 
