@@ -11,7 +11,7 @@ so the allocator shares their load among the others. In FLY five rotors cannot h
 and pitch before lift (`DEGRADED_FLY_AXIS_GROUP`, as PX4 keeps attitude authority before thrust when saturated).
 In SWIM five thrusters at the SWIM bevels lose roll; with one thruster failed the healthy bevels creep to that
 unit's `DEGRADED_SWIM_BEVEL_DEG`, where the wrench direction lost is yaw (given up) instead of roll.
-Bevel mode (`CA_BEVEL_OPT`, docs/allocation.md §7): FIXED passes the commander's per-domain bevels through (the
+Bevel mode (`CA_BEVEL_OPT`, docs/allocation.md §6): FIXED passes the commander's per-domain bevels through (the
 reference); ENERGY lets `BevelOptimizer` choose the FLY/SWIM bevels for least shaft power with a margin of authority,
 crept towards (never during a domain transition, never with a failed unit: then the degraded rules above, or a creep
 back to the commanded set).

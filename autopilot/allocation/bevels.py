@@ -1,11 +1,11 @@
-"""Energy-optimal bevel angles: a slow outer loop that turns the bevels for least shaft power (docs/allocation.md §7).
+"""Energy-optimal bevel angles: a slow outer loop that turns the bevels for least shaft power (docs/allocation.md §6).
 
 PX4-style split kept: the effectiveness (`compute_effectiveness`) and the thrust allocator (`QpAllocator`) are
 untouched; this loop only chooses the bevel *targets* of FLY (rotors) or SWIM (thrusters). Every `period_steps`
 control steps it linearises, about the measured bevels beta and the low-pass filtered demanded wrench tau, the
-shaft power of the exact thrusts T = B(beta)^-1 tau (7.1)-(7.2) and the authority margin rows (7.3), and solves
-one small QP (7.5) on OSQP (warm-started) for the bevel step: least linearised power, the margin of control
-authority kept in every direction, the step within the servo rate and the bevels within the role's range (7.4).
+shaft power of the exact thrusts T = B(beta)^-1 tau (6.1)-(6.2) and the authority margin rows (6.3), and solves
+one small QP (6.5) on OSQP (warm-started) for the bevel step: least linearised power, the margin of control
+authority kept in every direction, the step within the servo rate and the bevels within the role's range (6.4).
 The caller creeps the commands towards the target (a unit turned more than 2 deg away gives no thrust).
 A singular B, an infeasible linearisation or non-finite input keep the last target (logged once per episode).
 """
@@ -30,12 +30,12 @@ N_UNITS = 6
 N_WRENCH = 6
 WHEEL_BAND_RAD = math.radians(10.0)  # |beta - pi| below this is a WHEEL (docs/drives.md §2)
 ROTOR_WHEEL_CLEARANCE_RAD = math.radians(20.0)  # a rotor's bevel stays this far outside the WHEEL band
-MAX_CONDITION = 1e4  # cond(B) above this counts as singular: (7.1) is not trusted, the bevels stay
+MAX_CONDITION = 1e4  # cond(B) above this counts as singular: (6.1) is not trusted, the bevels stay
 UNBOUNDED = 1e30  # OSQP_INFTY
 FEASIBLE_RESIDUAL = 0.05  # OSQP at max_iter, primal residual below this (N; the step is clipped to its box): taken
 QP_TOLERANCE = 1e-4  # OSQP eps_abs = eps_rel: each step is one of many, re-linearised the next outer step
 QP_MAX_ITER = 200  # OSQP iterations per outer step (p99 cost); a feasible point at the cap is taken (FEASIBLE_RESIDUAL)
-SLACK_CURVATURE = 1e2  # W/N^2 on the margin slack of (7.5): keeps the QP strictly convex and well scaled
+SLACK_CURVATURE = 1e2  # W/N^2 on the margin slack of (6.5): keeps the QP strictly convex and well scaled
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class BevelRange:
 
 
 def role_bevel_range(role: Role) -> BevelRange:
-    """(7.4): a rotor keeps |beta - pi| >= WHEEL_BAND_RAD + ROTOR_WHEEL_CLEARANCE_RAD (beta in [-150, 150] deg, so
+    """(6.4): a rotor keeps |beta - pi| >= WHEEL_BAND_RAD + ROTOR_WHEEL_CLEARANCE_RAD (beta in [-150, 150] deg, so
     it never crosses the wheel band, the servo turning the short way); a thruster (hub in the water) is a thruster
     at any angle: the whole turn [-pi, pi] (the loop never wraps it through pi)."""
     if is_rotor(role):
@@ -68,9 +68,9 @@ class BevelOptimizerSettings:
     margin_moment_nm: float = 0.5  # ... and +-Mx, +-My, +-Mz (N m): the fixed FLY bevels' smallest at hover
     period_steps: int = 5  # control steps per outer step
     wrench_time_constant_s: float = 0.5  # low-pass of the demanded wrench (its mean and its variance)
-    spread_sigmas: float = 2.5  # (7.9): the margin covers this many standard deviations of the wrench about its mean
-    step_weight: float = 2000.0  # rho of (7.5), W/rad^2: the proximal term of the step
-    slack_weight: float = 1e4  # W/N of margin violated: (7.5) stays feasible, violation first
+    spread_sigmas: float = 2.5  # (6.9): the margin covers this many standard deviations of the wrench about its mean
+    step_weight: float = 2000.0  # rho of (6.5), W/rad^2: the proximal term of the step
+    slack_weight: float = 1e4  # W/N of margin violated: (6.5) stays feasible, violation first
 
     def margins(self) -> np.ndarray:
         """(6,) required authority per wrench axis [N, N, N, N m, N m, N m]."""
@@ -84,14 +84,14 @@ def shaft_power_coefficient(drives: DrivesDescription, role: Role) -> float:
 
 
 def shaft_power_w(drives: DrivesDescription, role: Role, thrust_n: np.ndarray) -> float:
-    """(7.2) the nominal shaft power (W) of the thrusts (N): sum_i c |T_i|^1.5."""
+    """(6.2) the nominal shaft power (W) of the thrusts (N): sum_i c |T_i|^1.5."""
     t = np.abs(np.asarray(thrust_n, dtype=float))
     return float(shaft_power_coefficient(drives, role) * np.sum(t * np.sqrt(t)))
 
 
 def effectiveness_derivative(drives: DrivesDescription, beta_rad: np.ndarray, kappa: float,
                              effectiveness: np.ndarray | None = None) -> np.ndarray:
-    """(7.6) dB/dbeta: column j = d b_j / d beta_j (6, 6), exact from three evaluations of (1.1); `effectiveness`
+    """(6.6) dB/dbeta: column j = d b_j / d beta_j (6, 6), exact from three evaluations of (1.1); `effectiveness`
     is B(beta) when the caller has it."""
     beta = np.asarray(beta_rad, dtype=float)
     b = compute_effectiveness(drives, beta, kappa) if effectiveness is None else effectiveness
@@ -102,7 +102,7 @@ def effectiveness_derivative(drives: DrivesDescription, beta_rad: np.ndarray, ka
 
 def authority(effectiveness: np.ndarray, thrust_n: np.ndarray, thrust_min_n: np.ndarray,
               thrust_max_n: np.ndarray) -> np.ndarray:
-    """(7.3) (2, 6): the largest extra wrench along +e_k (row 0) and -e_k (row 1) with the rest held, the thrusts
+    """(6.3) (2, 6): the largest extra wrench along +e_k (row 0) and -e_k (row 1) with the rest held, the thrusts
     T + m B^-1 (+-e_k) within the bounds; 0 where T itself is out of bounds, inf when no bound limits it."""
     b_inv = np.linalg.inv(effectiveness)
     t = np.asarray(thrust_n, dtype=float)[:, None]
@@ -140,7 +140,7 @@ class BevelOptimizer:
             raise ValueError(f"bevel optimiser settings out of range: {settings}")
         self.settings = settings
         self._margins = settings.margins()
-        self._step_max = self.drives.servo_rate_rad_s * settings.period_steps * self.dt_s  # (7.4) the servo's slew
+        self._step_max = self.drives.servo_rate_rad_s * settings.period_steps * self.dt_s  # (6.4) the servo's slew
         self._alpha = 1.0 if settings.wrench_time_constant_s == 0 else \
             1.0 - math.exp(-self.dt_s / settings.wrench_time_constant_s)
         self._solver = None
@@ -169,7 +169,7 @@ class BevelOptimizer:
             return self._hold(beta)
         if self._wrench is None:
             self._wrench, self._wrench_var = tau.copy(), np.zeros(N_WRENCH)
-        else:  # (7.9) exponentially weighted mean and variance
+        else:  # (6.9) exponentially weighted mean and variance
             deviation = tau - self._wrench
             self._wrench = self._wrench + self._alpha * deviation
             self._wrench_var = (1.0 - self._alpha) * (self._wrench_var + self._alpha * deviation * deviation)
@@ -196,22 +196,22 @@ class BevelOptimizer:
             log.warning(text)
 
     def _outer_step(self, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-        """One linearisation and QP (7.5): the bevel step (rad), or None (singular B, solver failure)."""
+        """One linearisation and QP (6.5): the bevel step (rad), or None (singular B, solver failure)."""
         b = compute_effectiveness(self.drives, beta, self._kappa)
         singular_values = np.linalg.svd(b, compute_uv=False)
         if not singular_values[-1] * MAX_CONDITION > singular_values[0]:  # also NaN
             self._warn_once("singular", "bevel optimiser: B(beta) singular; the bevels stay")
             return None
         b_inv = np.linalg.inv(b)
-        t = b_inv @ self._wrench  # (7.1)
+        t = b_inv @ self._wrench  # (6.1)
         u = b_inv @ effectiveness_derivative(self.drives, beta, self._kappa, b)  # column j: B^-1 db_j/dbeta_j
-        dt_db = -u * t[None, :]  # (7.7) dT_i/dbeta_j
+        dt_db = -u * t[None, :]  # (6.7) dT_i/dbeta_j
         dp_dt = 1.5 * self._c * np.sign(t) * np.sqrt(np.abs(t))
-        grad = dp_dt @ dt_db  # (7.8) dP/dbeta
+        grad = dp_dt @ dt_db  # (6.8) dP/dbeta
         self.last_power_w = float(self._c * np.sum(np.abs(t) ** 1.5))
-        # (7.3) rows per unit i and axis k: hi_i - T_i - m_k |B^-1_ik| >= 0 and T_i - m_k |B^-1_ik| - lo_i >= 0
+        # (6.3) rows per unit i and axis k: hi_i - T_i - m_k |B^-1_ik| >= 0 and T_i - m_k |B^-1_ik| - lo_i >= 0
         d_inv = -np.einsum("ij,jk->ikj", u, b_inv)  # d B^-1_ik / d beta_j
-        margins = np.maximum(self._margins, self.settings.spread_sigmas * np.sqrt(self._wrench_var))  # (7.9)
+        margins = np.maximum(self._margins, self.settings.spread_sigmas * np.sqrt(self._wrench_var))  # (6.9)
         self.last_margins = margins
         reach = margins[None, :] * np.abs(b_inv)  # (i, k)
         d_reach = margins[None, :, None] * np.sign(b_inv)[:, :, None] * d_inv  # (i, k, j)
@@ -235,7 +235,7 @@ class BevelOptimizer:
         reach_in_box = np.abs(jac).sum(axis=1) * self._step_max  # |J dbeta| at most this within the step box
         lower = np.concatenate((np.where(g > reach_in_box, -UNBOUNDED, -g), box_lo, [0.0]))
         upper = np.concatenate((np.full(n_margin, UNBOUNDED), box_hi, [UNBOUNDED]))
-        q = np.r_[grad, self.settings.slack_weight] / self.settings.step_weight  # (7.5) over rho: O(1) numbers
+        q = np.r_[grad, self.settings.slack_weight] / self.settings.step_weight  # (6.5) over rho: O(1) numbers
         x = self._solve(q, a, lower, upper)
         if x is None:
             return None
@@ -244,7 +244,7 @@ class BevelOptimizer:
         return np.clip(x[:N_UNITS], box_lo, box_hi)
 
     def _solve(self, q: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
-        """(7.5) on OSQP; A is stored with its full pattern (explicit zeros) so `update(Ax=)` keeps it."""
+        """(6.5) on OSQP; A is stored with its full pattern (explicit zeros) so `update(Ax=)` keeps it."""
         values = a.ravel(order="F")
         if self._solver is None:
             n_rows, n_cols = a.shape

@@ -207,7 +207,7 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("COM_ACT_FAIL_ACT", _I, 0, 0, 3, f"motor / servo failure action (docs/faults.md §4): {_ACTIONS}"),
         ParamSpec("COM_NAV_FAIL_ACT", _I, 3, 0, 3, f"navigation sensor failure action (docs/faults.md §4): {_ACTIONS}"),
         ParamSpec("SYS_FAILURE_EN", _I, 0, 0, 1, "1: MAV_CMD_INJECT_FAILURE accepted (docs/faults.md §1)"),
-        # energy-aware allocation (docs/allocation.md §7): the mode applies at the next disarm, the margins at once
+        # energy-aware allocation (docs/allocation.md §6): the mode applies at the next disarm, the margins at once
         ParamSpec("CA_BEVEL_OPT", _I, 0, 0, 1,
                   "FLY/SWIM bevels: 0 fixed per domain (reference), 1 energy-optimal (applies disarmed)"),
         ParamSpec("CA_BEVEL_MRG_F", _R, _B.margin_force_n, 0.0, 10.0,

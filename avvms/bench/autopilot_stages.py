@@ -230,7 +230,7 @@ def bench_allocation(desc, wrenches: dict, n: int, rng: np.random.Generator) -> 
 
 
 def bench_bevel_optimizer(desc, wrenches: dict, n: int) -> dict:
-    """CA_BEVEL_OPT = 1 (docs/allocation.md §7): per control step `BevelOptimizer.update` (an outer step every
+    """CA_BEVEL_OPT = 1 (docs/allocation.md §6): per control step `BevelOptimizer.update` (an outer step every
     `period_steps` calls), B at the bevels it reached and `QpAllocator.allocate`, the SMC's wrenches; the bevels
     follow the target at once (the servo within one outer step). Also the outer step alone."""
     from autopilot.allocation.bevels import BevelOptimizer
@@ -261,7 +261,7 @@ def bench_bevel_optimizer(desc, wrenches: dict, n: int) -> dict:
         period = optimizer.settings.period_steps
         results[f"allocation {name}, energy bevels"] = stats_us(
             t, f"BevelOptimizer.update + B + QpAllocator.allocate, {role}s; outer step every {period}")
-        results[f"bevel optimiser outer step {name}"] = stats_us(outer_ns, "linearisation + OSQP (7.5)")
+        results[f"bevel optimiser outer step {name}"] = stats_us(outer_ns, "linearisation + OSQP (6.5)")
     return results
 
 

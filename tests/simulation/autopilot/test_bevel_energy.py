@@ -1,6 +1,6 @@
 """Closed loop in FLY with the whole control stack (SMC, allocation, CA_BEVEL_OPT) on the nominal air model: the
 energy-optimal bevels fly a short trajectory for less shaft power than the fixed ones, tracking as well
-(docs/allocation.md §7). The plant side models what the stack does not know: the bevel servos turn at their rate and
+(docs/allocation.md §6). The plant side models what the stack does not know: the bevel servos turn at their rate and
 a unit more than 2 deg from its command gives no thrust (docs/drives.md §2), each unit's true thrust is off its
 nominal by up to 10 %; the body wrench is B(true bevels) T."""
 

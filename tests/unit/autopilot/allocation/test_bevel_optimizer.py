@@ -1,4 +1,4 @@
-"""Bevel optimiser (docs/allocation.md §7), socket-free: power and wrench error against the fixed bevels, the authority
+"""Bevel optimiser (docs/allocation.md §6), socket-free: power and wrench error against the fixed bevels, the authority
 margin after every outer step, the role's range and the servo rate, singular and non-finite input."""
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def test_wrench_error_and_power_below_the_fixed_bevels(case):
     assert error <= error_fixed + 1e-9
     if case in ("hover + 3 N right", "hover + 3 N m yaw"):  # beyond the fixed bevels' authority: now produced
         assert error_fixed > 0.15 and error < 0.01  # measured 1.52 / 0.20 against 0.0 / 0.0
-    # shaft power (7.2), measured: hover 1096 -> 641 W, 3 N right 1204 -> 660 W, yaw 1312 -> 674 W, swim 17.3 -> 9.8 W
+    # shaft power (6.2), measured: hover 1096 -> 641 W, 3 N right 1204 -> 660 W, yaw 1312 -> 674 W, swim 17.3 -> 9.8 W
     ratio = shaft_power_w(DRIVES, role, thrust) / shaft_power_w(DRIVES, role, thrust_fixed)
     assert ratio < {"hover": 0.62, "hover + 3 N right": 0.58, "hover + 3 N m yaw": 0.55,
                     "swim current holding": 0.6}[case]  # measured 0.585, 0.548, 0.514, 0.568
