@@ -199,11 +199,13 @@ class ControlStack:
 
     def _energy_bevels(self, role: str, measured_rad: np.ndarray, wrench: np.ndarray, limits: ThrustLimits,
                        command_rad: np.ndarray, in_transition: bool) -> np.ndarray:
-        """ENERGY bevel commands (rad): the optimiser's target crept towards; during a transition the command as
-        given; with failed units (more than the degraded rules handle) a creep back to the commanded set."""
-        if in_transition or self.failed.any():
+        """ENERGY bevel commands (rad): the optimiser's target crept towards; during a transition, or with unreadable
+        (non-finite) encoders, the command as given (as FIXED); with failed units (more than the degraded rules
+        handle) a creep back to the commanded set."""
+        readable = bool(np.isfinite(measured_rad).all())
+        if in_transition or not readable or self.failed.any():
             self._optimizing = None
-            return command_rad if in_transition else self._creep_bevels(measured_rad, command_rad)
+            return command_rad if in_transition or not readable else self._creep_bevels(measured_rad, command_rad)
         optimizer = self.bevel_optimizers[role]
         if self._optimizing != role:  # a new episode of this role: no stale filter, target or countdown
             optimizer.reset()

@@ -135,8 +135,10 @@ class BevelOptimizer:
 
     def configure(self, settings: BevelOptimizerSettings) -> None:
         """New settings (margins, weights); the solver is rebuilt at the next outer step."""
-        if settings.period_steps < 1 or settings.step_weight <= 0 or settings.wrench_time_constant_s < 0 \
-                or settings.spread_sigmas < 0 or settings.margin_force_n < 0 or settings.margin_moment_nm < 0:
+        non_negative = (settings.wrench_time_constant_s, settings.spread_sigmas, settings.margin_force_n,
+                        settings.margin_moment_nm, settings.slack_weight)
+        if settings.period_steps < 1 or not settings.step_weight > 0 or not all(x >= 0 for x in non_negative) \
+                or not all(math.isfinite(x) for x in (settings.step_weight, *non_negative)):
             raise ValueError(f"bevel optimiser settings out of range: {settings}")
         self.settings = settings
         self._margins = settings.margins()

@@ -119,3 +119,14 @@ def test_fly_to_swim_holds_on_the_optimised_bevels_then_arrives():
     assert np.max(np.abs(wrap_angle(start - bevel))) <= BEVEL_CREEP_RAD + 1e-12  # the hold keeps every unit a thruster
     assert commander.last_transition_state == TransitionState.DONE and commander.domain == Domain.SWIM
     assert steps * DT_S < 3.5  # level and still at once, settle 0.3 s, the turn; measured 1.35 s
+
+
+def test_unreadable_encoders_give_the_commanded_set_not_nan():
+    stack = energy_stack()
+    hover(stack, 10)
+    est = make_estimate(level_q((0.0, 0.0, -3.0)), 0.1, Domain.FLY, contact=False, bevel=np.full(6, np.nan))
+    commander = Commander(DESC, stack, Domain.FLY, swim_submerged_fraction=lambda: 0.5)
+    commander.step(est)
+    out = stack.step(Domain.FLY, est, commander.task.reference(0.1), FLY)
+    np.testing.assert_allclose(out.bevel_rad, wrap_angle(FLY))
+    assert np.all(np.isfinite(out.motor))

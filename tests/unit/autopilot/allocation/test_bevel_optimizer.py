@@ -160,6 +160,7 @@ def test_a_fresh_optimiser_given_nothing_valid_stays_put():
 
 
 def test_settings_out_of_range_are_refused():
-    for bad in (dict(period_steps=0), dict(step_weight=0.0), dict(margin_force_n=-1.0), dict(spread_sigmas=-1.0)):
+    for bad in (dict(period_steps=0), dict(step_weight=0.0), dict(margin_force_n=-1.0), dict(spread_sigmas=-1.0),
+                dict(margin_moment_nm=math.nan), dict(step_weight=math.inf)):
         with pytest.raises(ValueError):
             BevelOptimizer(DRIVES, "rotor", DT_S, BevelOptimizerSettings(**bad))
