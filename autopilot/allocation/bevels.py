@@ -36,6 +36,7 @@ FEASIBLE_RESIDUAL = 0.05  # OSQP at max_iter, primal residual below this (N; the
 QP_TOLERANCE = 1e-4  # OSQP eps_abs = eps_rel: each step is one of many, re-linearised the next outer step
 QP_MAX_ITER = 200  # OSQP iterations per outer step (p99 cost); a feasible point at the cap is taken (FEASIBLE_RESIDUAL)
 SLACK_CURVATURE = 1e2  # W/N^2 on the margin slack of (6.5): keeps the QP strictly convex and well scaled
+MIN_POWER_W = 1.0  # the power under rho of (6.5): a floor (a thruster at rest draws nothing)
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class BevelOptimizerSettings:
     period_steps: int = 5  # control steps per outer step
     wrench_time_constant_s: float = 0.5  # low-pass of the demanded wrench (its mean and its variance)
     spread_sigmas: float = 2.5  # (6.9): the margin covers this many standard deviations of the wrench about its mean
-    step_weight: float = 2000.0  # rho of (6.5), W/rad^2: the proximal term of the step
+    step_weight: float = 9.0  # rho / P of (6.5), rad^-2: the proximal term of the step, relative to the power now
     slack_weight: float = 1e4  # W/N of margin violated: (6.5) stays feasible, violation first
 
     def margins(self) -> np.ndarray:
@@ -237,27 +238,29 @@ class BevelOptimizer:
         reach_in_box = np.abs(jac).sum(axis=1) * self._step_max  # |J dbeta| at most this within the step box
         lower = np.concatenate((np.where(g > reach_in_box, -UNBOUNDED, -g), box_lo, [0.0]))
         upper = np.concatenate((np.full(n_margin, UNBOUNDED), box_hi, [UNBOUNDED]))
-        q = np.r_[grad, self.settings.slack_weight] / self.settings.step_weight  # (6.5) over rho: O(1) numbers
-        x = self._solve(q, a, lower, upper)
+        rho = self.settings.step_weight * max(self.last_power_w, MIN_POWER_W)  # (6.5) W/rad^2
+        q = np.r_[grad, self.settings.slack_weight] / rho  # (6.5) over rho: O(1) numbers
+        x = self._solve(q, a, lower, upper, SLACK_CURVATURE / rho)
         if x is None:
             return None
         self.last_margin_slack = float(x[N_UNITS])
         self.last_status = "solved"
         return np.clip(x[:N_UNITS], box_lo, box_hi)
 
-    def _solve(self, q: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray | None:
+    def _solve(self, q: np.ndarray, a: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+               slack_curvature: float) -> np.ndarray | None:
         """(6.5) on OSQP; A is stored with its full pattern (explicit zeros) so `update(Ax=)` keeps it."""
         values = a.ravel(order="F")
         if self._solver is None:
             n_rows, n_cols = a.shape
             indices = np.tile(np.arange(n_rows), n_cols)
             a_csc = sp.csc_matrix((values, indices, np.arange(0, n_rows * (n_cols + 1), n_rows)), shape=a.shape)
-            p = sp.diags(np.r_[np.ones(N_UNITS), SLACK_CURVATURE / self.settings.step_weight], format="csc")
+            p = sp.diags(np.r_[np.ones(N_UNITS), slack_curvature], format="csc")
             self._solver = osqp.OSQP()
             self._solver.setup(p, q, a_csc, lower, upper, verbose=False, warm_starting=True, polishing=False,
                                eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=QP_MAX_ITER)
         else:
-            self._solver.update(q=q, l=lower, u=upper, Ax=values)
+            self._solver.update(q=q, l=lower, u=upper, Ax=values, Px=np.r_[np.ones(N_UNITS), slack_curvature])
         res = self._solver.solve(raise_error=False)
         self.last_iterations = res.info.iter
         status = osqp.SolverStatus(res.info.status_val)

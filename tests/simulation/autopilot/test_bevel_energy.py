@@ -72,10 +72,10 @@ def runs() -> dict[BevelMode, tuple[float, float, float]]:
 
 def test_energy_bevels_use_less_shaft_energy(runs):
     fixed, energy = runs[BevelMode.FIXED][0], runs[BevelMode.ENERGY][0]
-    assert energy < 0.7 * fixed  # measured: 4020 J against 6673 J (0.60)
+    assert energy < 0.7 * fixed  # measured: 4277 J against 6673 J (0.64)
 
 
 def test_energy_bevels_track_within_ten_percent_of_fixed(runs):
     (_, pos_fixed, att_fixed), (_, pos, att) = runs[BevelMode.FIXED], runs[BevelMode.ENERGY]
-    assert pos <= 1.1 * pos_fixed  # measured: 0.46 mm against 1.30 mm
-    assert att <= 1.1 * att_fixed  # measured: 0.65 deg against 0.76 deg
+    assert pos <= 1.1 * pos_fixed  # measured: 0.62 mm against 1.30 mm
+    assert att <= 1.1 * att_fixed  # measured: 0.746 deg against 0.758 deg

@@ -52,7 +52,7 @@ def test_fixed_mode_passes_the_domain_bevels_through():
 
 def test_energy_bevels_creep_away_from_the_fixed_set():
     bevel, _ = hover(energy_stack(), 120)  # ~1 s
-    assert np.max(np.abs(wrap_angle(bevel - FLY))) > 0.3  # measured 1.13 rad: the optimiser turns them
+    assert np.max(np.abs(wrap_angle(bevel - FLY))) > 0.3  # measured 0.46 rad: the optimiser turns them
 
 
 def test_in_a_held_transition_the_command_is_passed_through():
@@ -110,7 +110,7 @@ def test_fly_to_drive_starts_from_the_optimised_bevels_and_arrives():
     steps, start = run_transition(commander, bevel, Domain.DRIVE, contact=True)
     assert np.max(np.abs(wrap_angle(start - bevel))) <= BEVEL_CREEP_RAD + 1e-12  # where they were, not the FLY set
     assert commander.last_transition_state == TransitionState.DONE and commander.domain == Domain.DRIVE
-    assert steps * DT_S < 3.0  # settle 0.3 s + at most pi / 2 rad/s; measured 1.83 s
+    assert steps * DT_S < 3.0  # settle 0.3 s + at most pi / 2 rad/s; measured 1.50 s
 
 
 def test_fly_to_swim_holds_on_the_optimised_bevels_then_arrives():
@@ -118,7 +118,7 @@ def test_fly_to_swim_holds_on_the_optimised_bevels_then_arrives():
     steps, start = run_transition(commander, bevel, Domain.SWIM, contact=False, submerged=0.6)
     assert np.max(np.abs(wrap_angle(start - bevel))) <= BEVEL_CREEP_RAD + 1e-12  # the hold keeps every unit a thruster
     assert commander.last_transition_state == TransitionState.DONE and commander.domain == Domain.SWIM
-    assert steps * DT_S < 3.5  # level and still at once, settle 0.3 s, the turn; measured 1.35 s
+    assert steps * DT_S < 3.5  # level and still at once, settle 0.3 s, the turn; measured 1.53 s
 
 
 def test_unreadable_encoders_give_the_commanded_set_not_nan():

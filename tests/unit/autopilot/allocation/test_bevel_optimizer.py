@@ -77,10 +77,10 @@ def test_wrench_error_and_power_below_the_fixed_bevels(case):
     assert error <= error_fixed + 1e-9
     if case in ("hover + 3 N right", "hover + 3 N m yaw"):  # beyond the fixed bevels' authority: now produced
         assert error_fixed > 0.15 and error < 0.01  # measured 1.52 / 0.20 against 0.0 / 0.0
-    # shaft power (6.2), measured: hover 1096 -> 641 W, 3 N right 1204 -> 660 W, yaw 1312 -> 674 W, swim 17.3 -> 9.8 W
+    # shaft power (6.2), measured: hover 1096 -> 641 W, 3 N right 1204 -> 660 W, yaw 1312 -> 674 W, swim 17.3 -> 9.6 W
     ratio = shaft_power_w(DRIVES, role, thrust) / shaft_power_w(DRIVES, role, thrust_fixed)
     assert ratio < {"hover": 0.62, "hover + 3 N right": 0.58, "hover + 3 N m yaw": 0.55,
-                    "swim current holding": 0.6}[case]  # measured 0.585, 0.548, 0.514, 0.568
+                    "swim current holding": 0.6}[case]  # measured 0.585, 0.548, 0.514, 0.557
 
 
 @pytest.mark.parametrize("case", ["hover", "swim current holding"])
@@ -98,7 +98,7 @@ def test_the_authority_margin_is_kept_after_every_outer_step(case):
 
     optimise(role, wrench, 200, settings, check)
     # the fixed FLY bevels start 0.74 of the way (1.48 N of 2 N along +Fy), 0.983 after the first step; once reached,
-    # the margin stays within the linearisation's error (measured: >= 0.9995 from step 1 at hover; >= 3.5 in water)
+    # the margin stays within the linearisation's error (measured: >= 0.9995 from step 1 at hover; >= 4.1 in water)
     first = next(i for i, w in enumerate(worst) if w >= 0.99)
     assert first < 5
     assert min(worst[first:]) > 0.995
