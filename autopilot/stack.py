@@ -164,8 +164,9 @@ class ControlStack:
         for optimizer in self.bevel_optimizers.values():
             optimizer.configure(replace(optimizer.settings, margin_force_n=margin_force_n,
                                         margin_moment_nm=margin_moment_nm))
-        self.bevel_mode = BevelMode(mode)
-        self._optimizing = None
+        if BevelMode(mode) != self.bevel_mode:
+            self.bevel_mode = BevelMode(mode)
+            self._optimizing = None  # a new episode when ENERGY starts again
 
     def step(self, domain: Domain, estimate: VehicleEstimate, reference: Reference,
              bevel_command_rad: np.ndarray, *, in_transition: bool = False) -> StackOutput:
