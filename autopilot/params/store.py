@@ -209,7 +209,7 @@ def default_specs() -> list[ParamSpec]:
         ParamSpec("SYS_FAILURE_EN", _I, 0, 0, 1, "1: MAV_CMD_INJECT_FAILURE accepted (docs/faults.md §1)"),
         # energy-aware allocation (docs/allocation.md §6): the mode applies at the next disarm, the margins at once
         ParamSpec("CA_BEVEL_OPT", _I, 0, 0, 1,
-                  "FLY/SWIM bevels: 0 fixed per domain (reference), 1 energy-optimal (applies disarmed)"),
+                  "FLY/SWIM bevels: 0 fixed (per domain, the reference), 1 energy (least power; applies disarmed)"),
         ParamSpec("CA_BEVEL_MRG_F", _R, _B.margin_force_n, 0.0, 10.0,
                   "bevel optimiser: force authority kept along each axis, N"),
         ParamSpec("CA_BEVEL_MRG_M", _R, _B.margin_moment_nm, 0.0, 3.0,
