@@ -24,17 +24,35 @@ ROOT = REPO_ROOT
 PARAM = "RTL_RETURN_ALT=12.5"  # RTL only: the scripted mission flies the same with it
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory) -> dict:
-    out = tmp_path_factory.mktemp("paper")
+def _fly_paper(out: Path, *args: str) -> dict:
+    """`avvms scenario run paper` into `out` with `args`; its report.json (with `_out`)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([sys.executable, "-m", "avvms", "scenario", "run", "paper", "--controller", "smc,pid-plain",
-                           "--out", str(out), "--param", PARAM], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=1500)
+    proc = subprocess.run([sys.executable, "-m", "avvms", "scenario", "run", "paper", "--out", str(out), *args],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     data = json.loads((out / "report.json").read_text())
     data["_out"] = str(out)
     return data
+
+
+@pytest.fixture(scope="module")
+def paper_runs(tmp_path_factory) -> tuple[dict, dict]:
+    """Seed 1 of the paper mission: SMC and the paper's PID at the fixed bevels, flown at the same time (`report`),
+    then SMC with the energy-optimal bevels (`energy_report`, issue 13; after the first, so that no more than two
+    flights load the machine)."""
+    out, energy_out = tmp_path_factory.mktemp("paper"), tmp_path_factory.mktemp("paper-energy")
+    fixed = _fly_paper(out, "--controller", "smc,pid-plain", "--param", PARAM)
+    return fixed, _fly_paper(energy_out, "--controller", "smc", "--param", "CA_BEVEL_OPT=energy")
+
+
+@pytest.fixture(scope="module")
+def report(paper_runs) -> dict:
+    return paper_runs[0]
+
+
+@pytest.fixture(scope="module")
+def energy_report(paper_runs) -> dict:
+    return paper_runs[1]
 
 
 def test_report_has_the_contract_keys_and_outputs(report):
@@ -168,3 +186,25 @@ def test_the_vehicle_enters_the_water_level_and_stays_upright_until_the_dive_end
     assert max_tilt(start["to_swim"], start["to_swim"] + 0.5) <= 6.0
     assert max_tilt(start["to_swim"], start["deploy"]) <= 35.0
     assert max_tilt(start["deploy"] - 1.0, start["deploy"]) <= 1.0  # level when the dive ends
+
+
+def test_energy_bevels_save_a_fifth_of_the_missions_energy_at_equal_tracking(report, energy_report):
+    """Issue 13's regression on seed 1 (docs/allocation.md §6): SMC with `CA_BEVEL_OPT=energy` against the fixed
+    bevels, energy from the plant's power model (docs/power.md). Measured (energy / fixed): the whole mission 17.71 /
+    23.65 Wh = 0.749 (8 seeds: 0.733-0.782), the air phase 0.744 (1128 W against 1517 W mean: the rotors' tilt no
+    longer cancels itself), land identical; the allocation saturated on 8.5 % of the air steps against 49.8 %; every
+    max error of the paper's bounds within 10 % of the fixed run's (largest ratio 0.999, the water EE attitude)."""
+    fixed, energy = report["controllers"]["smc"], energy_report["controllers"]["smc"]
+    assert energy_report["params"] == {"CA_BEVEL_OPT": 1.0}
+    assert energy["energy_wh"] <= 0.79 * fixed["energy_wh"], (energy["energy_wh"], fixed["energy_wh"])
+    f_ph, e_ph = fixed["phases"], energy["phases"]
+    assert e_ph["air"]["energy_wh"] <= 0.79 * f_ph["air"]["energy_wh"]
+    assert e_ph["land"]["energy_wh"] == pytest.approx(f_ph["land"]["energy_wh"], rel=1e-6)  # DRIVE: no bevels to pick
+    assert e_ph["air"]["saturation_frac"] <= 0.15 < 0.35 <= f_ph["air"]["saturation_frac"]
+    bounded = {"land": ("vehicle_pos_err_max_m", "vehicle_att_err_max_deg"),
+               "air": ("vehicle_pos_err_max_m", "vehicle_att_err_max_deg"),
+               "water": ("ee_pos_err_max_m", "ee_att_err_max_deg", "joint_err_max_deg", "ctrl_ee_pos_err_max_m",
+                         "ctrl_ee_att_err_max_deg", "ctrl_joint_err_max_deg")}
+    for phase, names in bounded.items():
+        for key in names:
+            assert e_ph[phase][key] <= 1.10 * f_ph[phase][key], (phase, key, e_ph[phase][key], f_ph[phase][key])
