@@ -13,6 +13,7 @@ A `slow` test (any kind) is a long run with two budgets: the default run (CI) gi
 
 from __future__ import annotations
 
+import compileall
 import os
 import subprocess
 import sys
@@ -28,6 +29,7 @@ pytest_plugins = ["pytester"]  # tests/unit/test_socket_guard.py runs a guarded 
 TESTS_DIR = Path(__file__).resolve().parent
 REPO_ROOT = TESTS_DIR.parent
 KINDS = ("unit", "simulation", "loopback", "e2e")
+PACKAGES = ("autopilot", "sitl", "mav_bridge", "avvms", "tests")  # the code of this checkout the tests import
 SOCKET_FREE_KINDS = ("unit", "simulation")
 
 
@@ -36,14 +38,29 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help="run the `slow` tests on their full budget (more seeds, longer runs), not the short one")
 
 
+def _compile_bytecode() -> None:
+    """Byte-compile this checkout and the generated MAVLink dialect once (`__pycache__`, where the numba kernels
+    are cached too). Under PYTHONDONTWRITEBYTECODE (set on the CI machine) no process writes its .pyc files, so
+    without this each of the few hundred processes the tests start compiles every module it imports from source:
+    a stack start (sim + sitl + autopilot + bridge) took 4.9 CPU s instead of 2.8 on a fresh clone."""
+    from mav_bridge import dialect
+
+    for package in PACKAGES:
+        if not compileall.compile_dir(REPO_ROOT / package, quiet=1):
+            raise pytest.UsageError(f"cannot byte-compile {REPO_ROOT / package}")
+    compileall.compile_file(dialect.load().__file__, quiet=1)
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    """Every process a test starts runs this checkout's code (PYTHONPATH, inherited by the xdist workers), and its
-    numba kernels are compiled or loaded once by `avvms kernels` before the workers start, so that parallel workers
-    and the plants and autopilots they start do not each compile them on a cold cache (~30 s of CPU each)."""
+    """Every process a test starts runs this checkout's code (PYTHONPATH, inherited by the xdist workers); its
+    modules are byte-compiled once (`_compile_bytecode`) and its numba kernels compiled or loaded once by
+    `avvms kernels` before the workers start, so that parallel workers and the plants and autopilots they start do
+    not each compile them (kernels on a cold cache: ~30 s of CPU each)."""
     path = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = str(REPO_ROOT) + (os.pathsep + path if path else "")
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has done it
         return
+    _compile_bytecode()
     done = subprocess.run([sys.executable, "-m", "avvms", "kernels"], cwd=REPO_ROOT, capture_output=True, text=True,
                           timeout=600)
     if done.returncode != 0:
