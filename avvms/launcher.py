@@ -12,6 +12,7 @@ write the truth log, so it covers every step an autopilot answered); each stage'
 from __future__ import annotations
 
 import ctypes
+import errno
 import logging
 import os
 import signal
@@ -30,6 +31,10 @@ log = logging.getLogger(__name__)
 SITL_READY = "sitl: listening on "  # + the URL the plant listens on
 AUTOPILOT_READY = "autopilot: connecting"
 BRIDGE_READY = "avvms bridge: MAVLink in"
+
+LOST_PORT = os.strerror(errno.EADDRINUSE)
+"""What a child prints when the port it was given was taken between the pick and its bind (EADDRINUSE): the plant's
+`cannot listen on ...` and the bridge's `MAVLink input ...` errors end with it."""
 
 _PR_SET_PDEATHSIG = 1
 STOP_STAGE = {"bridge": 0, "autopilot": 1, "sitl": 2}
@@ -251,7 +256,7 @@ def child_args(launch: VehicleLaunch, hil: str) -> dict[str, list[str]]:
 
 def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -> tuple[str, Child]:
     """Start the plant and wait until it listens; returns (HIL URL, child). A free port lost to another
-    process between the pick and the bind (`cannot listen`) is retried with a new one."""
+    process between the pick and the bind (`LOST_PORT`) is retried with a new one."""
     name = f"sitl{launch.suffix}"
     for attempt in range(attempts):
         hil = launch.hil or f"tcp://{LOOPBACK}:{free_tcp_port()}"
@@ -260,7 +265,7 @@ def _start_sitl(group: ProcessGroup, launch: VehicleLaunch, attempts: int = 3) -
         try:
             line = group.wait_ready(name, SITL_READY, timeout_s=launch.ready_timeout_s)
         except RuntimeError:
-            if launch.hil is not None or "cannot listen" not in group.tail(name) or attempt == attempts - 1:
+            if launch.hil is not None or LOST_PORT not in group.tail(name) or attempt == attempts - 1:
                 raise
             group.forget(name)
             continue

@@ -29,6 +29,7 @@ import zenoh
 from pymavlink import mavutil
 
 from avvms.cli.sim import STOP_TIMEOUT_PER_VEHICLE_S, STOP_TIMEOUT_S
+from avvms.launcher import LOST_PORT
 from avvms.ports import LOOPBACK, free_port
 from mav_bridge.defaults import DEFAULT_CONTROL_RATE_HZ
 
@@ -202,35 +203,73 @@ class LoadReport:
 
 STARTUP_PER_VEHICLE_S = 60.0
 """Wall time allowed per vehicle for the fleet's start (`avvms sim` starts them one after the other)."""
+START_ATTEMPTS = 3
+"""Starts of the fleet on new free ports when a child lost one of its ports to another process (`LOST_PORT`)."""
+
+
+@dataclass
+class _Fleet:
+    """A started `avvms sim` fleet: its process, bridge 0's Zenoh port, the GCS heartbeat listener and its stop."""
+
+    sim: subprocess.Popen
+    zenoh: int
+    stop: threading.Event
+    listener: threading.Thread
+
+
+def _start_fleet(instances: int, speed: float, domain: str, run_dir: Path, beats: dict[int, int],
+                 counting: threading.Event) -> _Fleet:
+    """`avvms sim --instances N` on free port blocks with a heartbeat listener on its GCS ports, once its ready line
+    is out. The ports are free when picked but another process may bind one before the fleet's child does: such a
+    start (`LOST_PORT` in the output) is repeated on new ports, up to `START_ATTEMPTS` times; any other early exit
+    raises RuntimeError with the output."""
+    tcp, udp = socket.SOCK_STREAM, socket.SOCK_DGRAM
+    sysids = [1 + i for i in range(instances)]
+    for attempt in range(1, START_ATTEMPTS + 1):
+        hil, gcs, api, out, zen = (free_port_block(k, instances) for k in (tcp, udp, udp, udp, tcp))
+        argv = [sys.executable, "-m", "avvms", "sim", "--instances", str(instances), "--speed", str(speed),
+                "--domain", domain, "--log-dir", str(run_dir), "--hil", f"tcp://{LOOPBACK}:{hil}",
+                "--gcs", f"udpout://{LOOPBACK}:{gcs}", "--api", f"udpout://{LOOPBACK}:{api}",
+                "--bridge-out", f"udpout://{LOOPBACK}:{out}", "--zenoh-listen", f"tcp/{LOOPBACK}:{zen}"]
+        stop = threading.Event()
+        listener = threading.Thread(target=_heartbeats, args=([gcs + i for i in range(instances)], sysids, stop,
+                                                              beats, counting), daemon=True)
+        listener.start()
+        with open(run_dir / "sim.out", "wb") as sim_out:
+            sim = subprocess.Popen(argv, stdout=sim_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        try:
+            _wait_for(lambda proc=sim: READY_LINE in (run_dir / "sim.out").read_text(errors="replace")
+                      or proc.poll() is not None, STARTUP_PER_VEHICLE_S * instances, "the fleet's ready line")
+        except TimeoutError:
+            sim.kill()
+            sim.wait()
+            stop.set()
+            raise
+        if sim.poll() is None:
+            return _Fleet(sim, zen, stop, listener)
+        stop.set()
+        listener.join(5.0)
+        output = (run_dir / "sim.out").read_text(errors="replace")
+        if LOST_PORT not in output or attempt == START_ATTEMPTS:
+            raise RuntimeError(f"avvms sim exited with {sim.returncode}:\n{output[-3000:]}")
+        print(f"avvms sim lost a free port (start {attempt} of {START_ATTEMPTS}); starting it on new ports",
+              file=sys.stderr)
+    raise AssertionError("unreachable")
 
 
 def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str = "drive",
              log_dir: Path | None = None) -> LoadReport:
     """Start the fleet, measure `seconds` of wall time once every vehicle publishes its pose, stop it."""
-    tcp, udp = socket.SOCK_STREAM, socket.SOCK_DGRAM
-    hil, gcs, api, out, zen = (free_port_block(k, instances) for k in (tcp, udp, udp, udp, tcp))
     with tempfile.TemporaryDirectory(prefix="avvms-load-") as tmp:
         run_dir = Path(log_dir or tmp)
-        argv = [sys.executable, "-m", "avvms", "sim", "--instances", str(instances), "--speed", str(speed),
-                "--domain", domain, "--log-dir", str(run_dir), "--hil", f"tcp://{LOOPBACK}:{hil}",
-                "--gcs", f"udpout://{LOOPBACK}:{gcs}", "--api", f"udpout://{LOOPBACK}:{api}",
-                "--bridge-out", f"udpout://{LOOPBACK}:{out}", "--zenoh-listen", f"tcp/{LOOPBACK}:{zen}"]
         sysids = [1 + i for i in range(instances)]
-        stop, counting, beats = threading.Event(), threading.Event(), {}
-        listener = threading.Thread(target=_heartbeats, args=([gcs + i for i in range(instances)], sysids, stop,
-                                                              beats, counting), daemon=True)
-        listener.start()
+        counting, beats = threading.Event(), {}
         t0, load0 = time.monotonic(), os.getloadavg()[0]
         run_dir.mkdir(parents=True, exist_ok=True)
-        with open(run_dir / "sim.out", "wb") as sim_out:
-            sim = subprocess.Popen(argv, stdout=sim_out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        fleet = _start_fleet(instances, speed, domain, run_dir, beats, counting)
+        sim, zen = fleet.sim, fleet.zenoh
         session = None
         try:
-            _wait_for(lambda: READY_LINE in (run_dir / "sim.out").read_text(errors="replace") or sim.poll() is not None,
-                      STARTUP_PER_VEHICLE_S * instances, "the fleet's ready line")
-            if sim.poll() is not None:
-                raise RuntimeError(f"avvms sim exited with {sim.returncode}:\n"
-                                   f"{(run_dir / 'sim.out').read_text(errors='replace')[-3000:]}")
             session = _session(f"tcp/{LOOPBACK}:{zen}")
             zc = ZenohCounts(session)
             _wait_for(lambda: zc.seen >= set(sysids), 60.0, "a pose of every vehicle")
@@ -249,7 +288,7 @@ def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str 
                         for i in range(instances)]
             zc.close()
         finally:
-            stop.set()
+            fleet.stop.set()
             if session is not None:
                 session.close()
             if sim.poll() is None:
@@ -260,7 +299,7 @@ def run_load(instances: int, seconds: float, *, speed: float = 1.0, domain: str 
                 sim.kill()
                 sim.wait()
                 code = None
-            listener.join(5.0)
+            fleet.listener.join(5.0)
     return LoadReport(instances, speed, seconds, vehicles, code, startup_s, (load0, os.getloadavg()[0]))
 
 

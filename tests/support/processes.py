@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avvms.launcher import SITL_READY
+from avvms.launcher import LOST_PORT, SITL_READY
 from avvms.ports import free_port
 from mav_bridge.hil import HilCodec, SensorFrame, SensorFrameAssembler
 
@@ -85,7 +85,7 @@ def start_sitl(args: Sequence[str], log_dir: Path, timeout_s: float = 60.0, atte
                 return sitl
             time.sleep(0.05)
         sitl.stop()
-        if "cannot listen" not in sitl.stderr_text():  # only a lost port race is worth a retry
+        if LOST_PORT not in sitl.stderr_text():  # only a lost port race is worth a retry
             break
     raise RuntimeError(f"avvms sitl did not start ({cmd}):\n{sitl.stderr_text()[-3000:]}")
 
