@@ -2,7 +2,8 @@
 autopilot forwards it, the plant applies it, the autopilot detects it from its sensors, reallocates, announces and
 applies its failsafe. Each test reads the plant's own records afterwards: `faults.csv` (the vehicle time the fault
 took effect) and `truth.csv` (the true motion), and asserts the detection latency (the CRITICAL STATUSTEXT's
-vehicle time minus the fault's) and an error bound against the truth.
+vehicle time minus the fault's) and an error bound against the truth. Each test has a stack of its own, stopped
+when the test ends (module-scoped, the four stacks ran side by side until the module's end: 78 CPU s).
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def take_off(gcs: GcsClient, clock: VehicleClock, altitude_m: float) -> None:
     assert hover is not None, "no AUTO.LOITER after the take-off"
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def fly_stack(tmp_path_factory):
     """sitl + autopilot starting landed in FLY."""
     stack = start_stack(tmp_path_factory.mktemp("faults_fly"), domain="fly")
@@ -162,7 +163,7 @@ def test_rotor_off_in_hover_holds_within_half_a_metre():
     assert MEASURED.get("rotor_off_hold_error_m", math.inf) < 0.5
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def drive_gcs_stack(tmp_path_factory):
     """sitl + autopilot starting in DRIVE on the plateau, with a ground station."""
     stack = start_stack(tmp_path_factory.mktemp("faults_drive"))
@@ -211,7 +212,7 @@ def test_servo_stuck_mid_transition_aborts_it(drive_gcs_stack):
     assert moved < 0.05  # measured < 1 mm
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def fly_stack_gps(tmp_path_factory):
     stack = start_stack(tmp_path_factory.mktemp("faults_gps"), domain="fly")
     try:
@@ -263,7 +264,7 @@ def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
     assert drift < 0.6  # measured 0.16-0.33 m of dead reckoning over the 4.4-4.7 s descent
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def swim_gcs_stack(tmp_path_factory):
     stack = start_stack(tmp_path_factory.mktemp("faults_swim"), domain="swim")
     try:
