@@ -24,21 +24,23 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The `avvms` parser. With `command` (a name of `SUBCOMMANDS`) only that subcommand's module is imported and
+    its arguments added (the others keep their name and help): every module imports its package for its defaults,
+    and a plant or an autopilot importing all of them paid 0.3-0.4 s of CPU at each start."""
     parser = argparse.ArgumentParser(prog="avvms", description="AVVMS amphibious vehicle-manipulator stack")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
-        module = importlib.import_module(module_name)
-        module.add_arguments(sp)
-        sp.set_defaults(_module=module)
+        if command is None or name == command:
+            module = importlib.import_module(module_name)
+            module.add_arguments(sp)
+            sp.set_defaults(_module=module)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    command = next((a for a in argv if not a.startswith("-")), None)  # the parser's only positional
+    args = build_parser(command if command in SUBCOMMANDS else None).parse_args(argv)
     return int(args._module.main(args) or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
