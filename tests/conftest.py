@@ -91,15 +91,30 @@ def kind_of(path: Path) -> str | None:
     return parts[0] if len(parts) > 1 and parts[0] in KINDS else None
 
 
-LONGEST_FIRST = (  # the modules of longest wall time, measured, longest first (`pytest --durations`)
-    "loopback/avvms/scenarios/test_paper.py",
+LONGEST_FIRST = (  # the modules of longest wall time, longest first: `--durations` and per-module wall time with
+    # `-n 2 --dist loadfile` on the loaded 2-core machine (2026-12-20 06:45, s): campaign 127, paper 113, faults 48
+    # (72 before its stacks were function-scoped), mission scenario 55, load 45, pymavlink 44, launcher 43, offboard
+    # 43, stack 35, MAVSDK mission 32, signing 31, crash safety 29, MAVSDK action 27, inair restart 26, MAVSDK 26
     "loopback/avvms/campaign/test_campaign.py",
-    "e2e/test_mavsdk_mission_e2e.py",
+    "loopback/avvms/scenarios/test_paper.py",
     "e2e/test_mission_scenario.py",
-    "e2e/test_offboard_attitude_e2e.py",
+    "e2e/test_faults_e2e.py",
+    "loopback/avvms/test_load.py",
     "e2e/test_pymavlink_e2e.py",
-    "loopback/avvms/test_fleet.py",
+    "loopback/avvms/test_launcher.py",
+    "e2e/test_offboard_attitude_e2e.py",
+    "loopback/avvms/test_stack.py",
+    "e2e/test_mavsdk_mission_e2e.py",
+    "e2e/test_signing_e2e.py",
+    "loopback/avvms/test_crash_safety.py",
+    "e2e/test_mavsdk_action_e2e.py",
+    "e2e/test_inair_restart_e2e.py",
+    "loopback/autopilot/gcs/test_mavsdk.py",
     "e2e/test_mavproxy_e2e.py",
+    "loopback/test_fuzz_ports.py",
+    "loopback/autopilot/gcs/test_mavproxy.py",
+    "loopback/sitl/test_hil_domains.py",
+    "loopback/avvms/test_fleet.py",
 )
 
 
