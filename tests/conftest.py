@@ -40,7 +40,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 def _compile_bytecode() -> None:
     """Byte-compile this checkout and the generated MAVLink dialect once (`__pycache__`, where the numba kernels
-    are cached too). Under PYTHONDONTWRITEBYTECODE (set on the CI machine) no process writes its .pyc files, so
+    are cached too). Under PYTHONDONTWRITEBYTECODE (set in this machine's sessions) no process writes its .pyc, so
     without this each of the few hundred processes the tests start compiles every module it imports from source:
     a stack start (sim + sitl + autopilot + bridge) took 4.9 CPU s instead of 2.8 on a fresh clone."""
     from mav_bridge import dialect
@@ -58,7 +58,10 @@ def pytest_configure(config: pytest.Config) -> None:
     not each compile them (kernels on a cold cache: ~30 s of CPU each)."""
     path = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = str(REPO_ROOT) + (os.pathsep + path if path else "")
-    if hasattr(config, "workerinput"):  # an xdist worker: the controller has done it
+    # pytest's assertion rewriting caches the rewritten test modules in __pycache__ unless bytecode writing is off;
+    # off, every xdist worker rewrote all of them at its collection (8-10 s of CPU instead of 4)
+    sys.dont_write_bytecode = False
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller has done the rest
         return
     _compile_bytecode()
     done = subprocess.run([sys.executable, "-m", "avvms", "kernels"], cwd=REPO_ROOT, capture_output=True, text=True,
