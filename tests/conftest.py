@@ -63,6 +63,9 @@ def pytest_configure(config: pytest.Config) -> None:
     sys.dont_write_bytecode = False
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has done the rest
         return
+    # `--dist loadfile` hands the modules out in collection order (LONGEST_FIRST) only without pytest-xdist's
+    # default re-sort of them by their number of tests (3.x `--loadscope-reorder`), which put the long modules last
+    config.option.loadscopereorder = False
     _compile_bytecode()
     done = subprocess.run([sys.executable, "-m", "avvms", "kernels"], cwd=REPO_ROOT, capture_output=True, text=True,
                           timeout=600)
