@@ -117,24 +117,29 @@ LONGEST_FIRST = (  # the modules of longest wall time, longest first: `--duratio
     "e2e/test_inair_restart_e2e.py",
     "loopback/autopilot/gcs/test_mavsdk.py",
     "e2e/test_mavproxy_e2e.py",
-    "loopback/test_fuzz_ports.py",
     "loopback/autopilot/gcs/test_mavproxy.py",
     "loopback/sitl/test_hil_domains.py",
     "loopback/avvms/test_fleet.py",
+)
+RUN_LAST = (  # after every other module, in the run's tail where fewer processes compete: the fuzz's hang criterion,
+    # the autopilot's CPU s per vehicle s, grows when other processes slow its free-running vehicle (its ground-station
+    # work is per wall second); mid-run on a saturated machine (load 7) it failed at 3.2x and 4.3x its bound of 3
+    "loopback/test_fuzz_ports.py",
 )
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark every test with its folder's kind (a test outside the kind folders is an error), and run the longest
-    modules first: with pytest-xdist's `--dist loadfile` each module goes whole to one worker in this order, so the
-    long ones start at once and the short ones fill in around them (longest-processing-time-first scheduling)."""
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    modules first and `RUN_LAST` last: with pytest-xdist's `--dist loadfile` each module goes whole to one worker in
+    this order, so the long ones start at once and the short ones fill in around them (longest-processing-time-first
+    scheduling)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)} | dict.fromkeys(RUN_LAST, len(LONGEST_FIRST) + 1)
 
     def order(item: pytest.Item) -> int:
         try:
-            return rank.get(Path(str(item.path)).resolve().relative_to(TESTS_DIR).as_posix(), len(rank))
+            return rank.get(Path(str(item.path)).resolve().relative_to(TESTS_DIR).as_posix(), len(LONGEST_FIRST))
         except ValueError:
-            return len(rank)
+            return len(LONGEST_FIRST)
 
     items.sort(key=order)  # stable: the collection order within and outside the list is kept
     stray = []
