@@ -97,11 +97,18 @@ def kind_of(path: Path) -> str | None:
     return parts[0] if len(parts) > 1 and parts[0] in KINDS else None
 
 
-LONGEST_FIRST = (  # the modules of longest wall time, longest first: `--durations` and per-module wall time with
-    # `-n 2 --dist loadfile` on the loaded 2-core machine (2026-12-20 06:45, s): campaign 127, paper 113, faults 48
-    # (72 before its stacks were function-scoped), mission scenario 55, load 45, pymavlink 44, launcher 43, offboard
-    # 43, stack 35, MAVSDK mission 32, signing 31, crash safety 29, MAVSDK action 27, inair restart 26, MAVSDK 26
-    "loopback/avvms/campaign/test_campaign.py",
+FIRST = "loopback/avvms/campaign/test_campaign.py"
+"""The longest module (its flights free-run on both CPUs): it starts first, with the in-process kinds
+(`BESIDE_FIRST`) beside it and then the rest, longest first (`LONGEST_FIRST`)."""
+BESIDE_FIRST = ("unit", "simulation")
+"""Kinds whose tests wait on nothing but their own computation: beside the campaign a slower CPU only makes them
+take longer, where the process tests' wall-clock waits (a stop after SIGTERM, a UDP burst drained) failed on a
+saturated machine (the campaign, the paper and the mission scenario at once, load 7)."""
+LONGEST_FIRST = (  # the process modules of longest wall time, longest first: per-module wall time with `-n 2 --dist
+    # loadfile` on the loaded 2-core machine (2026-12-20 06:45, s): paper 113 (two free-running flights: it follows the
+    # campaign instead of running beside it), mission scenario 55, faults 48 (72 before its stacks were
+    # function-scoped), load 45, pymavlink 44, launcher 43, offboard 43, stack 35, MAVSDK mission 32, signing 31, crash
+    # safety 29, MAVSDK action 27, inair restart 26, MAVSDK 26
     "loopback/avvms/scenarios/test_paper.py",
     "e2e/test_mission_scenario.py",
     "e2e/test_faults_e2e.py",
@@ -129,17 +136,20 @@ RUN_LAST = (  # after every other module, in the run's tail where fewer processe
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark every test with its folder's kind (a test outside the kind folders is an error), and run the longest
-    modules first and `RUN_LAST` last: with pytest-xdist's `--dist loadfile` each module goes whole to one worker in
-    this order, so the long ones start at once and the short ones fill in around them (longest-processing-time-first
-    scheduling)."""
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)} | dict.fromkeys(RUN_LAST, len(LONGEST_FIRST) + 1)
+    """Mark every test with its folder's kind (a test outside the kind folders is an error), and order the modules:
+    `FIRST`, the `BESIDE_FIRST` kinds, `LONGEST_FIRST`, the others, `RUN_LAST`. With pytest-xdist's `--dist loadfile`
+    each module goes whole to the next free worker in this order, so the long ones start early and the short ones
+    fill in around them (longest-processing-time-first scheduling)."""
+    others = 2 + len(LONGEST_FIRST)  # every module not named: after LONGEST_FIRST (rank 1: the BESIDE_FIRST kinds)
+    rank = {FIRST: 0} | {name: 2 + i for i, name in enumerate(LONGEST_FIRST)} | dict.fromkeys(RUN_LAST, others + 1)
 
     def order(item: pytest.Item) -> int:
+        path = Path(str(item.path))
         try:
-            return rank.get(Path(str(item.path)).resolve().relative_to(TESTS_DIR).as_posix(), len(LONGEST_FIRST))
+            name = path.resolve().relative_to(TESTS_DIR).as_posix()
         except ValueError:
-            return len(LONGEST_FIRST)
+            return others
+        return rank.get(name, 1 if kind_of(path) in BESIDE_FIRST else others)
 
     items.sort(key=order)  # stable: the collection order within and outside the list is kept
     stray = []
