@@ -214,9 +214,10 @@ class ControlStack:
         return self._creep_bevels(measured_rad, optimizer.update(measured_rad, wrench, limits.min_n, limits.max_n))
 
     def _creep_bevels(self, measured_rad: np.ndarray, target_rad: np.ndarray) -> np.ndarray:
-        """Bevel commands (rad) with failed units: the healthy ones creep towards `target_rad` (6,), each command
-        within BEVEL_CREEP_RAD of the measured angle, so that no unit counts as turning (a turning unit gives no
-        thrust, docs/drives.md §1); the failed ones hold where they are (docs/faults.md §3)."""
+        """Bevel commands (rad) that creep: the healthy units towards `target_rad` (6,), each command within
+        BEVEL_CREEP_RAD of the measured angle, so that no unit counts as turning (a turning unit gives no thrust,
+        docs/drives.md §2); failed units hold where they are (docs/faults.md §3). Used by the degraded rules and by
+        the ENERGY bevels."""
         measured = np.asarray(measured_rad, dtype=float)
         step = np.clip(wrap_angle(target_rad - measured), -BEVEL_CREEP_RAD, BEVEL_CREEP_RAD)
         return wrap_angle(np.where(self.failed, measured, measured + step))
