@@ -191,7 +191,7 @@ def test_the_vehicle_enters_the_water_level_and_stays_upright_until_the_dive_end
 def test_energy_bevels_save_a_fifth_of_the_missions_energy_at_equal_tracking(report, energy_report):
     """Issue 13's regression on seed 1 (docs/allocation.md §6): SMC with `CA_BEVEL_OPT=energy` against the fixed
     bevels, energy from the plant's power model (docs/power.md). Measured (energy / fixed): the whole mission 17.71 /
-    23.65 Wh = 0.749 (8 seeds: 0.733-0.782), the air phase 0.744 (1128 W against 1517 W mean: the rotors' tilt no
+    23.65 Wh = 0.749 (16 seeds: 0.733-0.782), the air phase 0.744 (1128 W against 1517 W mean: the rotors' tilt no
     longer cancels itself), land identical; the allocation saturated on 8.5 % of the air steps against 49.8 %; every
     max error of the paper's bounds within 10 % of the fixed run's (largest ratio 0.999, the water EE attitude)."""
     fixed, energy = report["controllers"]["smc"], energy_report["controllers"]["smc"]
