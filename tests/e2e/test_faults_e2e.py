@@ -12,6 +12,8 @@ import csv
 import math
 import re
 import struct
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -97,14 +99,21 @@ def take_off(gcs: GcsClient, clock: VehicleClock, altitude_m: float) -> None:
     assert hover is not None, "no AUTO.LOITER after the take-off"
 
 
-@pytest.fixture
-def fly_stack(tmp_path_factory):
-    """sitl + autopilot starting landed in FLY."""
-    stack = start_stack(tmp_path_factory.mktemp("faults_fly"), domain="fly")
+@contextmanager
+def running_stack(tmp_path_factory, domain: str) -> Iterator[Stack]:
+    """sitl + autopilot starting in `domain` (landed in FLY, on the plateau in DRIVE, floating in SWIM), stopped
+    at the end: each test's stack of its own (the module docstring)."""
+    stack = start_stack(tmp_path_factory.mktemp(f"faults_{domain}"), domain=domain)
     try:
         yield stack
     finally:
         stack.stop()
+
+
+@pytest.fixture
+def fly_stack(tmp_path_factory):
+    with running_stack(tmp_path_factory, "fly") as stack:
+        yield stack
 
 
 def tilt_deg(log: dict[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
@@ -165,13 +174,9 @@ def test_rotor_off_in_hover_holds_within_half_a_metre():
 
 @pytest.fixture
 def drive_gcs_stack(tmp_path_factory):
-    """sitl + autopilot starting in DRIVE on the plateau, with a ground station."""
-    stack = start_stack(tmp_path_factory.mktemp("faults_drive"))
-    try:
-        with ready_gcs(stack) as g:
-            yield stack, g
-    finally:
-        stack.stop()
+    """A DRIVE stack with a ground station."""
+    with running_stack(tmp_path_factory, "drive") as stack, ready_gcs(stack) as g:
+        yield stack, g
 
 
 def test_servo_stuck_mid_transition_aborts_it(drive_gcs_stack):
@@ -212,16 +217,7 @@ def test_servo_stuck_mid_transition_aborts_it(drive_gcs_stack):
     assert moved < 0.05  # measured < 1 mm
 
 
-@pytest.fixture
-def fly_stack_gps(tmp_path_factory):
-    stack = start_stack(tmp_path_factory.mktemp("faults_gps"), domain="fly")
-    try:
-        yield stack
-    finally:
-        stack.stop()
-
-
-def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
+def test_gps_off_in_flight_lands_with_mavsdk(fly_stack):
     """(c) GPS off while hovering, injected with MAVSDK's Failure plugin (SYS_FAILURE_EN set with its Param
     plugin): detected from the missing HIL_GPS, the EKF goes on without it (IMU, baro, mag) and the navigation
     failsafe (COM_NAV_FAIL_ACT default LAND) lands the vehicle, which disarms on the ground."""
@@ -229,7 +225,7 @@ def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
     from mavsdk.plugins.failure import Failure, FailureType, FailureUnit
     from mavsdk.plugins.param import Param
 
-    stack = fly_stack_gps
+    stack = fly_stack
     with ready_gcs(stack) as gcs:
         clock = VehicleClock(gcs.conn)
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
@@ -266,12 +262,9 @@ def test_gps_off_in_flight_lands_with_mavsdk(fly_stack_gps):
 
 @pytest.fixture
 def swim_gcs_stack(tmp_path_factory):
-    stack = start_stack(tmp_path_factory.mktemp("faults_swim"), domain="swim")
-    try:
-        with ready_gcs(stack) as g:
-            yield stack, g
-    finally:
-        stack.stop()
+    """A SWIM stack with a ground station."""
+    with running_stack(tmp_path_factory, "swim") as stack, ready_gcs(stack) as g:
+        yield stack, g
 
 
 def test_thruster_off_while_swimming_with_the_arm(swim_gcs_stack):
