@@ -85,6 +85,17 @@ class GcsClient:
                 out.append(m.text)
         return out
 
+    def whole_statustext(self, first, timeout_s: float = 2.0) -> str:
+        """The whole text of the STATUSTEXT `first`: MAVLink 2 sends a long text as 50-character chunks with one
+        non-zero `id`; the following chunks are awaited up to `timeout_s` wall seconds each."""
+        text = first.text
+        while first.id != 0 and len(text) % 50 == 0:
+            more = self.wait("STATUSTEXT", lambda s: s.id == first.id, timeout_s=timeout_s)
+            if more is None or not more.text:
+                break
+            text += more.text
+        return text
+
     def command_ack(self, command: int, *params: float, target: tuple[int, int] | None = None,
                     timeout_s: float = 5.0, final: bool = True):
         """COMMAND_LONG p1..p7 (missing: NaN) after a `drain`; the (final, if `final`) COMMAND_ACK message, or

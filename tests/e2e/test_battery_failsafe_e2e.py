@@ -11,7 +11,6 @@ import struct
 import pytest
 
 from autopilot.modes.navigation import decode_custom_mode
-from avvms.scenarios.gcs_client import GcsClient
 from tests.e2e.conftest import ready_gcs, start_stack
 from tests.support.vehicle_time import VehicleClock
 
@@ -29,17 +28,6 @@ def low_battery(tmp_path_factory):
         stack.stop()
 
 
-def _whole(gcs: GcsClient, first) -> str:
-    """The text of a STATUSTEXT split into 50-character chunks (MAVLink 2 id/chunk_seq)."""
-    text = first.text
-    while first.id != 0 and len(text) % 50 == 0:
-        more = gcs.wait("STATUSTEXT", lambda m: m.id == first.id, timeout_s=2.0)
-        if more is None or not more.text:
-            break
-        text += more.text
-    return text
-
-
 def test_low_then_critical_battery_lands_and_disarms(low_battery):
     gcs, clock = low_battery, VehicleClock(low_battery.conn)
     gcs.mav.param_set_send(1, 1, b"BAT_CRIT_THR", 0.12, 9)
@@ -55,7 +43,7 @@ def test_low_then_critical_battery_lands_and_disarms(low_battery):
     assert low is not None and "WARN" in low.text
     critical = clock.wait_msg("STATUSTEXT", lambda m: "battery critical" in m.text, vehicle_timeout_s=30.0)
     assert critical is not None and critical.severity == 2
-    assert _whole(gcs, critical).endswith("action LAND")
+    assert gcs.whole_statustext(critical).endswith("action LAND")
     hb = clock.wait_msg("HEARTBEAT", lambda m: m.get_srcSystem() == 1 and
                         decode_custom_mode(m.custom_mode)[:2] == (4, 6), vehicle_timeout_s=3.0)
     assert hb is not None and hb.base_mode & 128  # AUTO.LAND, still armed

@@ -42,17 +42,6 @@ def set_int_param(gcs: GcsClient, name: str, value: int) -> None:
     assert ack is not None and struct.unpack("<i", struct.pack("<f", ack.param_value))[0] == value
 
 
-def whole_text(gcs: GcsClient, first) -> str:
-    """A STATUSTEXT's whole text (MAVLink 2 chunks of 50 characters with one id)."""
-    text = first.text
-    while first.id != 0 and len(text) % 50 == 0:
-        more = gcs.wait("STATUSTEXT", lambda s: s.id == first.id, timeout_s=2.0)
-        if more is None or not more.text:
-            break
-        text += more.text
-    return text
-
-
 def wait_detection(gcs: GcsClient, clock: VehicleClock, name: str, vehicle_timeout_s: float = 5.0) -> tuple[float, str]:
     """(detection vehicle time s, reason) of the CRITICAL STATUSTEXT announcing `name` ("motor 1", "gps")."""
     found = None
@@ -61,7 +50,7 @@ def wait_detection(gcs: GcsClient, clock: VehicleClock, name: str, vehicle_timeo
         nonlocal found
         if s.severity != m.MAV_SEVERITY_CRITICAL:
             return False
-        match = DETECTED.match(whole_text(gcs, s))
+        match = DETECTED.match(gcs.whole_statustext(s))
         found = match if match and match["name"] == name else None
         return found is not None
 
@@ -145,7 +134,7 @@ def test_rotor_off_in_hover_is_detected_and_reallocated(fly_stack):
         detected_s, reason = wait_detection(gcs, clock, "motor 1")
         failsafe = clock.wait_msg("STATUSTEXT", lambda s: s.text.startswith("Failsafe: actuator failure"),
                                   vehicle_timeout_s=2.0)
-        assert failsafe is not None and whole_text(gcs, failsafe).endswith("(motor 1), action WARN")
+        assert failsafe is not None and gcs.whole_statustext(failsafe).endswith("(motor 1), action WARN")
         sys_status = clock.wait_msg("SYS_STATUS", vehicle_timeout_s=3.0)
         assert sys_status.onboard_control_sensors_present & m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
         assert not sys_status.onboard_control_sensors_health & m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
@@ -197,7 +186,7 @@ def test_servo_stuck_mid_transition_aborts_it(drive_gcs_stack):
     assert ack is not None and ack.result == m.MAV_RESULT_ACCEPTED
     aborted = clock.wait_msg("STATUSTEXT", lambda s: s.text.startswith("Transition to FLY aborted"),
                              vehicle_timeout_s=3.0)
-    assert aborted is not None and "servo 2" in whole_text(gcs, aborted)
+    assert aborted is not None and "servo 2" in gcs.whole_statustext(aborted)
     detected_s, reason = wait_detection(gcs, clock, "servo 2")
     final = clock.wait_msg("COMMAND_ACK", lambda a: a.command == m.MAV_CMD_DO_SET_MODE
                            and a.result != m.MAV_RESULT_IN_PROGRESS, vehicle_timeout_s=5.0)
